@@ -1,0 +1,49 @@
+"""The ``ckc-fmu`` command line: one console script, one verb per task.
+
+Exit status: 0 on success; 2 on bad input (one-line message, no traceback); 1 when a run
+fails after writing what was recorded.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+from .commands import VERB_MODULES
+from .errors import ConfigurationError, InputError, ParameterError, RunError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: status 2, one line
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="ckc-fmu", description="FMI co-simulation of the two-DOF closed-kinematic-chain "
+                                             "manipulator of the 1987 NASA/CUA report.")
+    ap.add_argument("--version", action="version", version=f"ckc-fmu {__version__}")
+    sub = ap.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
+    sub.required = True
+    for name in VERB_MODULES:
+        importlib.import_module(f".commands.{name}", __package__).register(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (InputError, ConfigurationError, ParameterError) as exc:
+        print(f"ckc-fmu {args.verb}: error: {exc}", file=sys.stderr)
+        return 2
+    except RunError as exc:
+        print(f"ckc-fmu {args.verb}: run failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"ckc-fmu {args.verb}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""Dynamics of the manipulator (eqs. 3-10): ``M(l) l'' + H(l, l') + G(l) = F``.
+
+State ``z = (l1, l2, l1dot, l2dot)`` [m, m, m/s, m/s], forces ``F = (F1, F2)`` [N].
+
+* ``M = m1 I``: only the sliding part of each link accelerates along it (the report's
+  B = 1.7 ~ 1/m1).
+* ``G`` exactly as printed in eqs. (6)-(7); this reading is the gradient of the gravity
+  potential :func:`potential` (MODEL.md), so it is conservative.
+* ``H`` is garbled in the print. It is read as quadratic in the velocities, so that it
+  vanishes in the linearization as the report's A shows: ``H1 = c l2dot^2``,
+  ``H2 = -c l1dot^2``, ``c = m1 lm (l2 - l1) / (3 q)``. It is tiny (|c| ~ 1e-3 at home) and
+  switchable (``coriolis=False`` drops it).
+
+The functions work on plain floats: on 2x2 problems float arithmetic is several times
+faster than numpy (``benchmarks/bench_dynamics.py`` measures it), and :func:`make_rhs`
+binds the constants once so that the integrator's inner loop does no attribute look-ups.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+from .kinematics import check_lengths
+from .params import RobotParams
+
+Rhs = Callable[[float, float, float, float, float, float], tuple[float, float, float, float]]
+
+
+def mass_matrix(p: RobotParams) -> tuple[float, float, float, float]:
+    """M = m1 I, row-major [kg]."""
+    return (p.m1, 0.0, 0.0, p.m1)
+
+
+def gravity(l1: float, l2: float, p: RobotParams) -> tuple[float, float]:
+    """G(l) [N] of eqs. (6)-(7): the forces the actuators must supply to hold the arm still."""
+    q = check_lengths(l1, l2, p, stroke=False)
+    return _gravity(l1, l2, q, p.d, p.m1, p.m, p.lm, p.g)
+
+
+def _gravity(l1: float, l2: float, q: float, d: float, m1: float, m: float, lm: float, g: float
+             ) -> tuple[float, float]:
+    l1s, l2s, qq = l1 * l1, l2 * l2, q * q
+    b1 = l2s - l1s + d * d
+    b2 = l1s - l2s + d * d
+    s = l1 * lm + l2 * lm + 2.0 * l1 * l2
+    g1 = (-m1 * g * (2.0 * b1 * l1s * s - l2 * lm * qq)
+          - m * g * lm * (2.0 * l1s * b1 * (l1 + l2) - l2 * qq)) / (4.0 * d * l1s * l2 * q)
+    g2 = (-m1 * g * (2.0 * b2 * l2s * s - l1 * lm * qq)
+          - m * g * lm * (2.0 * l2s * b2 * (l1 + l2) - l1 * qq)) / (4.0 * d * l1 * l2s * q)
+    return (g1, g2)
+
+
+def potential(l1: float, l2: float, p: RobotParams) -> float:
+    """Gravity potential V(l) [J] whose gradient is G (MODEL.md).
+
+    ``V = g y(l) * sum_i [(m + m1) lm / 2 + m1 li / 2] / li``: each link's centre of mass sits
+    at a fraction of the gripper depth y that depends on its extension.
+    """
+    q = check_lengths(l1, l2, p, stroke=False)
+    y = -q / (2.0 * p.d)
+    a = 0.5 * (p.m + p.m1) * p.lm
+    return p.g * y * ((a + 0.5 * p.m1 * l1) / l1 + (a + 0.5 * p.m1 * l2) / l2)
+
+
+def coriolis(l1: float, l2: float, v1: float, v2: float, p: RobotParams) -> tuple[float, float]:
+    """H(l, ldot) [N] as read above: (c l2dot^2, -c l1dot^2), c = m1 lm (l2 - l1) / (3 q)."""
+    q = check_lengths(l1, l2, p, stroke=False)
+    c = p.m1 * p.lm * (l2 - l1) / (3.0 * q)
+    return (c * v2 * v2, -c * v1 * v1)
+
+
+def make_rhs(p: RobotParams, coriolis: bool = True) -> Rhs:
+    """The state derivative ``zdot = f(z, F)`` as a closure over the constants of ``p``.
+
+    ``rhs(l1, l2, l1dot, l2dot, F1, F2) -> (l1dot, l2dot, l1ddot, l2ddot)``. Raises the
+    typed :class:`~ckc_fmu.errors.ConfigurationError` when the state leaves the region where
+    the model is defined (links that cannot meet, q -> 0).
+    """
+    d, m1, m, lm, g = p.d, p.m1, p.m, p.lm, p.g
+    dd = d * d
+    inv_m1 = 1.0 / m1
+    qq_min = (2.0 * d * p.min_depth) ** 2
+    m1g, mglm = m1 * g, m * g * lm
+    c0 = m1 * lm / 3.0
+    with_h = bool(coriolis)
+    sqrt = math.sqrt
+
+    def rhs(l1: float, l2: float, v1: float, v2: float, f1: float, f2: float
+            ) -> tuple[float, float, float, float]:
+        l1s = l1 * l1
+        l2s = l2 * l2
+        b1 = l2s - l1s + dd
+        b2 = l1s - l2s + dd
+        qq = 4.0 * dd * l1s - b2 * b2
+        if not qq > qq_min or not (l1 > 0.0 and l2 > 0.0):
+            check_lengths(l1, l2, p, stroke=False)  # raises the precise, typed error
+        q = sqrt(qq)
+        s = (l1 + l2) * lm + 2.0 * l1 * l2
+        g1 = (-m1g * (2.0 * b1 * l1s * s - l2 * lm * qq)
+              - mglm * (2.0 * l1s * b1 * (l1 + l2) - l2 * qq)) / (4.0 * d * l1s * l2 * q)
+        g2 = (-m1g * (2.0 * b2 * l2s * s - l1 * lm * qq)
+              - mglm * (2.0 * l2s * b2 * (l1 + l2) - l1 * qq)) / (4.0 * d * l1 * l2s * q)
+        if with_h:
+            c = c0 * (l2 - l1) / q
+            f1 -= c * v2 * v2
+            f2 += c * v1 * v1
+        return (v1, v2, (f1 - g1) * inv_m1, (f2 - g2) * inv_m1)
+
+    return rhs
+
+
+def derivative(z: tuple[float, float, float, float], f: tuple[float, float], p: RobotParams,
+               coriolis: bool = True) -> tuple[float, float, float, float]:
+    """zdot [m/s, m/s, m/s^2, m/s^2] of state z under forces f [N] (convenience form of :func:`make_rhs`)."""
+    return make_rhs(p, coriolis)(z[0], z[1], z[2], z[3], f[0], f[1])

@@ -1,0 +1,90 @@
+"""Dynamics against the gravity potential, the report's G(home) and scipy."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.integrate import solve_ivp
+
+from ckc_fmu import dynamics as D
+from ckc_fmu.integrator import advance, substeps
+from ckc_fmu.params import REPORT as P
+
+lengths = st.tuples(st.floats(P.l_min, P.l_max), st.floats(P.l_min, P.l_max)).filter(
+    lambda l: abs(l[0] - l[1]) < 0.6)
+
+
+def test_gravity_at_home_matches_model_md():
+    g1, g2 = D.gravity(*P.home, P)
+    assert g1 == pytest.approx(-5.567, abs=1e-3)
+    assert g2 == pytest.approx(-4.570, abs=1e-3)
+
+
+@settings(max_examples=100, deadline=None)
+@given(lengths)
+def test_gravity_is_the_gradient_of_the_potential(l):
+    h = 1e-6
+    fd = [(D.potential(l[0] + h, l[1], P) - D.potential(l[0] - h, l[1], P)) / (2 * h),
+          (D.potential(l[0], l[1] + h, P) - D.potential(l[0], l[1] - h, P)) / (2 * h)]
+    np.testing.assert_allclose(D.gravity(l[0], l[1], P), fd, rtol=1e-6, atol=1e-7)
+
+
+def test_gravity_compensation_holds_the_arm_still():
+    z = (*P.home, 0.0, 0.0)
+    zd = D.derivative(z, D.gravity(*P.home, P), P)
+    assert max(abs(v) for v in zd) < 1e-12
+
+
+def test_coriolis_reading_and_switch():
+    l1, l2, v1, v2 = 0.84, 0.90, 0.3, -0.2
+    h1, h2 = D.coriolis(l1, l2, v1, v2, P)
+    b2 = l1 ** 2 - l2 ** 2 + P.d ** 2
+    q = np.sqrt(4 * P.d ** 2 * l1 ** 2 - b2 ** 2)
+    c = P.m1 * P.lm * (l2 - l1) / (3 * q)
+    assert (h1, h2) == pytest.approx((c * v2 ** 2, -c * v1 ** 2), rel=1e-14)
+    f = (1.0, 2.0)
+    with_h = D.derivative((l1, l2, v1, v2), f, P, coriolis=True)
+    without = D.derivative((l1, l2, v1, v2), f, P, coriolis=False)
+    assert with_h[2] == pytest.approx(without[2] - h1 / P.m1, rel=1e-12)
+    assert with_h[3] == pytest.approx(without[3] - h2 / P.m1, rel=1e-12)
+
+
+def test_mass_matrix_is_m1_identity():
+    assert D.mass_matrix(P) == (P.m1, 0.0, 0.0, P.m1)
+
+
+def forced(t):
+    """A representative forced motion: gravity compensation plus two sinusoidal pushes."""
+    g1, g2 = D.gravity(*P.home, P)
+    return g1 + 0.8 * np.sin(3.0 * t), g2 - 0.6 * np.sin(2.0 * t + 0.5)
+
+
+def test_rk4_matches_solve_ivp_over_5_s_with_1_ms_steps():
+    rhs = D.make_rhs(P)
+    h, n = 1e-3, 5000
+    z = (*P.home, 0.0, 0.0)
+    traj = [z]
+    for k in range(n):
+        # the force is held over each step (zero-order hold), so the reference uses the same
+        f1, f2 = forced(k * h)
+        z = advance(rhs, z, f1, f2, h, max_step=1e-3)
+        traj.append(z)
+    traj = np.array(traj)
+
+    def f(t, zz):
+        k = min(int(t / h + 1e-9), n - 1)
+        return D.derivative(tuple(zz), forced(k * h), P)
+
+    ref = [np.array([*P.home, 0.0, 0.0])]
+    zz = ref[0]
+    for k in range(n):  # integrate step by step so the discontinuous force is resolved exactly
+        sol = solve_ivp(f, (k * h, (k + 1) * h), zz, method="DOP853", rtol=1e-10, atol=1e-13)
+        zz = sol.y[:, -1]
+        ref.append(zz)
+    ref = np.array(ref)
+    assert np.ptp(traj[:, 0]) > 1e-3, "the forced motion should actually move the links"
+    assert np.max(np.abs(traj[:, :2] - ref[:, :2])) < 1e-7
+
+
+def test_substeps_bound_the_internal_step():
+    assert substeps(1e-3, 1e-3) == 1
+    assert substeps(0.1, 1e-3) == 100
+    assert substeps(0.0105, 1e-3) == 11
