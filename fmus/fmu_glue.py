@@ -1,0 +1,183 @@
+"""Shared FMI glue of the ckc-fmu adapters: a pythonfmu slave driven by an interface table.
+
+This file is not imported from the source tree. The build (``ckc_fmu.fmubuild``) copies it
+into each FMU's vendored core package (``ckc_core_<hash>/fmu_glue.py``) next to the core
+modules, which it imports relatively; the FMU scripts import it as ``fmu_glue`` and the
+build rewrites that import to the vendored package.
+
+What it does for every adapter:
+
+* registers one FMI variable per row of the adapter's interface table (values live in
+  ``self.values``; outputs are read from ``self.out`` after the adapter's ``refresh``);
+* turns every error of the core into an FMI error, never a Python exception escaping to
+  pythonfmu's C wrapper (which would report fmi2Fatal and destroy the instance): the
+  message is logged through the FMI logger with status error, outputs read as NaN, and
+  this and every later ``fmi2DoStep`` returns fmi2Discard (pythonfmu 0.7.0 maps a refused
+  step to fmi2Discard and has no way to return fmi2Error);
+* saves and restores the complete state (variable values, the adapter's core state, the
+  time and the error flag) for fmi2GetFMUstate / fmi2SetFMUstate, JSON-serialisable.
+
+pythonfmu forwards log messages only when the instance was created with loggingOn = true
+(fmpy: ``instantiate(loggingOn=True)`` / ``simulate_fmu(debug_logging=True)``).
+"""
+from __future__ import annotations
+
+import math
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+from .errors import CkcError
+
+_KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+
+
+class TableSlave(Fmi2Slave):
+    """Base class of the adapters. Subclasses set ``interface`` and implement
+    ``initialize()`` (build the core objects from ``self.values``; raise on bad parameters),
+    ``step(t, h)`` (advance from t to t + h [s]), optionally ``refresh()`` (update
+    ``self.out`` before outputs are read) and ``core_state()`` / ``set_core_state(s)``.
+    """
+
+    interface = None  # the ckc_fmu.interfaces.Interface of the FMU
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        table = type(self).interface
+        self.description = table.description
+        self.version = table.version
+        self.values = {}
+        self.out = {}
+        self.time = 0.0
+        self.start_time = 0.0
+        self.initialized = False
+        self.error = None          # message of the error that stopped the instance
+        self._warned = set()
+        for v in table.variables:
+            var = _KIND[v.type](v.name, causality=getattr(Fmi2Causality, v.causality),
+                                variability=getattr(Fmi2Variability, v.variability),
+                                description=v.description,
+                                getter=self._getter(v), setter=self._setter(v))
+            if v.causality == "output":
+                self.out[v.name] = 0.0
+            else:
+                self.values[v.name] = v.start
+            self.register_variable(var, nested=False)
+
+    # ------------------------------------------------------------------ variable access
+    def _getter(self, v):
+        name = v.name
+        if v.causality != "output":
+            return lambda: self.values[name]
+
+        def get():
+            if self.initialized and self.error is None:
+                try:
+                    self.refresh()
+                except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
+                    self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
+                              f"{_describe(exc)}")
+            return self.out[name]
+        return get
+
+    def _setter(self, v):
+        name, conv, causality = v.name, _CONVERT[v.type], v.causality
+
+        def set_(value):
+            if causality == "parameter" and self.initialized:
+                self.warn(f"parameter {name} is fixed: the change to {value!r} after initialization is ignored")
+                return
+            self.values[name] = conv(value)
+        return set_
+
+    # ------------------------------------------------------------------ FMI life cycle
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.start_time = float(start_time)
+        self.time = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self.initialize()
+        except Exception as exc:  # noqa: BLE001
+            self.fail(f"{self.instance_name}: invalid parameter: {_describe(exc)}")
+            return
+        self.initialized = True
+
+    def do_step(self, current_time, step_size):
+        if self.error is None and not self.initialized:
+            self.fail(f"{self.instance_name}: fmi2DoStep before fmi2ExitInitializationMode")
+        if self.error is not None:
+            self.log(self.error, Fmi2Status.error)
+            return False
+        self.time = float(current_time)
+        try:
+            self.step(self.time, float(step_size))
+        except Exception as exc:  # noqa: BLE001
+            self.fail(f"{self.instance_name}: step from t={current_time:.9g} s by {step_size:.6g} s "
+                      f"failed: {_describe(exc)}")
+            return False
+        self.time = float(current_time) + float(step_size)
+        return True
+
+    # ------------------------------------------------------------------ adapter hooks
+    def initialize(self):
+        raise NotImplementedError
+
+    def step(self, t, h):
+        raise NotImplementedError
+
+    def refresh(self):
+        pass
+
+    def core_state(self):
+        return None
+
+    def set_core_state(self, state):
+        pass
+
+    # ------------------------------------------------------------------ errors and warnings
+    def fail(self, message):
+        """Stop the instance with an FMI error: log it, outputs NaN, later steps discarded."""
+        if self.error is None:
+            self.error = message
+            for name in self.out:
+                self.out[name] = math.nan
+        self.log(message, Fmi2Status.error)
+
+    def warn(self, message, once_key=None):
+        key = once_key or message
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log(f"{self.instance_name}: {message}", Fmi2Status.warning)
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self):
+        return {"values": dict(self.values), "out": dict(self.out), "time": self.time,
+                "start_time": self.start_time, "initialized": self.initialized, "error": self.error,
+                "warned": sorted(self._warned), "core": self.core_state() if self.initialized else None}
+
+    def _set_fmu_state(self, state):
+        self.values = dict(state["values"])
+        self.out = dict(state["out"])
+        self.time = state["time"]
+        self.start_time = state["start_time"]
+        self.error = state["error"]
+        self._warned = set(state["warned"])
+        was = state["initialized"]
+        if was and not self.initialized:
+            try:
+                self.initialize()
+            except Exception as exc:  # noqa: BLE001
+                self.fail(f"{self.instance_name}: cannot restore the FMU state: {_describe(exc)}")
+                return
+        self.initialized = was
+        if was and state["core"] is not None:
+            self.set_core_state(state["core"])
+
+
+def _describe(exc):
+    """One-line description of an exception: the core's typed errors by their message."""
+    if isinstance(exc, CkcError):
+        return f"{exc} ({type(exc).__name__})"
+    return f"{type(exc).__name__}: {exc}"

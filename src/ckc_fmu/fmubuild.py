@@ -1,0 +1,411 @@
+"""Build the FMUs with pythonfmu and complete their model descriptions from the interface tables.
+
+One FMU per entry of :data:`ckc_fmu.interfaces.REGISTRY`. For each:
+
+1. **Hash the inputs**: the adapter script, the shared glue (``fmus/fmu_glue.py``), the
+   vendored core modules, the interface table, this module and the pythonfmu version. If
+   the FMU already in the output folder carries the same hash (``resources/ckc_build.json``)
+   the build is skipped: a rebuild with nothing changed only reads one small file per FMU.
+2. **Stage** a self-contained copy: the core modules the adapter needs (the closure of its
+   ``core_modules`` under relative imports) and the glue go into a package named
+   ``ckc_core_<hash>``; the script is copied as ``<script>_<hash>.py`` with its
+   ``ckc_fmu`` / ``fmu_glue`` imports rewritten to that package. Unique names mean an FMU
+   never picks up an installed ``ckc_fmu`` (or another build's modules) by accident,
+   even though pythonfmu imports every FMU's script into one interpreter by module name.
+   A vendored module may import only the standard library, numpy (lazily, by convention)
+   and, for the glue, pythonfmu (which pythonfmu embeds in every FMU): the build refuses
+   anything else, so FMUs run in an environment with only fmpy and numpy.
+3. **Build** with :class:`pythonfmu.FmuBuilder`.
+4. **Complete ``modelDescription.xml``** from the table (pythonfmu writes no units, no
+   ``InitialUnknowns`` and no output dependencies): ``UnitDefinitions``, ``unit`` on every
+   Real, a description and an explicit variability on every variable, ``initial``, exact
+   start values (``NaN`` spelled as the XML schema wants), ``Outputs`` with their direct
+   input dependencies, ``InitialUnknowns``, ``DefaultExperiment``, the model version.
+5. **Validate** with fmpy's validation plus the table checks of :func:`validate_fmu`.
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib
+import json
+import math
+import os
+import re
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable, Optional
+
+from . import __version__
+from .errors import InputError, RunError
+from .interfaces import REGISTRY, UNITS, Interface
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+ROOT = PACKAGE_DIR.parents[1]
+FMU_SOURCES = ROOT / "fmus"
+GLUE = "fmu_glue.py"
+BUILD_INFO = "resources/ckc_build.json"
+CORE_PREFIX = "ckc_core_"
+
+#: top-level modules a vendored module may import besides the standard library
+ALLOWED_IMPORTS = {"numpy", "pythonfmu", "__future__"}
+
+
+def default_build_dir() -> Path:
+    """``<repo>/fmus/build`` (git-ignored)."""
+    return FMU_SOURCES / "build"
+
+
+def fmu_path(name: str, out_dir: Optional[Path] = None) -> Path:
+    """Where the FMU of model ``name`` is (or will be) built."""
+    if name not in REGISTRY:
+        raise InputError(f"unknown FMU {name!r}; known: {', '.join(REGISTRY)}")
+    return Path(out_dir or default_build_dir()) / f"{name}.fmu"
+
+
+# ------------------------------------------------------------------------------------------
+# inputs and their hash
+
+def _module_file(name: str) -> Path:
+    return PACKAGE_DIR / (name.replace(".", "/") + ".py")
+
+
+def core_closure(modules: Iterable[str]) -> list[str]:
+    """The package modules reachable from ``modules`` through relative imports (sorted)."""
+    todo, seen = list(modules) + ["interfaces"], set()
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        path = _module_file(name)
+        if not path.is_file():
+            raise RunError(f"core module ckc_fmu.{name} not found at {path}")
+        seen.add(name)
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                if node.module:
+                    todo.append(node.module)
+                else:
+                    todo.extend(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level > 1:
+                raise RunError(f"{path}: only single-dot relative imports can be vendored")
+    return sorted(seen)
+
+
+def _check_imports(path: Path, text: str) -> None:
+    stdlib = set(sys.stdlib_module_names)
+    for node in ast.walk(ast.parse(text, str(path))):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        for n in names:
+            top = n.split(".")[0]
+            if top not in stdlib and top not in ALLOWED_IMPORTS and not top.startswith(CORE_PREFIX):
+                raise RunError(f"{path.name} imports {n!r}: an FMU may only use the standard library, "
+                               f"numpy and its own vendored package (it must run without this project "
+                               f"and without scipy installed)")
+
+
+def _sources(interface: Interface) -> dict[str, str]:
+    script = FMU_SOURCES / interface.script
+    if not script.is_file():
+        raise RunError(f"FMU script for {interface.model_name} not found: {script}")
+    out = {"script": script.read_text(), "glue": (FMU_SOURCES / GLUE).read_text()}
+    for name in core_closure(interface.core_modules):
+        out[f"core/{name}"] = _module_file(name).read_text()
+    return out
+
+
+def build_hash(interface: Interface) -> str:
+    """sha256 over everything that determines the FMU's contents."""
+    import pythonfmu
+
+    h = hashlib.sha256()
+    parts = _sources(interface)
+    parts["table"] = repr(interface)
+    parts["builder"] = Path(__file__).read_text()
+    parts["pythonfmu"] = pythonfmu.__version__
+    for key in sorted(parts):
+        h.update(key.encode() + b"\0" + parts[key].encode() + b"\0")
+    return h.hexdigest()
+
+
+def read_build_info(fmu: Path) -> Optional[dict]:
+    """The build record stored in an FMU by this builder (None if absent or unreadable)."""
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            return json.loads(zf.read(BUILD_INFO))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+# ------------------------------------------------------------------------------------------
+# staging
+
+_IMPORT_RE = re.compile(r"^(\s*)(from|import)\s+(ckc_fmu|fmu_glue)\b", re.M)
+
+
+def _rewrite_script(text: str, package: str) -> str:
+    def sub(m: re.Match) -> str:
+        target = package if m.group(3) == "ckc_fmu" else f"{package}.fmu_glue"
+        return f"{m.group(1)}{m.group(2)} {target}"
+
+    out = _IMPORT_RE.sub(sub, text)
+    for node in ast.walk(ast.parse(out)):
+        mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+            [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+        if any(m.split(".")[0] in ("ckc_fmu", "fmu_glue") for m in mods):
+            raise RunError(f"FMU script has an import the build cannot rewrite (line {node.lineno}); "
+                           f"write 'from ckc_fmu.<module> import ...' or 'from fmu_glue import ...'")
+    return out
+
+
+def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, str]:
+    short = digest[:12]
+    package = f"{CORE_PREFIX}{short}"
+    pkg_dir = stage / package
+    pkg_dir.mkdir()
+    (pkg_dir / "__init__.py").write_text(
+        f'"""Core of ckc-fmu {__version__}, vendored into the {interface.model_name} FMU '
+        f'(build {short}); imported by relative imports only."""\n__version__ = "{__version__}"\n')
+    for name in core_closure(interface.core_modules):
+        text = _module_file(name).read_text()
+        _check_imports(_module_file(name), text)
+        dest = pkg_dir / (name.replace(".", "/") + ".py")
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        dest.write_text(text)
+    glue = (FMU_SOURCES / GLUE).read_text()
+    _check_imports(FMU_SOURCES / GLUE, glue)
+    (pkg_dir / "fmu_glue.py").write_text(glue)
+    script_text = _rewrite_script((FMU_SOURCES / interface.script).read_text(), package)
+    _check_imports(FMU_SOURCES / interface.script, script_text)
+    script = stage / f"{Path(interface.script).stem}_{short}.py"
+    script.write_text(script_text)
+    return script, pkg_dir, package
+
+
+# ------------------------------------------------------------------------------------------
+# model description
+
+def _xml_real(value: float) -> str:
+    if math.isnan(value):
+        return "NaN"
+    if math.isinf(value):
+        return "INF" if value > 0 else "-INF"
+    return repr(float(value))
+
+
+def _xml_start(v, value) -> str:
+    if v.type == "Real":
+        return _xml_real(float(value))
+    if v.type == "Boolean":
+        return "true" if value else "false"
+    return str(int(value)) if v.type == "Integer" else str(value)
+
+
+def complete_model_description(xml: bytes, interface: Interface) -> bytes:
+    """The pythonfmu ``modelDescription.xml`` completed from the interface table."""
+    from lxml import etree
+
+    root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
+    root.set("description", interface.description)
+    root.set("version", interface.version)
+    root.set("author", "ckc-fmu")
+    root.set("generationTool", f"{root.get('generationTool')} + ckc-fmu {__version__} build")
+    for tag in ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment"):
+        for old in root.findall(tag):
+            root.remove(old)
+
+    # ModelVariables, in the order pythonfmu registered them (= table order)
+    mv = root.find("ModelVariables")
+    svs = mv.findall("ScalarVariable")
+    names = [sv.get("name") for sv in svs]
+    if names != list(interface.names):
+        raise RunError(f"{interface.model_name}: the FMU registers {names}, the interface table lists "
+                       f"{list(interface.names)}")
+    index = {n: i + 1 for i, n in enumerate(names)}
+    for sv, v in zip(svs, interface.variables):
+        if sv.get("causality") != v.causality:
+            raise RunError(f"{interface.model_name}.{v.name}: causality {sv.get('causality')} != table {v.causality}")
+        sv.set("description", v.description)
+        sv.set("variability", v.variability)
+        if v.causality == "parameter":
+            sv.set("initial", "exact")
+        elif v.causality == "output":
+            sv.set("initial", "calculated")
+        elif "initial" in sv.attrib:
+            del sv.attrib["initial"]
+        typ = sv[0]
+        if typ.tag != v.type:
+            raise RunError(f"{interface.model_name}.{v.name}: type {typ.tag} != table {v.type}")
+        typ.attrib.clear()
+        if v.unit is not None:
+            typ.set("unit", v.unit)
+        if v.start is not None:
+            typ.set("start", _xml_start(v, v.start))
+
+    # UnitDefinitions (after CoSimulation) and DefaultExperiment (before ModelVariables)
+    used = sorted({v.unit for v in interface.variables if v.unit is not None})
+    units = etree.Element("UnitDefinitions")
+    for u in used:
+        el = etree.SubElement(units, "Unit", name=u)
+        etree.SubElement(el, "BaseUnit", **{k: str(e) for k, e in UNITS[u].items()})
+    root.find("CoSimulation").addnext(units)
+    start, stop, step = interface.default_experiment
+    de = etree.Element("DefaultExperiment", startTime=repr(float(start)), stopTime=repr(float(stop)),
+                       stepSize=repr(float(step)))
+    mv.addprevious(de)
+
+    # ModelStructure: Outputs with direct dependencies, InitialUnknowns
+    ms = root.find("ModelStructure")
+    for child in list(ms):
+        ms.remove(child)
+    outputs = interface.of("output")
+    if outputs:
+        out_el = etree.SubElement(ms, "Outputs")
+        for v in outputs:
+            etree.SubElement(out_el, "Unknown", index=str(index[v.name]),
+                             dependencies=" ".join(str(index[d]) for d in v.depends))
+        init_el = etree.SubElement(ms, "InitialUnknowns")
+        for v in outputs:  # all outputs are initial="calculated"; they may depend on every known
+            etree.SubElement(init_el, "Unknown", index=str(index[v.name]))
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+# ------------------------------------------------------------------------------------------
+# build
+
+def _run_pythonfmu(script: Path, pkg_dir: Path, dest: Path, interface: Interface) -> Path:
+    from pythonfmu import FmuBuilder
+
+    saved_path = list(sys.path)
+    before = set(sys.modules)
+    try:
+        return FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg_dir],
+                                    canGetAndSetFMUstate=interface.can_get_and_set_state,
+                                    canSerializeFMUstate=interface.can_get_and_set_state)
+    finally:
+        sys.path[:] = saved_path
+        for name in set(sys.modules) - before:  # the staged script and its vendored package
+            if name.startswith(CORE_PREFIX) or name == script.stem:
+                del sys.modules[name]
+        importlib.invalidate_caches()
+
+
+def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool = False) -> tuple[Path, bool]:
+    """Build one FMU into out_dir; returns (path, built) with built False when it was up to date."""
+    out_dir = Path(out_dir or default_build_dir())
+    target = out_dir / f"{interface.model_name}.fmu"
+    digest = build_hash(interface)
+    if not force and target.is_file():
+        info = read_build_info(target)
+        if info and info.get("hash") == digest:
+            return target, False
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="ckc_fmu_build_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        stage.mkdir()
+        script, pkg_dir, package = _stage(interface, digest, stage)
+        raw = _run_pythonfmu(script, pkg_dir, tmp / f"{interface.model_name}.fmu", interface)
+        import pythonfmu
+
+        info = {"model": interface.model_name, "hash": digest, "core_package": package,
+                "script_module": script.stem, "pythonfmu": pythonfmu.__version__, "ckc_fmu": __version__}
+        partial = out_dir / f".{interface.model_name}.fmu.partial"
+        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = complete_model_description(data, interface)
+                zout.writestr(item.filename, data)
+            zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
+        problems = validate_fmu(partial, interface)
+        if problems:
+            partial.unlink()
+            raise RunError(f"{interface.model_name}: the built FMU is not valid:\n  " + "\n  ".join(problems))
+        os.replace(partial, target)
+    return target, True
+
+
+def build_all(out_dir: Optional[Path] = None, force: bool = False,
+              names: Optional[Iterable[str]] = None) -> dict[str, Path]:
+    """Build the FMUs (all of :data:`REGISTRY`, or ``names``) into out_dir (default
+    :func:`default_build_dir`); up-to-date FMUs are kept. Returns model name -> .fmu path."""
+    selected = list(REGISTRY) if names is None else list(names)
+    unknown = [n for n in selected if n not in REGISTRY]
+    if unknown:
+        raise InputError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(REGISTRY)}")
+    return {n: build_one(REGISTRY[n], out_dir, force)[0] for n in selected}
+
+
+# ------------------------------------------------------------------------------------------
+# validation
+
+def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]:
+    """fmpy's validation of one FMU plus the house checks: a unit on every Real (defined in
+    UnitDefinitions), a description and an explicit variability on every variable, a model
+    version, a DefaultExperiment, and (with its interface table) the ports and the output
+    dependencies of the table."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu as fmpy_validate
+
+    path = Path(path)
+    problems = list(fmpy_validate(str(path)))
+    if problems:
+        return problems
+    md = read_model_description(str(path))
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if not v.description:
+            problems.append(f'variable "{v.name}" has no description')
+        if v.type == "Real" and not v.unit:
+            problems.append(f'Real variable "{v.name}" has no unit')
+        elif v.unit and v.unit not in units:
+            problems.append(f'unit "{v.unit}" of "{v.name}" is not in UnitDefinitions')
+    try:
+        with zipfile.ZipFile(path) as zf:
+            raw = zf.read("modelDescription.xml").decode()
+    except (OSError, KeyError, zipfile.BadZipFile) as exc:
+        return problems + [f"cannot read modelDescription.xml: {exc}"]
+    from lxml import etree
+
+    root = etree.fromstring(raw.encode())
+    for sv in root.iter("ScalarVariable"):
+        if sv.get("variability") is None and sv[0].tag != "Real":
+            problems.append(f'non-Real variable "{sv.get("name")}" has no explicit variability')
+    if not md.version:
+        problems.append("modelDescription has no model version")
+    if md.defaultExperiment is None:
+        problems.append("modelDescription has no DefaultExperiment")
+    if not md.initialUnknowns and any(v.causality == "output" for v in md.modelVariables):
+        problems.append("ModelStructure has no InitialUnknowns")
+    if interface is None:
+        interface = REGISTRY.get(md.modelName)
+    if interface is not None:
+        got = [(v.name, v.causality, v.type) for v in md.modelVariables]
+        want = [(v.name, v.causality, v.type) for v in interface.variables]
+        if got != want:
+            problems.append(f"variables differ from the {interface.model_name} interface table")
+        else:
+            deps = {u.variable.name: sorted(d.name for d in (u.dependencies or [])) for u in md.outputs}
+            for v in interface.of("output"):
+                if deps.get(v.name) != sorted(v.depends):
+                    problems.append(f'output "{v.name}" dependencies {deps.get(v.name)} != table {sorted(v.depends)}')
+    return problems
+
+
+def validate_dir(directory: Optional[Path] = None) -> dict[str, list[str]]:
+    """Problems per FMU (file name -> list, empty when valid) for every ``*.fmu`` in directory."""
+    directory = Path(directory or default_build_dir())
+    if not directory.is_dir():
+        raise InputError(f"FMU folder {directory} does not exist (build it with 'ckc-fmu build')")
+    fmus = sorted(directory.glob("*.fmu"))
+    if not fmus:
+        raise InputError(f"no *.fmu files in {directory} (build them with 'ckc-fmu build --out {directory}')")
+    return {p.name: validate_fmu(p) for p in fmus}
