@@ -7,5 +7,8 @@ the verb function, so that ``ckc-fmu --help`` stays fast.
 
 #: Verb modules, in the order ``ckc-fmu --help`` lists them.
 VERB_MODULES: tuple[str, ...] = (
+    "build",
+    "validate",
     "linearize",
+    "design",
 )
