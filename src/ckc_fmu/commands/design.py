@@ -1,0 +1,184 @@
+"""``ckc-fmu design``: PD gains by pole placement, closed-loop eigenvalues, sampled-loop stability.
+
+Modes (combinable with ``--rates``):
+
+* ``--poles P1,P2,P3,P4`` or ``--wn W1,W2 --zeta Z1,Z2``: design diagonal P and D gains at
+  ``--at`` (default home) and print the poles achieved;
+* ``--gains KP1,KP2,KD1,KD2`` (default the report's 2400,2600,20,20): analyse given gains.
+
+Either way the closed-loop eigenvalues, natural frequencies and damping ratios are printed
+at the configuration and as min/max over the three paths; ``--rates`` adds the sampled
+loop's spectral radius against sample rate, the slowest stable rate and a PNG plot.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from ..errors import CkcError, InputError
+from .common import parse_floats
+
+#: rates [Hz] tabulated by ``--rates`` without a list
+DEFAULT_RATES = (3.0, 10.0, 30.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser(
+        "design", help="gain design by pole placement, closed-loop eigenvalues, sampled-loop stability",
+        description="Design the diagonal PD gains of eq. (18) by pole placement (exact solution of the "
+                    "characteristic-polynomial equations, least squares when no exact non-negative gains "
+                    "exist), or analyse given gains: closed-loop eigenvalues, natural frequencies and "
+                    "damping at a configuration and over the three paths, and the sampled loop's "
+                    "spectral radius against sample rate (zero-order hold, backward-difference velocity).")
+    ap.add_argument("--poles", metavar="P1,P2,P3,P4",
+                    help="four closed-loop poles [1/s], complex as a+bj, conjugate pairs, e.g. "
+                         "-16.95+61.83j,-16.95-61.83j,-16.95+64.58j,-16.95-64.58j (first pair -> axis 1)")
+    ap.add_argument("--wn", metavar="W1,W2", help="per-axis natural frequencies [rad/s] (with --zeta)")
+    ap.add_argument("--zeta", metavar="Z1,Z2", help="per-axis damping ratios [1] (with --wn)")
+    ap.add_argument("--gains", metavar="KP1,KP2,KD1,KD2",
+                    help="analyse these gains [N/m, N/m, N s/m, N s/m] (default the report's 2400,2600,20,20)")
+    ap.add_argument("--at", metavar="L1,L2", help="configuration, link lengths in metres (default home, 0.838,0.859)")
+    ap.add_argument("--rates", nargs="?", const="", default=None, metavar="F1,F2,...",
+                    help="sampled-loop spectral radius at these rates [Hz] (default 3,10,30,50,100,200,500,1000,2000), "
+                         "the slowest stable rate and a plot")
+    ap.add_argument("--plot", metavar="FILE.png", default="spectral_radius.png",
+                    help="where --rates writes its plot (default ./spectral_radius.png)")
+    ap.add_argument("--path-points", type=int, default=60, metavar="N",
+                    help="configurations sampled along each path for the workspace min/max (default 60)")
+    ap.add_argument("--json", action="store_true", help="print everything as one JSON object")
+    ap.set_defaults(func=run)
+
+
+def parse_poles(text: str) -> list[complex]:
+    """'a+bj,c-dj,...' -> complex poles; InputError naming --poles otherwise."""
+    out = []
+    for part in text.split(","):
+        s = part.strip().replace(" ", "").replace("i", "j")
+        try:
+            v = complex(s)
+        except ValueError:
+            raise InputError(f"--poles {text!r}: {part.strip()!r} is not a number (expected comma-separated "
+                             f"poles like -16.95+61.83j)") from None
+        if not (math.isfinite(v.real) and math.isfinite(v.imag)):
+            raise InputError(f"--poles {text!r}: pole {part.strip()!r} is not finite")
+        out.append(v)
+    return out
+
+
+def _c(v: complex) -> list[float]:
+    return [float(v.real), float(v.imag)]
+
+
+def _fmt(v: complex) -> str:
+    return f"{v.real:9.3f} {'+' if v.imag >= 0 else '-'} {abs(v.imag):8.3f}j"
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import design as D
+    from ..kinematics import check_lengths, forward
+    from ..params import REPORT
+
+    p = REPORT
+    l1, l2 = parse_floats(args.at, 2, "--at", "L1,L2 in metres") if args.at else p.home
+    try:
+        check_lengths(l1, l2, p)
+        x, y = forward(l1, l2, p)
+    except ValueError as exc:
+        raise InputError(f"--at {l1:g},{l2:g}: {exc}") from None
+    if args.path_points < 2:
+        raise InputError(f"--path-points {args.path_points}: expected an integer >= 2")
+
+    design = None
+    if args.poles is not None or args.wn is not None or args.zeta is not None:
+        if args.gains is not None:
+            raise InputError("--gains analyses given gains; it cannot be combined with --poles/--wn/--zeta")
+        if args.poles is not None:
+            if args.wn is not None or args.zeta is not None:
+                raise InputError("give either --poles or --wn/--zeta, not both")
+            poles = parse_poles(args.poles)
+            what = "--poles"
+        else:
+            if args.wn is None or args.zeta is None:
+                raise InputError("--wn and --zeta go together (per-axis natural frequency and damping ratio)")
+            wn = parse_floats(args.wn, 2, "--wn", "W1,W2 in rad/s")
+            ze = parse_floats(args.zeta, 2, "--zeta", "Z1,Z2")
+            try:
+                poles = D.axis_poles(wn, ze)
+            except CkcError as exc:
+                raise InputError(f"--wn {args.wn} --zeta {args.zeta}: {exc}") from None
+            what = "--wn/--zeta"
+        try:
+            design = D.place(poles, l1, l2, p)
+        except CkcError as exc:
+            raise InputError(f"{what}: {exc}") from None
+        gains = design.gains
+    elif args.gains is not None:
+        gains = tuple(parse_floats(args.gains, 4, "--gains", "KP1,KP2,KD1,KD2 in N/m and N s/m"))
+        if min(gains) < 0.0:
+            raise InputError(f"--gains {args.gains!r}: gains must be non-negative")
+    else:
+        gains = D.REPORT_GAINS
+
+    ev = D.eigenvalues(gains, l1, l2, p)
+    md = D.modes(ev)
+    ws = D.workspace_modes(gains, p, args.path_points)
+    out: dict = {"at": [l1, l2], "gripper": [x, y],
+                 "gains": dict(zip(("kp1", "kp2", "kd1", "kd2"), map(float, gains))),
+                 "eigenvalues": [_c(v) for v in ev],
+                 "modes": [{"wn": m["wn"], "zeta": m["zeta"]} for m in md],
+                 "stable": bool(max(v.real for v in ev) < 0.0),
+                 "workspace": ws}
+    if design is not None:
+        out["design"] = {"method": design.method, "exact": design.exact,
+                         "requested": [_c(v) for v in design.requested],
+                         "achieved": [_c(v) for v in design.achieved],
+                         "max_relative_pole_error": design.max_pole_error}
+    if args.rates is not None:
+        rates = list(DEFAULT_RATES) if args.rates == "" else parse_floats(args.rates, None, "--rates", "rates in Hz")
+        if any(f <= 0.0 for f in rates):
+            raise InputError(f"--rates {args.rates!r}: sample rates must be positive (Hz)")
+        import numpy as np
+
+        rho = [D.spectral_radius(gains, f, l1, l2, p) for f in rates]
+        f_star = D.slowest_stable_rate(gains, l1, l2, p)
+        curve_f = np.geomspace(1.0, 5000.0, 300)
+        curve_rho = [D.spectral_radius(gains, f, l1, l2, p) for f in curve_f]
+        try:
+            D.plot_spectral_radius(curve_f, curve_rho, args.plot, f_star,
+                                   f"sampled PD loop at l = ({l1:.4f}, {l2:.4f}) m, gains "
+                                   f"{', '.join(f'{g:.4g}' for g in gains)}")
+        except OSError as exc:
+            raise InputError(f"--plot {args.plot!r}: cannot write the plot: {exc}") from None
+        out["sampled"] = {"rates": rates, "spectral_radius": rho, "slowest_stable_rate": f_star,
+                          "plot": args.plot}
+
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"Configuration l1 = {l1:.4f} m, l2 = {l2:.4f} m (gripper x = {x:.5f} m, y = {y:.5f} m)")
+    if design is not None:
+        print(f"Pole placement ({design.method}):")
+        print("  requested poles [1/s]: " + ", ".join(_fmt(v) for v in design.requested))
+        print("  achieved  poles [1/s]: " + ", ".join(_fmt(v) for v in design.achieved))
+        print(f"  {'exact' if design.exact else 'NOT exact (best non-negative fit)'}: "
+              f"largest relative pole error {design.max_pole_error:.3g}")
+    print("Gains: kp1 = {:.6g} N/m, kp2 = {:.6g} N/m, kd1 = {:.6g} N s/m, kd2 = {:.6g} N s/m".format(*gains))
+    print("Closed-loop eigenvalues [1/s]: " + ", ".join(_fmt(v) for v in ev) + ("" if out["stable"] else "  (UNSTABLE)"))
+    for i, m in enumerate(md, 1):
+        print(f"  mode {i}: wn = {m['wn']:.4f} rad/s, zeta = {m['zeta']:.4f}")
+    print(f"Over the three paths ({ws['configurations']} configurations, l1 {ws['l1_range'][0]:.3f}-"
+          f"{ws['l1_range'][1]:.3f} m, l2 {ws['l2_range'][0]:.3f}-{ws['l2_range'][1]:.3f} m):")
+    for i, m in enumerate(ws["modes"], 1):
+        print(f"  mode {i}: wn {m['wn_min']:.4f} .. {m['wn_max']:.4f} rad/s, zeta {m['zeta_min']:.4f} .. "
+              f"{m['zeta_max']:.4f}")
+    print(f"  largest real part {ws['max_real_part']:.4f} 1/s")
+    if "sampled" in out:
+        s = out["sampled"]
+        print("Sampled loop (zero-order-hold force, backward-difference velocity over one sample):")
+        for f, r in zip(s["rates"], s["spectral_radius"]):
+            print(f"  {f:9.4g} Hz: spectral radius {r:.6g}{'' if r < 1.0 else '  UNSTABLE'}")
+        fs = s["slowest_stable_rate"]
+        print(f"  slowest stable rate: {fs:.4f} Hz" if fs is not None else "  unstable at every rate scanned")
+        print(f"  plot: {s['plot']}")
+    return 0
