@@ -434,3 +434,27 @@ def test_paths_and_units_import_only_stdlib_numpy_and_relative():
                 assert all(a.name.split(".")[0] in allowed for a in node.names), (name, ast.dump(node))
             elif isinstance(node, ast.ImportFrom):
                 assert node.level >= 1 or node.module.split(".")[0] in allowed, (name, ast.dump(node))
+
+
+def test_vendored_copy_runs_without_scipy_or_the_installed_package(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+    src = Path(__file__).resolve().parents[1] / "src" / "ckc_fmu"
+    pkg = tmp_path / "vendored_paths_pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    for name in ("paths.py", "units.py", "errors.py", "kinematics.py", "params.py"):
+        (pkg / name).write_text((src / name).read_text())
+    script = textwrap.dedent("""
+        import sys
+        sys.modules["scipy"] = None          # importing scipy now fails
+        sys.modules["ckc_fmu"] = None        # and so does the installed package
+        from vendored_paths_pkg.paths import PathSpec, Trajectory
+        from vendored_paths_pkg.params import REPORT
+        tr = Trajectory(PathSpec(kind="sinusoid"), REPORT)
+        print(repr(tr.evaluate(3.21)))
+    """)
+    out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
+                         check=True).stdout
+    assert eval(out) == Trajectory(PathSpec(kind="sinusoid"), P).evaluate(3.21)

@@ -381,43 +381,79 @@ class _Sinusoid:
         return ((th + self.PHI) / self.K, self.Y0 + self.A * sn, ig, slope * ig, -slope * curv, curv)
 
     def distance(self, px, py, np):
+        """Distance to the traversed arc of the graph, exact to ~1e-15 m.
+
+        The nearest vertex of a dense polyline (vertices 0.2 mm of arc apart) brackets the
+        nearest curve point; golden-section search on the squared distance refines it. The
+        nearest vertex is found coarse-to-fine: the distance to a vertex is 1-Lipschitz in
+        arc length, so only the blocks of vertices around the few coarse vertices (every
+        10th) within half a coarse spacing of the best coarse distance can hold it (points
+        with more such blocks than searched fall back to searching every vertex).
+        """
+        M, KB = 10, 3
         if self._poly is None:
-            n = max(200, int(math.ceil(self.length / 2e-4)))
+            n = M * max(20, int(math.ceil(self.length / (M * 2e-4))))
             xs = np.array([self.x_at(self.length * i / n) for i in range(n + 1)])
-            self._poly = (xs, self.Y0 + self.A * np.sin(self.K * xs - self.PHI),
-                          min(xs[0], xs[-1]), max(xs[0], xs[-1]))
-        xs, ys, xlo, xhi = self._poly
-        out = np.empty(px.shape)
+            ys = self.Y0 + self.A * np.sin(self.K * xs - self.PHI)
+            self._poly = (xs, ys, self.length / n)
+        xs, ys, ds = self._poly
+        nv = len(xs)
+        xlo, xhi = min(xs[0], xs[-1]), max(xs[0], xs[-1])
         A, K, PHI, Y0 = self.A, self.K, self.PHI, self.Y0
-        g = 0.5 * (math.sqrt(5.0) - 1.0)
-        chunk = max(1, 2000000 // len(xs))
-        for j in range(0, px.size, chunk):
-            qx, qy = px[j:j + chunk], py[j:j + chunk]
-            d2 = (qx[:, None] - xs[None, :]) ** 2 + (qy[:, None] - ys[None, :]) ** 2
+        sx, sy = px, py
+        cx, cy = xs[::M], ys[::M]
+        nc = len(cx)
+        near = np.empty(px.shape, dtype=np.intp)
+        best = np.empty(px.shape)
+        offs = np.arange(-(M // 2), M // 2 + 1)
+        start, chunk = 0, max(1, 400000 // nc)
+        while start < sx.size:
+            stop = min(start + chunk, sx.size)
+            qx, qy = sx[start:stop], sy[start:stop]
+            dc = (qx[:, None] - cx[None, :]) ** 2 + (qy[:, None] - cy[None, :]) ** 2
+            rows = np.arange(len(qx))
+            kb = min(KB, nc)
+            cand = np.empty((len(qx), kb), dtype=np.intp)
+            for r in range(kb):                      # the kb nearest coarse vertices
+                cand[:, r] = np.argmin(dc, axis=1)
+                if r == 0:
+                    upper = (np.sqrt(dc[rows, cand[:, 0]]) + 0.5 * M * ds) ** 2
+                dc[rows, cand[:, r]] = np.inf
+            ok = dc.min(axis=1) > upper if kb < nc else np.ones(len(qx), dtype=bool)
+            fi = np.clip(cand[:, :, None] * M + offs[None, None, :], 0, nv - 1).reshape(len(qx), -1)
+            d2 = (qx[:, None] - xs[fi]) ** 2 + (qy[:, None] - ys[fi]) ** 2
             i = np.argmin(d2, axis=1)
-            best = np.sqrt(d2[np.arange(len(i)), i])
-            # golden-section refinement of the squared distance over the bracket x_{i-1}..x_{i+1}
-            lo = np.clip(np.minimum(xs[np.maximum(i - 1, 0)], xs[np.minimum(i + 1, len(xs) - 1)]), xlo, xhi)
-            hi = np.clip(np.maximum(xs[np.maximum(i - 1, 0)], xs[np.minimum(i + 1, len(xs) - 1)]), xlo, xhi)
+            best[start:stop] = d2[rows, i]
+            near[start:stop] = fi[rows, i]
+            amb = np.nonzero(~ok)[0]
+            if amb.size:                             # ambiguous: search every vertex
+                full = (qx[amb, None] - xs[None, :]) ** 2 + (qy[amb, None] - ys[None, :]) ** 2
+                k = np.argmin(full, axis=1)
+                best[start + amb] = full[np.arange(amb.size), k]
+                near[start + amb] = k
+            start = stop
 
-            def dist2(x):
-                return (x - qx) ** 2 + (Y0 + A * np.sin(K * x - PHI) - qy) ** 2
+        def dist2(x):
+            return (x - sx) ** 2 + (Y0 + A * np.sin(K * x - PHI) - sy) ** 2
 
-            a, b = lo, hi
-            c1 = b - g * (b - a)
-            c2 = a + g * (b - a)
-            f1, f2 = dist2(c1), dist2(c2)
-            for _ in range(60):
-                left = f1 < f2
-                b = np.where(left, c2, b)
-                a = np.where(left, a, c1)
-                c = np.where(left, b - g * (b - a), a + g * (b - a))
-                fc = dist2(c)
-                c1, c2 = np.where(left, c, c2), np.where(left, c1, c)
-                f1, f2 = np.where(left, fc, f2), np.where(left, f1, fc)
-            xm = 0.5 * (a + b)
-            out[j:j + chunk] = np.minimum(best, np.sqrt(dist2(xm)))
-        return out
+        # golden-section refinement of the squared distance over the bracket x_{i-1}..x_{i+1}
+        g = 0.5 * (math.sqrt(5.0) - 1.0)
+        a = xs[np.maximum(near - 1, 0)]
+        b = xs[np.minimum(near + 1, nv - 1)]
+        c1 = b - g * (b - a)
+        c2 = a + g * (b - a)
+        f1, f2 = dist2(c1), dist2(c2)
+        for _ in range(45):                          # bracket * 0.618^45 < 1e-13 m
+            left = f1 < f2
+            b = np.where(left, c2, b)
+            a = np.where(left, a, c1)
+            c = np.where(left, b - g * (b - a), a + g * (b - a))
+            fc = dist2(c)
+            c1, c2 = np.where(left, c, c2), np.where(left, c1, c)
+            f1, f2 = np.where(left, fc, f2), np.where(left, f1, fc)
+        xm = np.clip(0.5 * (a + b), xlo, xhi)
+        res = np.sqrt(np.minimum(best, dist2(xm)))
+        return res
 
 
 _CURVES = {"line": _Line, "sinusoid": _Sinusoid, "circle": _Circle}
