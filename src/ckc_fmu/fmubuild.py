@@ -130,6 +130,9 @@ def build_hash(interface: Interface) -> str:
     parts["table"] = repr(interface)
     parts["builder"] = Path(__file__).read_text()
     parts["pythonfmu"] = pythonfmu.__version__
+    from .nativehost import fingerprint  # the native-host shim step (ckc_fmu.nativehost)
+
+    parts["nativehost"] = fingerprint()
     for key in sorted(parts):
         h.update(key.encode() + b"\0" + parts[key].encode() + b"\0")
     return h.hexdigest()
@@ -325,6 +328,9 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
                     data = complete_model_description(data, interface)
                 zout.writestr(item.filename, data)
             zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
+        from .nativehost import make_native_loadable
+
+        make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
         problems = validate_fmu(partial, interface)
         if problems:
             partial.unlink()
