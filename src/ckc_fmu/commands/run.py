@@ -1,0 +1,160 @@
+"""``ckc-fmu run SCENARIO``: run a co-simulation; write results.csv, metrics.json and plots.
+
+Exit status 0 on success, 2 for a bad scenario or argument (before any FMU loads), 1 when
+the run fails (an FMU error, a divergence) after writing what was recorded.
+
+Extending (e.g. an option that starts a server around the run): add arguments in
+:func:`add_arguments` and wrap :func:`execute` in :func:`run`; both are small on purpose.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser("run", help="run a co-simulation scenario (results.csv, metrics.json, plots)",
+                        description="Run the co-simulation described by a scenario file (TOML, see "
+                                    "scenarios/README.md): builds missing FMUs, validates the scenario, "
+                                    "steps the FMUs, writes results.csv, metrics.json and PNG plots into "
+                                    "--out and prints the metrics.")
+    add_arguments(ap)
+    ap.set_defaults(func=run)
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file, e.g. scenarios/line.toml")
+    ap.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>/)")
+    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the file)")
+    ap.add_argument("--step", type=float, metavar="H", help="communication step [s] (overrides the file)")
+    ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] (overrides the file)")
+    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
+                    help="set a parameter, e.g. --set controller.kp1=2000 (repeatable)")
+    ap.add_argument("--realtime", action="store_true", default=None,
+                    help="pace the steps to the wall clock (records deadline misses and step latency)")
+    ap.add_argument("--log-level", choices=("ok", "warning", "discard", "error", "fatal"),
+                    help="lowest FMU log status printed (default: the file's, else warning)")
+    ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
+
+
+def load_scenario(args: argparse.Namespace):
+    """The validated scenario with the command line's overrides (InputError on bad input)."""
+    from ..scenario import Overrides, load
+
+    ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, realtime=args.realtime,
+                   sets=Overrides.parse_sets(args.set))
+    return load(args.scenario, ov)
+
+
+def run(args: argparse.Namespace) -> int:
+    return execute(load_scenario(args), args)
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown only once a run has taken more than 2 s."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and True
+        self.w0 = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, t: float, stop: float) -> None:
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.w0
+        if elapsed < 2.0 and not self.shown:
+            return
+        self.shown = True
+        frac = min(1.0, max(0.0, t / stop if stop else 1.0))
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r  [{bar:<30}] t = {t:7.3f} / {stop:g} s  ({elapsed:5.1f} s wall)")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def execute(scenario, args: argparse.Namespace) -> int:
+    """Run a validated scenario and write its outputs; RunError (exit 1) if the run fails."""
+    from ..errors import RunError
+    from ..master import simulate
+    from ..slave import LEVELS, LogSink
+
+    ex = scenario.experiment
+    out = Path(args.out) if getattr(args, "out", None) else Path("results") / scenario.name
+    out.mkdir(parents=True, exist_ok=True)
+    level = getattr(args, "log_level", None) or ex.log_level
+    quiet = bool(getattr(args, "quiet", False))
+    log = LogSink(level=max(LEVELS[level], LEVELS["error"]) if quiet else LEVELS[level])
+    progress = _Progress(not quiet)
+    print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. {ex.stop:g} s, "
+          f"{ex.steps} steps) -> {out}", file=sys.stderr if quiet else sys.stdout)
+    failure = None
+    try:
+        result = simulate(scenario, log=log, progress=progress)
+    except (RunError, KeyboardInterrupt) as exc:
+        result = getattr(exc, "result", None)
+        failure = exc
+    finally:
+        progress.done()
+    info = {"scenario": scenario.name, "file": str(scenario.file) if scenario.file else None,
+            "algorithm": ex.algorithm, "start_s": ex.start, "stop_s": ex.stop, "step_s": ex.step,
+            "completed": failure is None}
+    if result is not None:
+        write_csv(out / "results.csv", result.columns, result.data)
+        info.update(steps=result.steps, recorded_rows=int(result.data.shape[0]))
+        if result.timing:
+            info["timing"] = result.timing
+    if failure is not None:
+        info["error"] = str(failure) if not isinstance(failure, KeyboardInterrupt) else "interrupted (Ctrl-C)"
+        (out / "metrics.json").write_text(json.dumps(info, indent=2) + "\n")
+        if isinstance(failure, KeyboardInterrupt):
+            raise failure
+        rows = 0 if result is None else result.data.shape[0]
+        raise RunError(f"{failure} (wrote {rows} recorded rows to {out / 'results.csv'})") from None
+    info["wall_time_s"] = result.wall_time
+    info["real_time_factor"] = (ex.stop - ex.start) / result.wall_time if result.wall_time > 0 else None
+    m = None
+    r = scenario.metrics
+    if None not in (r.path, r.plant, r.controller):
+        from ..metrics import from_result
+
+        m = from_result(result, scenario)
+        info["metrics"] = m.as_dict()
+    (out / "metrics.json").write_text(json.dumps(info, indent=2) + "\n")
+    written = []
+    if not getattr(args, "no_plots", False):
+        from ..plots import plot_all
+
+        written = plot_all(result, scenario, out, m)
+    print(f"  {ex.stop - ex.start:g} s simulated in {result.wall_time:.2f} s wall "
+          f"({info['real_time_factor']:.1f}x real time)")
+    if result.timing:
+        tm = result.timing
+        print(f"  real time: {tm['deadline_misses']} deadline misses; step latency p50 "
+              f"{tm['step_latency_p50_s'] * 1e6:.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:.0f} us, "
+              f"max {tm['step_latency_max_s'] * 1e6:.0f} us")
+    if m is not None:
+        from ..metrics import table
+
+        print(table(m))
+    print(f"  wrote {out / 'results.csv'}, {out / 'metrics.json'}"
+          + (", " + ", ".join(p.name for p in written) if written else ""))
+    return 0
+
+
+def write_csv(path: Path, columns, data) -> None:
+    """results.csv: header 'time,<instance>.<variable>,...', one row per recorded point
+    (readable by fmpy.util.read_csv)."""
+    import numpy as np
+
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(",".join(columns) + "\n")
+        if len(data):
+            np.savetxt(f, data, delimiter=",", fmt="%.12g")

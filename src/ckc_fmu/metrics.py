@@ -1,0 +1,170 @@
+"""The report's tracking metrics, from recorded trajectories (SI in, millimetres out).
+
+Everything is computed over the **tracking window** [t_approach + settling_time, t_end]:
+after the desired point has joined the path (end of the approach blend) and the loop has
+settled, until the desired point reaches the path end (after which it stops).
+
+============================  ==============================================================
+metric                        definition
+============================  ==============================================================
+max_path_deviation_mm         max over the window of the geometric distance from the gripper
+                              to the desired curve (the report's "deviation")
+rms_path_deviation_mm         root mean square of the same distance
+max_tracking_error_mm         max distance from the gripper to the moving set-point (x_d, y_d)
+velocity_ratio                mean actual speed / mean desired speed |(vx_d, vy_d)|; the
+                              actual velocity is J(l) (l1_dot, l2_dot), exact, not differenced
+peak_F1_N, peak_F2_N          max |F1|, |F2| over the whole run (approach included)
+circle_fit (circle only)      least-squares axis-aligned ellipse through the gripper positions
+                              and through the desired curve: centre shift (x, y) [mm] and size
+                              errors (width, height) [mm] = fitted minus desired diameters
+============================  ==============================================================
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .units import MM
+
+
+@dataclass
+class Metrics:
+    """The metrics of one run (see the module table); times in s, lengths in mm, forces in N."""
+
+    t_approach: float
+    settling_time: float
+    window: tuple[float, float]
+    samples: int
+    max_path_deviation_mm: float
+    rms_path_deviation_mm: float
+    max_tracking_error_mm: float
+    velocity_ratio: float
+    peak_F1_N: float
+    peak_F2_N: float
+    circle_fit: Optional[dict] = None
+    notes: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def fit_ellipse(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float]:
+    """Least-squares axis-aligned ellipse ((x-cx)/a)^2 + ((y-cy)/b)^2 = 1 through points [m].
+
+    Solves the linear algebraic form A x^2 + C y^2 + D x + E y = 1 (after centring the data
+    for conditioning). Returns (cx, cy, a, b) [m]: centre and semi-axes along x and y.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.size < 5:
+        raise ValueError(f"an ellipse fit needs at least 5 points, got {x.size}")
+    mx, my = x.mean(), y.mean()
+    u, v = x - mx, y - my
+    s = max(np.abs(u).max(), np.abs(v).max(), 1e-12)
+    u, v = u / s, v / s
+    M = np.column_stack([u * u, v * v, u, v])
+    (A, C, D, E), *_ = np.linalg.lstsq(M, np.ones_like(u), rcond=None)
+    if A <= 0 or C <= 0:
+        raise ValueError("the points do not lie on an ellipse (fit is not elliptic)")
+    cu, cv = -D / (2 * A), -E / (2 * C)
+    rhs = 1.0 + A * cu * cu + C * cv * cv
+    a, b = math.sqrt(rhs / A), math.sqrt(rhs / C)
+    return (mx + s * cu, my + s * cv, s * a, s * b)
+
+
+def compute(t: np.ndarray, x: np.ndarray, y: np.ndarray, x_d: np.ndarray, y_d: np.ndarray,
+            vx: np.ndarray, vy: np.ndarray, vx_d: np.ndarray, vy_d: np.ndarray,
+            f1: np.ndarray, f2: np.ndarray, trajectory, settling_time: float) -> Metrics:
+    """Metrics from arrays over time [SI] and the desired :class:`~ckc_fmu.paths.Trajectory`.
+
+    t [s]; x, y, x_d, y_d [m]; vx, vy, vx_d, vy_d [m/s]; f1, f2 [N]; settling_time [s] after
+    the approach. The window is clipped to the recorded time span.
+    """
+    t = np.asarray(t, dtype=float)
+    notes = []
+    t_a = float(trajectory.t_approach)
+    w0 = t_a + settling_time
+    w1 = min(float(trajectory.t_end), float(t[-1]))
+    sel = (t >= w0 - 1e-12) & (t <= w1 + 1e-12)
+    if sel.sum() < 2:
+        notes.append(f"the run ends at t = {t[-1]:g} s, before the tracking window "
+                     f"[{w0:g}, {trajectory.t_end:g}] s opens: metrics over the whole run")
+        sel = np.ones_like(t, dtype=bool)
+        w0, w1 = float(t[0]), float(t[-1])
+    xs, ys = np.asarray(x)[sel], np.asarray(y)[sel]
+    dev = np.asarray(trajectory.distance_to_curve(xs, ys))
+    err = np.hypot(xs - np.asarray(x_d)[sel], ys - np.asarray(y_d)[sel])
+    speed = np.hypot(np.asarray(vx)[sel], np.asarray(vy)[sel])
+    speed_d = np.hypot(np.asarray(vx_d)[sel], np.asarray(vy_d)[sel])
+    ratio = float(speed.mean() / speed_d.mean()) if speed_d.mean() > 0 else math.nan
+    fit = None
+    if trajectory.kind == "circle":
+        fit = circle_fit(xs, ys, trajectory)
+        if fit.get("coverage_turns", 1.0) < 0.9:
+            notes.append(f"the tracking window covers {fit['coverage_turns']:.2f} turns of the circle: "
+                         "the fit is less certain than over a full lap")
+    return Metrics(t_approach=t_a, settling_time=float(settling_time), window=(float(w0), float(w1)),
+                   samples=int(sel.sum()),
+                   max_path_deviation_mm=float(dev.max() / MM), rms_path_deviation_mm=float(
+                       math.sqrt(np.mean(dev * dev)) / MM),
+                   max_tracking_error_mm=float(err.max() / MM), velocity_ratio=ratio,
+                   peak_F1_N=float(np.abs(f1).max()), peak_F2_N=float(np.abs(f2).max()),
+                   circle_fit=fit, notes=notes)
+
+
+def circle_fit(x: np.ndarray, y: np.ndarray, trajectory) -> dict:
+    """Ellipse fit of the actual points against the same fit of the desired circle [mm]."""
+    cxd, cyd, ad, bd = fit_ellipse(*map(np.asarray, trajectory.curve_points(2000)))
+    cx, cy, a, b = fit_ellipse(x, y)
+    ang = np.unwrap(np.arctan2(np.asarray(y) - cyd, np.asarray(x) - cxd))
+    return {"centre_shift_x_mm": (cx - cxd) / MM, "centre_shift_y_mm": (cy - cyd) / MM,
+            "size_error_x_mm": 2 * (a - ad) / MM, "size_error_y_mm": 2 * (b - bd) / MM,
+            "fitted_centre_m": [cx, cy], "fitted_semi_axes_m": [a, b],
+            "desired_centre_m": [cxd, cyd], "desired_radius_m": 0.5 * (ad + bd),
+            "coverage_turns": float(abs(ang[-1] - ang[0]) / (2 * math.pi)) if len(ang) else 0.0}
+
+
+def from_result(result, scenario) -> Metrics:
+    """Metrics of a recorded run (master or reference :class:`~ckc_fmu.master.Result`)."""
+    from .reference import trajectory_of
+
+    r = scenario.metrics
+    col = result.column
+    vx, vy = cartesian_velocity(result, scenario)
+    return compute(result.time, col(f"{r.plant}.x"), col(f"{r.plant}.y"), col(f"{r.path}.x_d"),
+                   col(f"{r.path}.y_d"), vx, vy, col(f"{r.path}.vx_d"), col(f"{r.path}.vy_d"),
+                   col(f"{r.controller}.F1"), col(f"{r.controller}.F2"), trajectory_of(scenario),
+                   r.settling_time)
+
+
+def cartesian_velocity(result, scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Actual gripper velocity (vx, vy) [m/s] = J(l) l_dot from the recorded plant outputs."""
+    from .kinematics import jacobian
+    from .reference import robot_of
+
+    r = scenario.metrics
+    robot = robot_of(scenario.component(r.plant))
+    l1, l2 = result.column(f"{r.plant}.l1"), result.column(f"{r.plant}.l2")
+    l1d, l2d = result.column(f"{r.plant}.l1_dot"), result.column(f"{r.plant}.l2_dot")
+    j = np.array([jacobian(a, b, robot, stroke=False) for a, b in zip(l1, l2)])
+    return j[:, 0] * l1d + j[:, 1] * l2d, j[:, 2] * l1d + j[:, 3] * l2d
+
+
+def table(m: Metrics) -> str:
+    """A short plain-text table of the metrics."""
+    rows = [("tracking window", f"{m.window[0]:.3f} .. {m.window[1]:.3f} s "
+                                f"(approach {m.t_approach:g} s + settling {m.settling_time:g} s)"),
+            ("max path deviation", f"{m.max_path_deviation_mm:.3f} mm"),
+            ("rms path deviation", f"{m.rms_path_deviation_mm:.3f} mm"),
+            ("max tracking error", f"{m.max_tracking_error_mm:.3f} mm (to the moving set-point)"),
+            ("velocity ratio", f"{m.velocity_ratio * 100:.1f} % of desired path speed"),
+            ("peak forces", f"F1 {m.peak_F1_N:.2f} N, F2 {m.peak_F2_N:.2f} N")]
+    if m.circle_fit:
+        c = m.circle_fit
+        rows.append(("circle centre shift", f"x {c['centre_shift_x_mm']:+.3f} mm, y {c['centre_shift_y_mm']:+.3f} mm"))
+        rows.append(("circle size error", f"width {c['size_error_x_mm']:+.3f} mm, height {c['size_error_y_mm']:+.3f} mm"))
+    w = max(len(a) for a, _ in rows)
+    return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows + [(f"note", n) for n in m.notes])

@@ -1,0 +1,181 @@
+"""FMU instances for the master: fmpy's low-level FMI 2.0 co-simulation API, pre-bound.
+
+A :class:`Slave` is what the master steps: the FMI life cycle calls (instantiate, setup
+experiment, start values, initialization mode, terminate, free) and three hot calls
+bound once to the raw C functions and the instance handle, so that the loop makes no
+attribute look-ups, builds no arrays and gets the fmi2Status back as an int:
+
+* ``get_real(vr_array, n, value_array) -> status``  (fmi2GetReal)
+* ``set_real(vr_array, n, value_array) -> status``  (fmi2SetReal)
+* ``do_step(t, h, no_set_prior) -> status``          (fmi2DoStep)
+
+:class:`FmuSlave` implements it on ``fmpy.fmi2.FMU2Slave``; tests implement it with plain
+Python stand-ins (no FMU). FMU log messages go to a :class:`LogSink` with the instance name.
+"""
+from __future__ import annotations
+
+import sys
+from ctypes import byref, c_double, c_int, c_uint, c_char_p
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+from .errors import RunError
+
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+LEVELS = {"ok": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}
+
+
+def status_name(status: int) -> str:
+    return STATUS[status] if 0 <= status < len(STATUS) else f"status {status}"
+
+
+@dataclass
+class LogSink:
+    """Collects FMU log messages; prints those at or above ``level`` (an fmi2Status) to ``stream``
+    as ``[instance] Status: message``. Keeps the latest messages per instance for error reports."""
+
+    level: int = 1
+    stream: object = None
+    keep: int = 20
+    messages: list = field(default_factory=list)
+
+    def __call__(self, instance: str, status: int, category: str, message: str) -> None:
+        self.messages.append((instance, status, category, message))
+        if len(self.messages) > 10 * self.keep:
+            del self.messages[: len(self.messages) - self.keep * 5]
+        if status >= self.level:
+            print(f"[{instance}] {status_name(status)}: {message}", file=self.stream or sys.stderr)
+
+    def last(self, instance: str, min_status: int = 2, n: int = 3) -> list[str]:
+        """The latest n messages of ``instance`` with status >= min_status (oldest first)."""
+        out = [m for (i, s, _c, m) in self.messages if i == instance and s >= min_status]
+        return out[-n:]
+
+
+class Slave:
+    """Interface of one component instance as the master drives it (see module docstring)."""
+
+    name: str
+    get_real: Callable[[object, int, object], int]
+    set_real: Callable[[object, int, object], int]
+    do_step: Callable[[float, float, int], int]
+
+    def instantiate(self, log: LogSink) -> None: ...
+    def setup_experiment(self, start: float, stop: float) -> None: ...
+    def set_start(self, vr: int, type_: str, value) -> None: ...
+    def enter_initialization_mode(self) -> None: ...
+    def exit_initialization_mode(self) -> None: ...
+    def terminate(self) -> None: ...
+    def free(self) -> None: ...
+
+
+class FmuSlave(Slave):
+    """An FMI 2.0 co-simulation FMU instance through fmpy (one unzip per instance)."""
+
+    def __init__(self, name: str, fmu: Path, guid: str, model_identifier: Optional[str] = None) -> None:
+        self.name = name
+        self.fmu = Path(fmu)
+        self.guid = guid
+        self.model_identifier = model_identifier
+        self._fmu = None
+        self._unzipped: Optional[str] = None
+        self._instantiated = False
+        self._callbacks = None
+
+    def _check(self, what: str, status: int, log: Optional[LogSink] = None) -> None:
+        if status > 1:
+            raise RunError(f"{self.name}: {what} returned {status_name(status)}")
+
+    def instantiate(self, log: LogSink) -> None:
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
+            fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+        from fmpy.fmi1 import calloc, free
+        from fmpy.logging import addLoggerProxy
+
+        md = read_model_description(str(self.fmu))
+        self._unzipped = extract(str(self.fmu))
+        name = self.name
+
+        def logger(env, instance_name, status, category, message):
+            try:
+                log(name, int(status), (category or b"").decode("utf-8", "replace"),
+                    (message or b"").decode("utf-8", "replace"))
+            except Exception:  # never let a Python error escape into C
+                pass
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        self._callbacks = (cb, logger)  # keep the C callbacks alive as long as the instance
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self._fmu.instantiate(callbacks=cb, loggingOn=True)
+        except Exception as exc:
+            msgs = log.last(name, 0)
+            raise RunError(f"{name}: fmi2Instantiate failed ({exc})" + (f": {' / '.join(msgs)}" if msgs else ""))
+        self._instantiated = True
+        f, c = self._fmu._functions, self._fmu.component
+        raw_get, raw_set, raw_step = f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"]
+        # bound once: the loop calls these with ctypes arrays and gets the fmi2Status as an int
+        self.get_real = lambda vr, n, out: raw_get(c, vr, n, out)
+        self.set_real = lambda vr, n, val: raw_set(c, vr, n, val)
+        self.do_step = lambda t, h, flag: raw_step(c, t, h, flag)
+        self._raw = f
+
+    def _call(self, fname: str, *args) -> None:
+        status = self._raw[fname](self._fmu.component, *args)
+        self._check(fname, status)
+
+    def setup_experiment(self, start: float, stop: float) -> None:
+        self._call("fmi2SetupExperiment", 0, 0.0, start, 1, stop)
+
+    def set_start(self, vr: int, type_: str, value) -> None:
+        vra = (c_uint * 1)(vr)
+        if type_ == "Real":
+            self._call("fmi2SetReal", vra, 1, (c_double * 1)(value))
+        elif type_ in ("Integer", "Enumeration"):
+            self._call("fmi2SetInteger", vra, 1, (c_int * 1)(value))
+        elif type_ == "Boolean":
+            self._call("fmi2SetBoolean", vra, 1, (c_int * 1)(1 if value else 0))
+        elif type_ == "String":
+            self._call("fmi2SetString", vra, 1, (c_char_p * 1)(str(value).encode("utf-8")))
+        else:
+            raise RunError(f"{self.name}: cannot set a {type_} variable")
+
+    def enter_initialization_mode(self) -> None:
+        self._call("fmi2EnterInitializationMode")
+
+    def exit_initialization_mode(self) -> None:
+        self._call("fmi2ExitInitializationMode")
+
+    def terminate(self) -> None:
+        self._call("fmi2Terminate")
+
+    def free(self) -> None:
+        """fmi2FreeInstance, unload the library and remove the unzipped copy (idempotent)."""
+        import shutil
+
+        try:
+            if self._fmu is not None:
+                if self._instantiated:
+                    self._raw["fmi2FreeInstance"](self._fmu.component)
+                    self._instantiated = False
+                try:
+                    self._fmu.freeLibrary()
+                except Exception:
+                    pass
+                self._fmu = None
+        finally:
+            if self._unzipped:
+                shutil.rmtree(self._unzipped, ignore_errors=True)
+                self._unzipped = None
+
+
+def make_fmu_slaves(components: Sequence) -> list[FmuSlave]:
+    """One :class:`FmuSlave` per scenario component (not yet instantiated)."""
+    return [FmuSlave(c.name, c.fmu, c.guid) for c in components]
