@@ -9,6 +9,8 @@ the verb function, so that ``ckc-fmu --help`` stays fast.
 VERB_MODULES: tuple[str, ...] = (
     "build",
     "validate",
+    "run",
     "linearize",
     "design",
+    "robot_server",
 )
