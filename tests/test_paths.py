@@ -116,17 +116,17 @@ def test_sinusoid_arc_length_against_quadrature():
             # arc length in cm of y = 2.5 sin(k x - c) - 82.5 (x, y in cm)
             sc, _ = quad(lambda xc: math.sqrt(1.0 + (2.5 * k * math.cos(k * xc - 50.0 * k / 2.0)) ** 2),
                          x0 * 100.0, x * 100.0, epsabs=1e-13, epsrel=1e-13, limit=200)
-            assert sc / 100.0 == pytest.approx(s, abs=1e-11)
+            assert sc / 100.0 == pytest.approx(s, abs=1e-13)
 
 
-def test_sinusoid_speed_exact_to_1e6_from_quadrature():
+def test_sinusoid_speed_from_quadrature():
     tr = Trajectory(PathSpec(kind="sinusoid"), P)
     dt = 0.05
     for t in np.linspace(tr.t_approach, tr.t_end - dt, 40):
         xa, xb = tr.evaluate(t)[0] * 100.0, tr.evaluate(t + dt)[0] * 100.0
         sc, _ = quad(lambda xc: math.sqrt(1.0 + (5.0 * math.cos(2.0 * xc - 50.0)) ** 2), xa, xb,
                      epsabs=1e-14, epsrel=1e-14)
-        assert (sc / 100.0) / dt == pytest.approx(V, rel=1e-6)
+        assert (sc / 100.0) / dt == pytest.approx(V, rel=1e-9)
 
 
 # --- approach: starts at rest, continuous position, velocity and acceleration

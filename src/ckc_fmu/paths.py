@@ -36,7 +36,9 @@ travels ``laps`` full turns (default 1: 0.597 m, about 36 s).
 Constant path speed is an arc-length parametrisation: closed form for the line and the
 circle; for the sinusoid the arc length is an incomplete elliptic-type integral, tabulated
 once over half a period with Gauss-Legendre quadrature and inverted by Newton's method
-(machine-precision positions on the curve, speed exact to about 1e-12 relative).
+(checked against scipy quadrature: arc length to 5e-16 m, path speed over a 1 ms step to
+2e-11 relative, points on the printed curve to 1e-16 m; evaluate costs ~7 us per call for
+the sinusoid, under 1 us for the line and the circle).
 
 Approach and timing
 -------------------
@@ -52,10 +54,14 @@ v with the smoothstep profile sigma' = v (3u^2 - 2u^3) (u = t/T, so sigma(T) = v
 and b(u) = 10u^3 - 15u^4 + 6u^5 removes the offset. Position, velocity and acceleration
 are continuous everywhere: p(0) = P0 at rest with zero acceleration; at t = T the point is
 on the path at arc length s_a = v T / 2 with the path's velocity and the path's
-(centripetal) acceleration. Both profiles are monotone, so the approach does not
-overshoot. (A quintic per axis from P0 straight to c(0) would end at c(0) with speed v but,
-when P0 already lies on the path start as for the line, it has to back up by
-0.2 v T = 6.7 mm first; the blend above never moves backwards along the path.)
+(centripetal) acceleration. With the defaults T = 2 s and s_a = 1.7 cm. Both profiles are
+monotone, so the approach does not overshoot: the desired point advances monotonically from
+P0 to the hand-over point, except where the path at the hand-over heads back towards P0
+(the default sinusoid rises from its zero crossing towards home: the desired point dips
+3.2 mm below the hand-over point before turning up along the path). A quintic per axis
+from P0 straight to c(0) would end at c(0) with speed v too but, when P0 already lies on
+the path start as for the line, it has to back up by 0.2 v T = 6.7 mm first; the blend
+above never moves backwards along the path.
 
 After T the desired point moves at constant speed v until the arc length reaches the path
 length (time ``t_end``), then holds at the path end with zero velocity. ``approach_time``
