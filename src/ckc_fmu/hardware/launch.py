@@ -1,0 +1,113 @@
+"""Start and stop a local robot I/O server subprocess for one run (``ckc-fmu run --with-server``).
+
+    with local_server(profile="ideal") as srv:
+        ...  # srv.host, srv.port; HardwarePlant parameters host/port point at it
+    srv.stats   # the server's counters after it stopped (dict)
+
+The server binds 127.0.0.1 on an ephemeral port; the context waits (bounded) for its
+"listening on" line, and on exit stops it with SIGTERM (SIGKILL after a grace period) on
+every path, exceptions included.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import select
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Iterator, Optional, Sequence
+
+_READY = re.compile(r"listening on ([0-9.]+):(\d+)")
+
+
+class LaunchError(RuntimeError):
+    """The local server did not start (the message carries its output)."""
+
+
+@dataclass
+class ServerProcess:
+    host: str
+    port: int
+    process: subprocess.Popen
+    stats_path: str
+    stats: dict = field(default_factory=dict)
+    log: str = ""
+
+    @property
+    def address(self) -> str:
+        return f"{self.host}:{self.port}"
+
+    def kill(self) -> None:
+        """Kill the server at once (SIGKILL; for fault tests)."""
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait(5)
+
+
+def server_command(profile: str = "ideal", args: Sequence[str] = ()) -> list[str]:
+    return [sys.executable, "-m", "ckc_fmu", "robot-server", "--host", "127.0.0.1", "--port", "0",
+            "--profile", profile, "--quiet", *args]
+
+
+@contextmanager
+def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout: float = 20.0,
+                 stop_timeout: float = 5.0) -> Iterator[ServerProcess]:
+    """Run ``ckc-fmu robot-server`` with ``--profile profile`` and extra ``args`` for the block."""
+    fd, stats_path = tempfile.mkstemp(prefix="ckc-robot-server-", suffix=".json")
+    os.close(fd)
+    cmd = server_command(profile, [*args, "--stats", stats_path])
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    err_file = tempfile.TemporaryFile(mode="w+")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err_file, text=True, env=env)
+    srv: Optional[ServerProcess] = None
+    try:
+        deadline = time.monotonic() + start_timeout
+        line = ""
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([proc.stdout], [], [], max(0.0, deadline - time.monotonic()))
+            if not ready:
+                break
+            line = proc.stdout.readline()
+            if not line:
+                break
+            m = _READY.search(line)
+            if m:
+                srv = ServerProcess(m.group(1), int(m.group(2)), proc, stats_path)
+                break
+        if srv is None:
+            proc.kill()
+            out, _ = proc.communicate(timeout=stop_timeout)
+            err_file.seek(0)
+            err = err_file.read()
+            raise LaunchError(f"local robot server did not start within {start_timeout:g} s "
+                              f"({' '.join(cmd)}): {(line + out + err).strip()[-800:]}")
+        yield srv
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(stop_timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(stop_timeout)
+        if proc.stdout is not None:
+            proc.stdout.close()
+        err_file.seek(0)
+        log_text = err_file.read()
+        err_file.close()
+        if srv is not None:
+            try:
+                with open(stats_path) as fh:
+                    srv.stats = json.load(fh)
+            except (OSError, ValueError):
+                srv.stats = {}
+            srv.log = log_text
+        try:
+            os.unlink(stats_path)
+        except OSError:
+            pass

@@ -1,0 +1,349 @@
+"""The robot I/O server: one UDP socket, one session at a time, a driver behind it.
+
+The server is a single-threaded loop (``select`` with a short time-out), so that the
+watchdog, the real-time physics of an emulator and the network are handled in one
+place without locks. Policies (``docs/protocol.md``):
+
+* **Session.** A HELLO opens a session with a fresh random id and the sender's address as
+  its peer; it replaces a previous session if that one is closed, tripped, faulted or
+  from the same peer; otherwise the new peer gets ERROR ``busy``. A repeated HELLO (same
+  peer and seq) gets the same WELCOME again: no new session, no reset.
+* **Acceptance.** Every datagram that fails to decode is *malformed*; a COMMAND or BYE
+  from another address or with another session id is *foreign*; a COMMAND for a step
+  older than the last one is *stale*; a repeat of the last step is a *duplicate* (lock-
+  step: the cached reply is sent again, nothing advances). All are counted, none stops
+  the server, and the counters travel in every SAMPLE.
+* **Timing modes.** lock-step: a COMMAND for step k = last + 1 holds its forces and
+  advances the physics by exactly its h, then replies with the sample at the step's end.
+  real-time: the physics follows the wall clock; a COMMAND sets the forces at once and the
+  reply carries the latest sample.
+* **Watchdog.** Once a session has received its first command, a gap longer than the
+  watchdog time sets the forces to zero and latches the trip: every following reply has
+  the WATCHDOG flag and the forces stay zero until a new session.
+* **Faults.** An exception from the driver (a fault) zeroes the forces, latches the fault
+  and answers this and every later command of the session with ERROR ``fault``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import random
+import select
+import socket
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+from ..kinematics import forward
+from . import protocol as P
+from .driver import Reading, RobotDriver
+
+log = logging.getLogger("ckc_fmu.hardware.server")
+
+COUNTERS = P.COUNTER_FIELDS + ("commands", "sessions", "faults", "replies")
+
+
+@dataclass
+class Session:
+    id: int
+    peer: tuple
+    mode: int
+    step: float
+    watchdog: float
+    hello_seq: int
+    hello_stamp: float
+    welcome: bytes = b""
+    last_k: int = -1
+    last_sample: Optional[P.Sample] = None
+    last_command: float = math.nan      # wall clock of the latest command [s]
+    started: bool = False
+    tripped: bool = False
+    fault: str = ""
+    closed: bool = False
+
+    @property
+    def live(self) -> bool:
+        return not (self.closed or self.tripped or self.fault)
+
+    @property
+    def flags(self) -> int:
+        f = P.Flag.REALTIME if self.mode == P.REALTIME else 0
+        if self.tripped:
+            f |= P.Flag.WATCHDOG
+        if self.fault:
+            f |= P.Flag.FAULT
+        return f
+
+
+class RobotServer:
+    """Serve one :class:`~ckc_fmu.hardware.driver.RobotDriver` over UDP.
+
+    host, port : bind address (port 0 = an ephemeral port; see :attr:`address`);
+    watchdog : default watchdog time [s] (a HELLO may ask for another, > 0);
+    modes : timing modes offered (``'lockstep'``, ``'realtime'``);
+    drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
+    datagram (seeded by ``seed``); poll : loop period while a real-time session runs [s].
+    """
+
+    def __init__(self, driver: RobotDriver, host: str = "127.0.0.1", port: int = 0, watchdog: float = 1.0,
+                 modes: tuple[str, ...] = ("lockstep", "realtime"), drop_rate: float = 0.0, seed: int = 0,
+                 poll: float = 5e-4, clock: Callable[[], float] = time.monotonic) -> None:
+        if not (watchdog > 0.0 and math.isfinite(watchdog)):
+            raise ValueError(f"watchdog must be a positive time in s, got {watchdog!r}")
+        if not (0.0 <= drop_rate < 1.0):
+            raise ValueError(f"drop rate must be in [0, 1), got {drop_rate!r}")
+        self.driver = driver
+        self.watchdog = float(watchdog)
+        self.modes = tuple(P.mode_code(m) for m in modes)
+        if P.LOCKSTEP in self.modes and not driver.lockstep:
+            self.modes = tuple(m for m in self.modes if m != P.LOCKSTEP)
+        if not self.modes:
+            raise ValueError(f"backend {driver.name!r} offers none of the timing modes {modes}")
+        self.drop_rate = float(drop_rate)
+        self.rng = random.Random(seed)
+        self.sid_rng = random.Random()
+        self.poll_period = float(poll)
+        self.clock = clock
+        self.counters = {name: 0 for name in COUNTERS}
+        self.session: Optional[Session] = None
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, int(port)))
+        self.sock.setblocking(False)
+        self.address = self.sock.getsockname()
+        self._stop = False
+        self.driver.open()
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Ask :meth:`serve` to return (safe from a signal handler or another thread)."""
+        self._stop = True
+
+    def serve(self, duration: Optional[float] = None) -> None:
+        """Run the loop until :meth:`stop` (or for ``duration`` [s]); then close."""
+        end = None if duration is None else self.clock() + duration
+        try:
+            while not self._stop and (end is None or self.clock() < end):
+                self.tick()
+        finally:
+            self.close()
+
+    def tick(self) -> None:
+        """One pass of the loop: wait briefly for datagrams, handle them, run the watchdog."""
+        s = self.session
+        realtime = s is not None and s.live and s.mode == P.REALTIME
+        wait = self.poll_period if realtime else 0.005
+        try:
+            ready, _, _ = select.select([self.sock], [], [], wait)
+        except (InterruptedError, ValueError):
+            return
+        if ready:
+            for _ in range(64):
+                try:
+                    data, addr = self.sock.recvfrom(P.MAX_DATAGRAM + 1)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:      # e.g. ICMP from a vanished peer
+                    break
+                self.handle(data, addr)
+        self._watchdog()
+        s = self.session
+        if s is not None and s.live and s.mode == P.REALTIME and s.started:
+            try:
+                self.driver.poll()
+            except Exception as exc:  # a driver fault never kills the server
+                self._fault(s, exc)
+
+    def close(self) -> None:
+        s = self.session
+        if s is not None and not s.closed:
+            self._send(P.encode_error(s.id, 0, self._robot_time(), s.flags, P.ErrorCode.SHUTDOWN,
+                                      "robot server is shutting down"), s.peer, inject=False)
+        try:
+            self.driver.write(0.0, 0.0)
+        except Exception:
+            pass
+        try:
+            self.driver.close()
+        finally:
+            self.sock.close()
+
+    def stats(self) -> dict:
+        out = dict(self.counters)
+        out["address"] = f"{self.address[0]}:{self.address[1]}"
+        out["backend"] = self.driver.name
+        return out
+
+    def write_stats(self, path: str) -> None:
+        with open(path, "w") as fh:
+            json.dump(self.stats(), fh, indent=1)
+
+    # -- datagrams ------------------------------------------------------------------------
+    def handle(self, data: bytes, addr) -> None:
+        if self.drop_rate and self.rng.random() < self.drop_rate:
+            self.counters["injected_drops"] += 1
+            return
+        try:
+            head, msg = P.decode(data)
+        except P.ProtocolError as exc:
+            self.counters["malformed"] += 1
+            log.debug("malformed datagram from %s: %s", addr, exc)
+            return
+        if head.type == P.MsgType.HELLO:
+            self._hello(head, msg, addr)
+            return
+        if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE):
+            self.counters["malformed"] += 1     # server-to-client types sent to the server
+            return
+        s = self.session
+        if s is None or s.closed or addr != s.peer or head.session != s.id:
+            self.counters["foreign"] += 1
+            return
+        if head.type == P.MsgType.BYE:
+            s.closed = True
+            self._zero()
+            self._send(P.encode_bye(s.id, head.seq, self._robot_time(), s.flags), addr)
+            return
+        self._command(s, head, msg, addr)
+
+    def _hello(self, head: P.Header, hello: P.Hello, addr) -> None:
+        s = self.session
+        if s is not None and s.peer == addr and s.hello_seq == head.seq and s.hello_stamp == head.stamp \
+                and not s.started:
+            self.counters["duplicate"] += 1
+            self._send(s.welcome, addr)
+            return
+        if s is not None and s.live and s.peer != addr:
+            self._send(P.encode_error(0, head.seq, self._robot_time(), 0, P.ErrorCode.BUSY,
+                                      f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active"), addr)
+            return
+        if hello.mode not in self.modes:
+            self._send(P.encode_error(0, head.seq, self._robot_time(), 0, P.ErrorCode.UNSUPPORTED,
+                                      f"timing mode {P.MODE_NAMES[hello.mode]} is not offered by backend "
+                                      f"{self.driver.name} (offered: {', '.join(P.MODE_NAMES[m] for m in self.modes)})"),
+                       addr)
+            return
+        if not (hello.step > 0.0 and math.isfinite(hello.step)) or not (hello.watchdog >= 0.0
+                                                                         and math.isfinite(hello.watchdog)):
+            self._send(P.encode_error(0, head.seq, self._robot_time(), 0, P.ErrorCode.BAD_REQUEST,
+                                      f"HELLO needs a positive step and a non-negative watchdog, "
+                                      f"got step={hello.step!r} s, watchdog={hello.watchdog!r} s"), addr)
+            return
+        if s is not None and not s.closed:
+            self._zero()
+        sid = self.sid_rng.randrange(1, 2 ** 32)
+        s = Session(sid, addr, hello.mode, hello.step, hello.watchdog or self.watchdog, head.seq, head.stamp)
+        self.session = s
+        self.counters["sessions"] += 1
+        try:
+            if hello.reset:
+                self.driver.reset()
+            self.driver.write(0.0, 0.0)
+            if hasattr(self.driver, "begin"):
+                self.driver.begin(hello.mode == P.REALTIME)
+            sample = self._sample(-1, self.driver.read(), 0.0, 0.0)
+        except Exception as exc:
+            self._fault(s, exc)
+            self._send(P.encode_error(sid, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault), addr)
+            return
+        s.last_sample = sample
+        p = self.driver.params
+        w = P.Welcome(hello.mode, self.driver.lockstep, float(self.driver.sample_rate), s.watchdog,
+                      float(self.driver.max_step), tuple(float(getattr(p, n)) for n in P.ROBOT_FIELDS),
+                      self.driver.name, (sample.t, sample.l1, sample.l2, sample.l1_dot, sample.l2_dot,
+                                         sample.x, sample.y))
+        s.welcome = P.encode_welcome(sid, head.seq, sample.t, s.flags, w)
+        log.info("session %08x with %s:%s, %s, step %g s, watchdog %g s", sid, addr[0], addr[1],
+                 P.MODE_NAMES[hello.mode], hello.step, s.watchdog)
+        self._send(s.welcome, addr)
+
+    def _command(self, s: Session, head: P.Header, cmd: P.Command, addr) -> None:
+        now = self.clock()
+        if s.fault:
+            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault), addr)
+            return
+        if cmd.k < s.last_k or cmd.k < 0:
+            self.counters["stale"] += 1
+            return
+        if not (cmd.h > 0.0 and math.isfinite(cmd.h) and math.isfinite(cmd.f1) and math.isfinite(cmd.f2)):
+            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.BAD_REQUEST,
+                                      f"COMMAND k={cmd.k} needs a positive finite h and finite forces, got "
+                                      f"h={cmd.h!r} s, F1={cmd.f1!r} N, F2={cmd.f2!r} N"), addr)
+            return
+        s.last_command = now
+        s.started = True
+        self.counters["commands"] += 1
+        if cmd.k == s.last_k:
+            self.counters["duplicate"] += 1
+            if s.mode == P.LOCKSTEP and s.last_sample is not None:
+                self._reply(s, head.seq, s.last_sample, addr, extra=P.Flag.DUPLICATE)
+                return
+        elif s.mode == P.LOCKSTEP and cmd.k != s.last_k + 1:
+            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.BAD_REQUEST,
+                                      f"lock-step COMMAND for step {cmd.k} after step {s.last_k}: steps must "
+                                      f"follow one another"), addr)
+            return
+        f1, f2 = (0.0, 0.0) if s.tripped else (cmd.f1, cmd.f2)
+        try:
+            self.driver.write(f1, f2)
+            if s.mode == P.LOCKSTEP:
+                self.driver.step(cmd.h)
+            sample = self._sample(cmd.k, self.driver.read(), f1, f2)
+        except Exception as exc:
+            self._fault(s, exc)
+            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault), addr)
+            return
+        s.last_k = cmd.k
+        s.last_sample = sample
+        self._reply(s, head.seq, sample, addr)
+
+    # -- helpers --------------------------------------------------------------------------
+    def _sample(self, k: int, r: Reading, f1: float, f2: float) -> P.Sample:
+        x, y = forward(r.l1, r.l2, self.driver.params, stroke=False)
+        return P.Sample(k, r.t, r.l1, r.l2, r.l1_dot, r.l2_dot, x, y, f1, f2, ())
+
+    def _reply(self, s: Session, seq: int, sample: P.Sample, addr, extra: int = 0) -> None:
+        c = self.counters
+        sample = P.Sample(sample.k, sample.t, sample.l1, sample.l2, sample.l1_dot, sample.l2_dot, sample.x,
+                          sample.y, sample.f1, sample.f2, tuple(c[n] for n in P.COUNTER_FIELDS))
+        self.counters["replies"] += 1
+        self._send(P.encode_sample(s.id, seq, sample.t, s.flags | extra, sample), addr)
+
+    def _send(self, data: bytes, addr, inject: bool = True) -> None:
+        if inject and self.drop_rate and self.rng.random() < self.drop_rate:
+            self.counters["injected_drops"] += 1
+            return
+        try:
+            self.sock.sendto(data, addr)
+        except OSError as exc:
+            log.debug("send to %s failed: %s", addr, exc)
+
+    def _robot_time(self) -> float:
+        try:
+            return float(self.driver.time())
+        except Exception:
+            return 0.0
+
+    def _zero(self) -> None:
+        try:
+            self.driver.write(0.0, 0.0)
+        except Exception:
+            pass
+
+    def _fault(self, s: Session, exc: Exception) -> None:
+        s.fault = f"{type(exc).__name__}: {exc}" if not str(exc).startswith(("emulated", "end stop")) else str(exc)
+        self.counters["faults"] += 1
+        log.error("session %08x: backend fault: %s", s.id, s.fault)
+        self._zero()
+
+    def _watchdog(self) -> None:
+        s = self.session
+        if s is None or not s.started or not s.live:
+            return
+        idle = self.clock() - s.last_command
+        if idle > s.watchdog:
+            s.tripped = True
+            self.counters["watchdog_trips"] += 1
+            self._zero()
+            log.warning("session %08x: watchdog tripped after %.3g s without a command: forces set to zero",
+                        s.id, idle)
