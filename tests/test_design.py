@@ -68,6 +68,21 @@ def test_stiffness_matches_finite_differences_of_G():
         np.testing.assert_allclose([[k11, k12], [k12, k22]], fd_stiffness(*l), rtol=1e-6)
 
 
+@pytest.mark.parametrize("roots", [(1.0, 2.0, 3.0), (-4373.2, 5051.18, 5055.49), (5.0, 5.0 + 1e-4, -2.0),
+                                   (0.5, 7.0, 7.0)])
+def test_cubic_real_roots_against_numpy(roots):
+    from ckc_fmu.gain_schedule import cubic_real_roots
+    coeffs = -0.59 * np.poly(roots)
+    got = sorted(cubic_real_roots(*coeffs))
+    want = sorted(r.real for r in np.roots(coeffs) if abs(r.imag) < 1e-6 * abs(r))
+    assert len(got) >= len(set(np.round(want, 3))) and len(got) <= 3
+    for w in want:
+        assert min(abs(g - w) for g in got) <= 1e-6 * max(1.0, abs(w))
+    # one real root and a complex pair
+    got = cubic_real_roots(1.0, 0.0, 1.0, -2.0)            # x^3 + x - 2 = (x - 1)(x^2 + x + 2)
+    assert got == pytest.approx([1.0], rel=1e-14)
+
+
 def test_report_gains_give_model_eigenvalues():
     ev = D.eigenvalues(REPORT_GAINS, *P.home, P)
     assert match(ev, MODEL_POLES) < 1e-4          # MODEL.md prints 2 decimals
@@ -255,14 +270,17 @@ def test_scheduled_poles_stay_at_design_poles_over_the_paths(poles):
     assert sched.fallbacks == 0
 
 
-def test_schedule_runs_without_scipy():
-    code = ("import sys; sys.modules['scipy'] = None\n"
-            "from ckc_fmu import design as D\nfrom ckc_fmu.params import REPORT as P\n"
-            "s = D.GainSchedule(D.report_poles(P), P, reference=(2400.0, 2600.0, 20.0, 20.0))\n"
-            "print(s(0.95, 0.9)); import scipy\n")
+def test_schedule_runs_without_scipy_or_numpy():
+    """The FMU vendors ckc_fmu.gain_schedule: it must work with scipy and numpy unavailable."""
+    code = ("import sys; sys.modules['scipy'] = None; sys.modules['numpy'] = None\n"
+            "from ckc_fmu.gain_schedule import GainSchedule, axis_poles\nfrom ckc_fmu.params import REPORT as P\n"
+            "s = GainSchedule(axis_poles([64.11, 66.77], [0.2644, 0.2538]), P)\n"
+            "print(repr(s(0.95, 0.9)))\nimport numpy\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert "ModuleNotFoundError" in r.stderr or "ImportError" in r.stderr, r.stderr   # scipy really blocked
-    assert r.stdout.startswith("(")                                                 # schedule ran before
+    assert "ModuleNotFoundError" in r.stderr or "ImportError" in r.stderr, r.stderr   # numpy really blocked
+    g = eval(r.stdout)
+    poles = D.axis_poles([64.11, 66.77], [0.2644, 0.2538])
+    assert match(reference_eigenvalues(g, 0.95, 0.9), poles) < 1e-6
 
 
 def test_schedule_rejects_reference_that_misses_the_poles():
