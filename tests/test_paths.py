@@ -458,3 +458,17 @@ def test_vendored_copy_runs_without_scipy_or_the_installed_package(tmp_path):
     out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
                          check=True).stdout
     assert eval(out) == Trajectory(PathSpec(kind="sinusoid"), P).evaluate(3.21)
+
+
+def test_units_module_conversions_and_errors():
+    from ckc_fmu import units
+    assert units.length_to_si(14.0 ** 0.5, "in") == pytest.approx(0.0950381, abs=1e-7)   # circle radius
+    assert units.length_to_si(-42.0, "cm") == pytest.approx(-0.42, abs=1e-15)
+    assert units.length_from_si(0.0254, "in") == pytest.approx(1.0, abs=1e-15)
+    assert units.angle_to_si(180.0, "deg") == pytest.approx(math.pi, abs=1e-15)
+    assert units.angle_from_si(math.pi / 2, "deg") == pytest.approx(90.0, abs=1e-12)
+    assert units.LENGTH_UNITS == {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+    with pytest.raises(ParameterError, match=r"unknown length unit 'ft' for scenario\.unit; expected one of 'm', 'cm', 'mm', 'in'"):
+        units.length_factor("ft", "scenario.unit")
+    with pytest.raises(ParameterError, match=r"unknown angle unit 'grad'"):
+        units.angle_factor("grad")
