@@ -26,7 +26,7 @@ Assumptions:
 * Both actuators are identical and the gripper mass is not included (as in the report).
 * The report gives no actuator stroke. ``[l_min, l_max] = [0.70, 1.10] m`` is a documented
   default that contains the three studied paths (line, sinusoid, circle) with margin;
-  link lengths along those paths stay within about 0.79 m to 1.06 m.
+  link lengths along those paths (approach included) stay within 0.745 m to 1.021 m.
 * ``min_depth``: the Jacobian is singular where ``q -> 0``, i.e. where the gripper reaches
   the platform line (``y = -q / (2 d) -> 0``). Configurations whose depth ``|y|`` is below
   ``min_depth`` are refused instead of divided through.
