@@ -8,6 +8,7 @@ integrator keeps nothing else, so a saved and restored FMU state repeats a step 
 from fmu_glue import TableSlave
 
 from ckc_fmu.dynamics import make_rhs
+from ckc_fmu.errors import ConfigurationError, ParameterError
 from ckc_fmu.integrator import advance, substeps
 from ckc_fmu.interfaces import CKC_PLANT
 from ckc_fmu.kinematics import check_lengths, forward
@@ -21,7 +22,10 @@ class CkcPlant(TableSlave):
         v = self.values
         self.robot = RobotParams(**{n: v[n] for n in NAMES})
         substeps(0.0, v["max_step"])                     # ParameterError for a bad max_step
-        check_lengths(v["l1_0"], v["l2_0"], self.robot)  # the start must lie inside the stroke
+        try:
+            check_lengths(v["l1_0"], v["l2_0"], self.robot)  # the start must lie inside the stroke
+        except ConfigurationError as exc:
+            raise ParameterError(f"initial lengths l1_0={v['l1_0']!r} m, l2_0={v['l2_0']!r} m: {exc}") from None
         self.rhs = make_rhs(self.robot, v["coriolis"])
         self.z = (v["l1_0"], v["l2_0"], v["l1_dot_0"], v["l2_dot_0"])
         self.rhs(*self.z, 0.0, 0.0)                      # a finite, well-defined start state

@@ -17,3 +17,11 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600) -> subpro
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory):
+    """Build every registered FMU once per test session into a temporary folder; name -> .fmu path."""
+    from ckc_fmu.fmubuild import build_all
+
+    return build_all(tmp_path_factory.mktemp("fmus"))

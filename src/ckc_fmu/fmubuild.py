@@ -70,11 +70,18 @@ def fmu_path(name: str, out_dir: Optional[Path] = None) -> Path:
 # inputs and their hash
 
 def _module_file(name: str) -> Path:
-    return PACKAGE_DIR / (name.replace(".", "/") + ".py")
+    """File of package module ``name`` (dotted, relative to ckc_fmu; a subpackage is its __init__)."""
+    base = PACKAGE_DIR / name.replace(".", "/")
+    return base / "__init__.py" if base.is_dir() else base.with_suffix(".py")
+
+
+def _is_package(name: str) -> bool:
+    return (PACKAGE_DIR / name.replace(".", "/")).is_dir()
 
 
 def core_closure(modules: Iterable[str]) -> list[str]:
-    """The package modules reachable from ``modules`` through relative imports (sorted)."""
+    """The package modules reachable from ``modules`` (and :mod:`interfaces`) through
+    relative imports, with the ``__init__`` of every subpackage on the way (sorted)."""
     todo, seen = list(modules) + ["interfaces"], set()
     while todo:
         name = todo.pop()
@@ -84,14 +91,25 @@ def core_closure(modules: Iterable[str]) -> list[str]:
         if not path.is_file():
             raise RunError(f"core module ckc_fmu.{name} not found at {path}")
         seen.add(name)
+        parts = name.split(".")
+        todo.extend(".".join(parts[:i]) for i in range(1, len(parts)))  # enclosing subpackages
+        package = parts if _is_package(name) else parts[:-1]
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                if node.module:
-                    todo.append(node.module)
-                else:
-                    todo.extend(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level > 1:
-                raise RunError(f"{path}: only single-dot relative imports can be vendored")
+            if not (isinstance(node, ast.ImportFrom) and node.level > 0):
+                continue
+            if node.level - 1 > len(package):
+                raise RunError(f"{path}: relative import beyond the ckc_fmu package")
+            base = package[:len(package) - (node.level - 1)]
+            if node.module:
+                todo.append(".".join(base + node.module.split(".")))
+                target = base + node.module.split(".")
+            else:
+                target = base
+            for alias in node.names:  # 'from . import x' / 'from .pkg import mod'
+                cand = ".".join(target + [alias.name])
+                if (PACKAGE_DIR / cand.replace(".", "/")).with_suffix(".py").is_file() or _is_package(cand):
+                    todo.append(cand)
+    seen.discard("")
     return sorted(seen)
 
 
@@ -179,7 +197,7 @@ def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, 
     for name in core_closure(interface.core_modules):
         text = _module_file(name).read_text()
         _check_imports(_module_file(name), text)
-        dest = pkg_dir / (name.replace(".", "/") + ".py")
+        dest = pkg_dir / _module_file(name).relative_to(PACKAGE_DIR)
         dest.parent.mkdir(parents=True, exist_ok=True)
         dest.write_text(text)
     glue = (FMU_SOURCES / GLUE).read_text()

@@ -1,0 +1,162 @@
+"""`ckc-fmu build` / `ckc-fmu validate` and the completed model descriptions."""
+import ast
+import dataclasses
+import shutil
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+from lxml import etree
+
+from ckc_fmu import fmubuild, interfaces
+from ckc_fmu.errors import RunError
+
+
+def test_built_fmus_validate_with_zero_problems(built_fmus):
+    assert set(built_fmus) == {"CkcPlant", "CartesianPD", "PathGenerator"} | set(interfaces.REGISTRY)
+    folder = next(iter(built_fmus.values())).parent
+    assert fmubuild.validate_dir(folder) == {f"{n}.fmu": [] for n in built_fmus}
+
+
+def test_cli_validate_lists_problems_and_exits_nonzero(built_fmus, cli, tmp_path):
+    folder = next(iter(built_fmus.values())).parent
+    ok = cli("validate", str(folder))
+    assert ok.returncode == 0 and "valid" in ok.stdout, ok.stderr
+    # an FMU whose model description lost its units and InitialUnknowns
+    src = built_fmus["CkcPlant"]
+    bad = tmp_path / "CkcPlant.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                root = etree.fromstring(data)
+                for el in root.iter("Real"):
+                    el.attrib.pop("unit", None)
+                ms = root.find("ModelStructure")
+                ms.remove(ms.find("InitialUnknowns"))
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            zout.writestr(item, data)
+    r = cli("validate", str(tmp_path))
+    assert r.returncode == 1
+    assert "InitialUnknowns" in r.stdout and "CkcPlant.fmu" in r.stdout
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = cli("validate", str(empty))
+    assert r.returncode == 2 and "no *.fmu" in r.stderr
+
+
+@pytest.mark.parametrize("name", ["CkcPlant", "CartesianPD", "PathGenerator"])
+def test_model_description_is_completed_from_the_table(built_fmus, name):
+    table = interfaces.get(name)
+    md = read_model_description(str(built_fmus[name]))
+    assert md.modelName == name and md.version == table.version and md.description == table.description
+    de = md.defaultExperiment
+    assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == table.default_experiment
+    units = {u.name: u.baseUnit for u in md.unitDefinitions}
+    by_name = {v.name: v for v in md.modelVariables}
+    assert list(by_name) == list(table.names)
+    for v in table.variables:
+        m = by_name[v.name]
+        assert (m.causality, m.variability, m.type, m.description) == (v.causality, v.variability, v.type,
+                                                                       v.description)
+        if v.type == "Real":
+            assert m.unit == v.unit and m.unit in units
+            if v.start is not None:
+                s = float(m.start)
+                assert s == v.start or (s != s and v.start != v.start)
+        elif v.start is not None:
+            assert str(m.start).lower() == str(v.start).lower()
+    # SI base units of a few
+    if "N" in units:
+        b = units["N"]
+        assert (b.kg, b.m, b.s) == (1, 1, -2)
+    outputs = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
+    assert outputs == {v.name: sorted(v.depends) for v in table.of("output")}
+    assert sorted(u.variable.name for u in md.initialUnknowns) == sorted(v.name for v in table.of("output"))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+
+
+def test_controller_outputs_are_direct_feedthrough_plant_and_path_are_not(built_fmus):
+    pd = read_model_description(str(built_fmus["CartesianPD"]))
+    deps = {u.variable.name: {d.name for d in u.dependencies} for u in pd.outputs}
+    assert deps["F1"] == deps["F2"] == {"x_d", "y_d", "vx_d", "vy_d", "l1", "l2"}
+    assert deps["x"] == deps["y"] == {"l1", "l2"}
+    for name in ("CkcPlant", "PathGenerator"):
+        md = read_model_description(str(built_fmus[name]))
+        assert all(u.dependencies == [] for u in md.outputs)
+
+
+def test_fmus_are_self_contained_with_unique_module_names(built_fmus):
+    packages, scripts = set(), set()
+    for name, path in built_fmus.items():
+        info = fmubuild.read_build_info(path)
+        assert info["model"] == name and info["core_package"].startswith("ckc_core_")
+        packages.add(info["core_package"])
+        scripts.add(info["script_module"])
+        with zipfile.ZipFile(path) as zf:
+            assert zf.read("resources/slavemodule.txt").decode().strip() == info["script_module"]
+            ours = [f for f in zf.namelist() if f.startswith("resources/") and f.endswith(".py")
+                    and not f.startswith("resources/pythonfmu/")]
+            assert f"resources/{info['core_package']}/dynamics.py" in ours or name != "CkcPlant"
+            for f in ours:
+                for node in ast.walk(ast.parse(zf.read(f))):
+                    mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                        [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else []
+                    for m in mods:
+                        assert m.split(".")[0] not in ("ckc_fmu", "scipy", "matplotlib", "fmu_glue"), (f, m)
+    assert len(packages) == len(built_fmus) and len(scripts) == len(built_fmus)
+
+
+def test_rebuild_is_skipped_when_nothing_changed(built_fmus, tmp_path):
+    for path in built_fmus.values():
+        shutil.copy(path, tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.glob("*.fmu")}
+    for name, table in interfaces.REGISTRY.items():
+        path, built = fmubuild.build_one(table, tmp_path)
+        assert not built and path.read_bytes() == before[path.name]
+    # a changed input (here the model version in the table) rebuilds that FMU only
+    changed = dataclasses.replace(interfaces.CKC_PLANT, version="9.9.9")
+    path, built = fmubuild.build_one(changed, tmp_path)
+    assert built and read_model_description(str(path)).version == "9.9.9"
+    assert fmubuild.read_build_info(path)["hash"] != fmubuild.read_build_info(built_fmus["CkcPlant"])["hash"]
+    path, built = fmubuild.build_one(interfaces.CKC_PLANT, tmp_path, force=False)
+    assert built  # the stored hash no longer matches the real table
+    path, built = fmubuild.build_one(interfaces.CKC_PLANT, tmp_path, force=True)
+    assert built
+
+
+def test_cli_build(cli, tmp_path):
+    r = cli("build", "--out", str(tmp_path), "--only", "PathGenerator")
+    assert r.returncode == 0, r.stderr
+    assert "built" in r.stdout and (tmp_path / "PathGenerator.fmu").is_file()
+    r = cli("build", "--out", str(tmp_path), "--only", "PathGenerator")
+    assert r.returncode == 0 and "up to date" in r.stdout
+    r = cli("build", "--out", str(tmp_path), "--only", "Nope")
+    assert r.returncode == 2 and "unknown FMU" in r.stderr
+
+
+def test_build_refuses_vendored_imports_outside_stdlib_and_numpy(tmp_path):
+    with pytest.raises(RunError, match="scipy"):
+        fmubuild._check_imports(tmp_path / "x.py", "import math\nfrom scipy.integrate import quad\n")
+    fmubuild._check_imports(tmp_path / "x.py", "import math\nimport numpy as np\nfrom .errors import CkcError\n")
+
+
+def test_interface_tables_are_consistent():
+    from ckc_fmu.paths import PathSpec
+
+    spec = PathSpec()
+    pg = interfaces.PATH_GENERATOR
+    for f in dataclasses.fields(PathSpec):
+        start = pg[f.name].start
+        default = getattr(spec, f.name)
+        assert start == default or (default is None and start != start), f.name
+    plant, pd = interfaces.CKC_PLANT, interfaces.CARTESIAN_PD
+    assert [v.name for v in plant.of("input")] == ["F1", "F2"]
+    assert [v.name for v in plant.of("output")] == ["l1", "l2", "l1_dot", "l2_dot", "x", "y"]
+    assert [v.name for v in pd.of("input")] == ["x_d", "y_d", "vx_d", "vy_d", "l1", "l2"]
+    assert (pd["kp1"].start, pd["kp2"].start, pd["kd1"].start, pd["kd2"].start) == (2400, 2600, 20, 20)
+    with pytest.raises(ValueError, match="unit"):
+        interfaces.Variable("z", "output", "continuous", "Real", None, None, "no unit", ())
+    with pytest.raises(ValueError, match="not an input"):
+        interfaces.make_interface("X", "x", "x.py", (), (
+            interfaces.Variable("o", "output", "continuous", "Real", "m", None, "o", ("nope",)),))
