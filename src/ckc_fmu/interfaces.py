@@ -314,3 +314,27 @@ def get(name: str) -> Interface:
         return REGISTRY[name]
     except KeyError:
         raise KeyError(f"unknown FMU {name!r}; known: {', '.join(REGISTRY)}") from None
+
+
+# HardwarePlant (helper D): CkcPlant's ports, backed by a robot I/O server (docs/protocol.md)
+HARDWARE_PLANT = register(make_interface(
+    "HardwarePlant",
+    "The manipulator behind a robot I/O server (a lab's data-acquisition bridge or the bundled emulator): "
+    "each communication step sends F1, F2 over UDP and returns the measured lengths, rates and x, y",
+    "hardware_plant.py",
+    ("hardware.client", "hardware.protocol"),
+    plant_ports() + (
+        _p("host", None, "127.0.0.1", "robot I/O server address (IPv4 or host name)", "String"),
+        _p("port", None, 50870, "robot I/O server UDP port", "Integer"),
+        _p("timeout", "s", 1.0, "time-out of one request attempt [s]"),
+        _p("retries", None, 3, "extra attempts after a time-out before the step fails", "Integer"),
+        _p("timing", None, "lockstep", "timing mode: 'lockstep' (physics advances one step per command) "
+                                       "or 'realtime' (physics runs on the wall clock)", "String"),
+        _p("watchdog", "s", 0.0, "watchdog time asked of the server [s]: no command for this long sets the "
+                                 "forces to zero; 0 = the server's default"),
+        _p("reset", None, True, "ask an emulator to start from its initial state (hardware ignores it)",
+           "Boolean"),
+    ),
+    default_experiment=(0.0, 5.0, 1e-3),
+    can_get_and_set_state=False,
+))

@@ -39,6 +39,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="lowest FMU log status printed (default: the file's, else warning)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
+    ap.add_argument("--with-server", nargs="?", const="ideal", choices=("ideal", "lab"), metavar="PROFILE",
+                    help="start a local emulator robot server (profile ideal or lab, default ideal) for the run "
+                         "and point the scenario's HardwarePlant components at it")
+    ap.add_argument("--server-arg", action="append", default=[], metavar="ARG",
+                    help="extra 'ckc-fmu robot-server' argument for --with-server, e.g. "
+                         "--server-arg=--drop-rate=0.2 (repeatable)")
 
 
 def load_scenario(args: argparse.Namespace):
@@ -51,6 +57,10 @@ def load_scenario(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "with_server", None):
+        from ..hardware.launch import run_with_server
+
+        return run_with_server(args, load_scenario, execute)
     return execute(load_scenario(args), args)
 
 

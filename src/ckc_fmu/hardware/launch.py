@@ -20,6 +20,7 @@ import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Iterator, Optional, Sequence
 
 _READY = re.compile(r"listening on ([0-9.]+):(\d+)")
@@ -111,3 +112,49 @@ def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout
             os.unlink(stats_path)
         except OSError:
             pass
+
+
+def run_with_server(args, load_scenario, execute) -> int:
+    """``ckc-fmu run SCENARIO --with-server [PROFILE]``: the run inside :func:`local_server`.
+
+    Every component of model HardwarePlant gets ``host`` and ``port`` of the local server
+    (as if given by ``--set``); the server's counters (datagrams dropped, duplicates,
+    watchdog trips, ...) are added to ``metrics.json`` under ``robot_server``, also when the
+    run fails.
+    """
+    from ..errors import InputError, RunError
+
+    scenario = load_scenario(args)
+    targets = [c.name for c in scenario.components if c.model == "HardwarePlant"]
+    if not targets:
+        raise InputError(f"--with-server: scenario {scenario.file or scenario.name} has no HardwarePlant "
+                         f"component to connect to a local robot server")
+    out = Path(args.out) if getattr(args, "out", None) else Path("results") / scenario.name
+    base_sets = list(getattr(args, "set", []) or [])
+    srv = None
+    try:
+        try:
+            cm = local_server(args.with_server, list(getattr(args, "server_arg", []) or []))
+            srv = cm.__enter__()
+        except LaunchError as exc:
+            raise RunError(str(exc)) from None
+        try:
+            args.set = base_sets + [f"{n}.host={srv.host}" for n in targets] + \
+                [f"{n}.port={srv.port}" for n in targets]
+            print(f"ckc-fmu run: local robot server ({args.with_server}) on {srv.address}", flush=True)
+            return execute(load_scenario(args), args)
+        finally:
+            cm.__exit__(None, None, None)
+    finally:
+        args.set = base_sets
+        if srv is not None:
+            _merge_stats(out / "metrics.json", srv.stats)
+
+
+def _merge_stats(path: Path, stats: dict) -> None:
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    info["robot_server"] = stats
+    path.write_text(json.dumps(info, indent=2) + "\n")

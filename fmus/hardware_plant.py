@@ -1,0 +1,57 @@
+"""HardwarePlant FMU: CkcPlant's ports, backed by a robot I/O server (thin adapter over hardware/client.py).
+
+At fmi2ExitInitializationMode the FMU opens a session with the server at ``host:port``
+(handshake: the server's robot parameters, sample rate and watchdog are logged) and
+publishes the robot's initial sample. Each fmi2DoStep(t, h) sends the held forces F1, F2
+for step k (an integer counter) and publishes the sample the server returns: in
+``lockstep`` the state at t + h, in ``realtime`` the latest data-acquisition sample.
+
+It never invents values: a time-out after the retry policy (``timeout`` per attempt,
+``retries`` extra attempts), a refused or malformed exchange, a server-side fault or a
+watchdog trip makes the step fail with an FMI error whose logged message names the
+server address; the outputs then read NaN. fmi2Terminate ends the session (BYE) and
+logs the link statistics. The FMU cannot save and restore its state (a real robot cannot
+be rolled back).
+"""
+from fmu_glue import TableSlave
+from pythonfmu.enums import Fmi2Status
+
+from ckc_fmu.hardware.client import RobotClient
+from ckc_fmu.interfaces import HARDWARE_PLANT
+
+
+class HardwarePlant(TableSlave):
+    interface = HARDWARE_PLANT
+
+    def initialize(self):
+        v = self.values
+        self.client = None
+        self.k = 0
+        client = RobotClient(v["host"], v["port"], timeout=v["timeout"], retries=v["retries"], mode=v["timing"],
+                             step=1e-3, watchdog=v["watchdog"], reset=v["reset"])
+        w = client.connect()
+        self.client = client
+        robot = ", ".join(f"{n}={x:g}" for n, x in zip(("d", "m1", "m", "lm", "g", "home_l1", "home_l2", "l_min",
+                                                         "l_max", "min_depth"), w.robot))
+        self.log(f"{self.instance_name}: session with robot server {client.address} ({w.backend}, "
+                 f"{v['timing']}, sample rate {w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}",
+                 Fmi2Status.ok)
+        t, l1, l2, v1, v2, x, y = w.sample
+        self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
+
+    def step(self, t, h):
+        s = self.client.exchange(self.k, h, self.values["F1"], self.values["F2"])
+        self.k += 1
+        self.out.update(l1=s.l1, l2=s.l2, l1_dot=s.l1_dot, l2_dot=s.l2_dot, x=s.x, y=s.y)
+
+    def terminate(self):
+        client = getattr(self, "client", None)
+        if client is not None:
+            st = client.stats()
+            self.log(f"{self.instance_name}: robot link {client.address}: {st['requests']} exchanges, "
+                     f"{st['retransmissions']} retransmissions, {st['timeouts']} time-outs, "
+                     f"{st['stale_replies']} stale and {st['malformed_replies']} malformed replies dropped, "
+                     f"round trip mean {1e3 * st['rtt_mean_s']:.3f} ms, max {1e3 * st['rtt_max_s']:.3f} ms",
+                     Fmi2Status.ok)
+            client.close()
+            self.client = None
