@@ -8,6 +8,7 @@ docs/fmus.md for the exact timing semantics.
 from fmu_glue import TableSlave
 
 from ckc_fmu import control
+from ckc_fmu.gain_schedule import schedule_from_parameters
 from ckc_fmu.interfaces import CARTESIAN_PD
 from ckc_fmu.params import NAMES, RobotParams
 
@@ -19,8 +20,12 @@ class CartesianPD(TableSlave):
         v = self.values
         robot = RobotParams(**{n: v[n] for n in NAMES})
         gains = control.PDGains(v["kp1"], v["kp2"], v["kd1"], v["kd2"])
+        schedule = None
+        if v.get("gain_schedule", False):
+            schedule = schedule_from_parameters(robot, gains.astuple(), *(v.get(n, float("nan")) for n in (
+                "schedule_wn1", "schedule_wn2", "schedule_zeta1", "schedule_zeta2")))
         self.law = control.CartesianPD(robot, gains, v["sample_period"], v["force_limit"],
-                                       v["gravity_feedforward"], t0=self.start_time)
+                                       v["gravity_feedforward"], schedule=schedule, t0=self.start_time)
 
     def refresh(self):
         v = self.values

@@ -289,11 +289,39 @@ class GainSchedule:
     def __init__(self, poles: Sequence[complex], p: RobotParams, reference: Optional[Sequence[float]] = None,
                  at: Optional[tuple[float, float]] = None) -> None:
         ps = check_poles(poles)
+        at = (float(at[0]), float(at[1])) if at is not None else p.home
+        if reference is None:
+            reference, _ = exact_design(ps, at[0], at[1], p)
+            if reference is None:
+                raise ParameterError(f"poles {[fmt_pole(v) for v in ps]} cannot be placed exactly with non-negative "
+                                     f"diagonal gains at l = {at}: no gain schedule for them")
+        self._setup(poly_coefficients(ps), reference, p, at, [fmt_pole(v) for v in ps])
+        self.poles: Optional[tuple[complex, ...]] = tuple(ps)
+
+    @classmethod
+    def from_gains(cls, gains: Sequence[float], p: RobotParams,
+                   at: Optional[tuple[float, float]] = None) -> "GainSchedule":
+        """The schedule that keeps the closed-loop poles the given gains have at ``at`` (default home).
+
+        gains : (kp1, kp2, kd1, kd2) [N/m, N/m, N s/m, N s/m]; at the design configuration the
+        schedule returns exactly these gains. Needs no eigenvalue solver (pure Python).
+        """
+        at = (float(at[0]), float(at[1])) if at is not None else p.home
+        self = cls.__new__(cls)
+        ref = tuple(float(v) for v in gains)
+        if len(ref) != 4 or not all(math.isfinite(v) and v >= 0.0 for v in ref):
+            raise ParameterError(f"gains must be four finite non-negative numbers (kp1, kp2, kd1, kd2), got {gains!r}")
+        c = coefficients_of_gains(ref, p.m1, stiffness(at[0], at[1], p))
+        self._setup(c, ref, p, at, f"of gains {ref}")
+        self.poles = None
+        return self
+
+    def _setup(self, c: Sequence[float], reference: Sequence[float], p: RobotParams, at: tuple[float, float],
+               what: object) -> None:
         self.p = p
-        self.poles = tuple(ps)
-        self.at = (float(at[0]), float(at[1])) if at is not None else p.home
-        c = poly_coefficients(ps)
-        c3, c2, c1, c0 = c
+        self.at = at
+        self.coefficients = tuple(float(v) for v in c)
+        c3, c2, c1, c0 = self.coefficients
         m1 = p.m1
         self._m1 = m1
         self._s = m1 * c3
@@ -301,18 +329,15 @@ class GainSchedule:
         self._pc0 = m1 * m1 * c0
         self._c2m = m1 * m1 * c2
         self._alpha = 0.25 * self._s * self._s - self._c2m
-        k11, k22, k12 = stiffness(self.at[0], self.at[1], p)
-        if reference is None:
-            reference, _ = exact_design(ps, self.at[0], self.at[1], p)
-            if reference is None:
-                raise ParameterError(f"poles {[fmt_pole(v) for v in ps]} cannot be placed exactly with non-negative "
-                                     f"diagonal gains at l = {self.at}: no gain schedule for them")
+        k11, k22, k12 = stiffness(at[0], at[1], p)
         kp1, kp2, kd1, kd2 = (float(v) for v in reference)
         self.reference: Gains = (kp1, kp2, kd1, kd2)
         got = coefficients_of_gains(self.reference, m1, (k11, k22, k12))
-        if max(abs(x - y) / max(abs(y), 1e-300) for x, y in zip(got, c)) > 1e-6:
-            raise ParameterError(f"reference gains {self.reference} do not place poles "
-                                 f"{[fmt_pole(v) for v in ps]} at l = {self.at}")
+        if max(abs(x - y) / max(abs(y), 1e-300) for x, y in zip(got, self.coefficients)) > 1e-6:
+            raise ParameterError(f"reference gains {self.reference} do not place poles {what} at l = {at}")
+        if not (self._s > 0.0):
+            raise ParameterError(f"no gain schedule for poles {what}: the damping gains sum to {self._s!r} N s/m "
+                                 f"(need > 0 for left half-plane poles)")
         a1, a2 = kp1 + k11, kp2 + k22
         self._a_at = (a1, a2)
         self._sigma0 = a1 + a2
@@ -350,3 +375,21 @@ class GainSchedule:
             dlt = self._sign * math.sqrt(max(dd, 0.0))
             eps = prod / dlt if dlt != 0.0 else 0.0
         return (0.5 * x + eps - k11, 0.5 * x - eps - k22, 0.5 * s + dlt, 0.5 * s - dlt)
+
+
+def schedule_from_parameters(p: RobotParams, gains: Sequence[float], wn1: float = math.nan, wn2: float = math.nan,
+                             zeta1: float = math.nan, zeta2: float = math.nan) -> GainSchedule:
+    """The CartesianPD FMU's schedule from its parameters (the design configuration is p's home).
+
+    gains : the fixed gains (kp1, kp2, kd1, kd2); wn1, wn2 [rad/s], zeta1, zeta2 [1]: the
+    per-axis design poles. All four NaN (the default): keep the poles the fixed gains have at
+    home, so that the schedule returns exactly the fixed gains there. Partly NaN: ParameterError.
+    """
+    vals = (wn1, wn2, zeta1, zeta2)
+    nan = [v != v for v in vals]
+    if all(nan):
+        return GainSchedule.from_gains(gains, p)
+    if any(nan):
+        raise ParameterError(f"schedule_wn1, schedule_wn2, schedule_zeta1, schedule_zeta2 must be given together "
+                             f"(all NaN = the poles of the fixed gains at home), got {vals}")
+    return GainSchedule(axis_poles((wn1, wn2), (zeta1, zeta2)), p)

@@ -43,6 +43,7 @@ UNITS: dict[str, dict[str, int]] = {
     "N": {"kg": 1, "m": 1, "s": -2},
     "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1},
+    "rad/s": {"rad": 1, "s": -1},
 }
 
 CAUSALITIES = ("parameter", "input", "output")
@@ -229,7 +230,7 @@ CARTESIAN_PD = make_interface(
     "Sampled cartesian PD controller of the report's Fig. 2: forward kinematics of the measured "
     "lengths, backward-difference velocity, J^-1 to joint errors, F = P e + D e', zero-order hold",
     "ckc_cartesian_pd.py",
-    ("control", "kinematics", "params", "errors"),
+    ("control", "kinematics", "params", "errors", "gain_schedule"),
     (
         Variable("x_d", "input", "continuous", "Real", "m", HOME_X, "desired gripper x position [m]"),
         Variable("y_d", "input", "continuous", "Real", "m", HOME_Y, "desired gripper y position [m]"),
@@ -253,6 +254,16 @@ CARTESIAN_PD = make_interface(
         _p("force_limit", "N", 0.0, "clip each |Fi| to this value [N]; 0 = no limit"),
         _p("gravity_feedforward", None, False, "add G(l) of the measured configuration (off in the report)",
            "Boolean"),
+        _p("gain_schedule", None, False, "schedule the gains on the measured configuration so that the "
+           "linearized loop keeps the design poles (ckc_fmu.gain_schedule; off in the report)", "Boolean"),
+        _p("schedule_wn1", "rad/s", float("nan"), "gain schedule: design natural frequency of axis 1 [rad/s]; "
+           "all four schedule_* NaN: the poles of kp1..kd2 at home"),
+        _p("schedule_wn2", "rad/s", float("nan"), "gain schedule: design natural frequency of axis 2 [rad/s]; "
+           "NaN: see schedule_wn1"),
+        _p("schedule_zeta1", "1", float("nan"), "gain schedule: design damping ratio of axis 1 [1]; "
+           "NaN: see schedule_wn1"),
+        _p("schedule_zeta2", "1", float("nan"), "gain schedule: design damping ratio of axis 2 [1]; "
+           "NaN: see schedule_wn1"),
     ) + robot_parameters(),
     default_experiment=(0.0, 5.0, 1e-3),
 )
