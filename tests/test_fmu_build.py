@@ -160,3 +160,10 @@ def test_interface_tables_are_consistent():
     with pytest.raises(ValueError, match="not an input"):
         interfaces.make_interface("X", "x", "x.py", (), (
             interfaces.Variable("o", "output", "continuous", "Real", "m", None, "o", ("nope",)),))
+
+
+def test_docs_port_tables_are_generated_from_the_interface_tables():
+    text = fmubuild.DOCS.read_text()
+    assert fmubuild.render_docs(text) == text, "run: python -c 'from ckc_fmu.fmubuild import update_docs; update_docs()'"
+    for name in ("CkcPlant", "CartesianPD", "PathGenerator"):
+        assert interfaces.markdown(interfaces.get(name)) in text

@@ -381,9 +381,10 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
 
     path = Path(path)
     problems = list(fmpy_validate(str(path)))
-    if problems:
-        return problems
-    md = read_model_description(str(path))
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # noqa: BLE001 - an unreadable FMU is one more problem
+        return problems or [f"cannot read the model description: {exc}"]
     units = {u.name for u in md.unitDefinitions}
     for v in md.modelVariables:
         if not v.description:
@@ -415,7 +416,8 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
         got = [(v.name, v.causality, v.type) for v in md.modelVariables]
         want = [(v.name, v.causality, v.type) for v in interface.variables]
         if got != want:
-            problems.append(f"variables differ from the {interface.model_name} interface table")
+            problems.append(f"variables differ from the current {interface.model_name} interface table "
+                            f"(a stale build? run ckc-fmu build)")
         else:
             deps = {u.variable.name: sorted(d.name for d in (u.dependencies or [])) for u in md.outputs}
             for v in interface.of("output"):
@@ -433,3 +435,32 @@ def validate_dir(directory: Optional[Path] = None) -> dict[str, list[str]]:
     if not fmus:
         raise InputError(f"no *.fmu files in {directory} (build them with 'ckc-fmu build --out {directory}')")
     return {p.name: validate_fmu(p) for p in fmus}
+
+
+# ------------------------------------------------------------------------------------------
+# docs
+
+DOCS = ROOT / "docs" / "fmus.md"
+_BLOCK_RE = re.compile(r"(<!-- ports:(\w+) -->\n)(.*?)(<!-- /ports -->)", re.S)
+
+
+def render_docs(text: str) -> str:
+    """``text`` with every ``<!-- ports:NAME -->...<!-- /ports -->`` block replaced by the
+    Markdown table of interface NAME (``interfaces.markdown``)."""
+    from .interfaces import markdown
+
+    def sub(m: re.Match) -> str:
+        if m.group(2) not in REGISTRY:
+            raise RunError(f"docs block for unknown FMU {m.group(2)!r}")
+        return f"{m.group(1)}{markdown(REGISTRY[m.group(2)])}\n{m.group(4)}"
+
+    return _BLOCK_RE.sub(sub, text)
+
+
+def update_docs(path: Path = DOCS) -> bool:
+    """Regenerate the port tables in docs/fmus.md; True if the file changed."""
+    old = path.read_text()
+    new = render_docs(old)
+    if new != old:
+        path.write_text(new)
+    return new != old

@@ -319,6 +319,30 @@ register(CARTESIAN_PD)
 register(PATH_GENERATOR)
 
 
+def markdown(interface: Interface) -> str:
+    """The interface table as a Markdown table (docs/fmus.md embeds these verbatim)."""
+    def cell(text: object) -> str:
+        return str(text).replace("|", "\\|")
+
+    def start(v: Variable) -> str:
+        if v.start is None:
+            return ""
+        if isinstance(v.start, float) and v.start != v.start:
+            return "NaN"
+        if isinstance(v.start, bool):
+            return "true" if v.start else "false"
+        return f"`{v.start}`" if isinstance(v.start, str) else f"{v.start:g}" if isinstance(v.start, float) \
+            else str(v.start)
+
+    rows = [f"| name | causality | variability | type | unit | start | depends on | description |",
+            "|---|---|---|---|---|---|---|---|"]
+    for v in interface.variables:
+        deps = "" if v.depends is None else (", ".join(v.depends) if v.depends else "—")
+        rows.append(f"| `{v.name}` | {v.causality} | {v.variability} | {v.type} | {v.unit or ''} | "
+                    f"{start(v)} | {deps} | {cell(v.description)} |")
+    return "\n".join(rows)
+
+
 def get(name: str) -> Interface:
     """The table of FMU ``name``; KeyError naming the known FMUs otherwise."""
     try:
