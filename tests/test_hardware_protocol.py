@@ -1,0 +1,97 @@
+"""The robot I/O wire protocol (docs/protocol.md): layout, round trips, and rejection of bad datagrams."""
+import math
+import struct
+import zlib
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from ckc_fmu.hardware import protocol as P
+from ckc_fmu.params import REPORT
+
+
+def test_header_layout_matches_the_documented_offsets():
+    data = P.encode_command(0x01020304, 0x0A0B0C0D, 1.5, 7, 1e-3, 2.0, -3.0)
+    # documented: magic 0..4, version 4, type 5, flags 6..8, session 8..12, seq 12..16, stamp 16..24,
+    # COMMAND payload k (u64), h, F1, F2 (f64, big endian), then the CRC-32 of everything before it
+    assert data[0:4] == b"CKCR"
+    assert data[4] == 1 and data[5] == 3 and data[6:8] == b"\x00\x00"
+    assert data[8:12] == bytes([1, 2, 3, 4]) and data[12:16] == bytes([10, 11, 12, 13])
+    assert data[16:24] == bytes.fromhex("3ff8000000000000")          # 1.5 as IEEE-754 big endian
+    assert data[24:32] == (7).to_bytes(8, "big")
+    assert data[32:40] == bytes.fromhex("3f50624dd2f1a9fc")          # 1e-3
+    assert data[40:48] == bytes.fromhex("4000000000000000")          # 2.0
+    assert data[48:56] == bytes.fromhex("c008000000000000")          # -3.0
+    assert len(data) == 60
+    assert int.from_bytes(data[56:60], "big") == zlib.crc32(data[:56])
+
+
+def test_crc32_is_the_standard_one():
+    # the CRC-32 check value of the ASCII digits 1..9 (IEEE 802.3 polynomial)
+    assert zlib.crc32(b"123456789") == 0xCBF43926
+
+
+def test_round_trips_preserve_every_field_exactly():
+    head, msg = P.decode(P.encode_hello(9, 2.25, P.REALTIME, 1e-3, 0.5, reset=False))
+    assert (head.type, head.seq, head.session, head.stamp) == (P.MsgType.HELLO, 9, 0, 2.25)
+    assert msg == P.Hello(P.REALTIME, False, 1e-3, 0.5)
+
+    robot = tuple(float(getattr(REPORT, n)) for n in P.ROBOT_FIELDS)
+    w = P.Welcome(P.LOCKSTEP, True, 1000.0, 1.0, 1e-3, robot, "emulator/ideal",
+                  (0.0, 0.838, 0.859, 0.0, 0.0, 0.3443229308005427, -0.7639932717798794))
+    head, msg = P.decode(P.encode_welcome(77, 9, 0.0, P.Flag.REALTIME, w))
+    assert msg == w and head.session == 77 and head.flags == P.Flag.REALTIME
+
+    s = P.Sample(12, 0.013, 0.8381234567891234, 0.859, -1e-300, 3.0e5, 0.34, -0.76, -5.567, math.pi,
+                 (1, 2, 3, 4, 5, 6))
+    head, msg = P.decode(P.encode_sample(77, 10, 0.013, P.Flag.WATCHDOG | P.Flag.DUPLICATE, s))
+    assert msg == s and head.flags & P.Flag.WATCHDOG and head.flags & P.Flag.DUPLICATE
+
+    head, msg = P.decode(P.encode_error(77, 11, 0.0, P.Flag.FAULT, P.ErrorCode.FAULT, "end stop: l1 = 1.1 m"))
+    assert msg == P.Error(P.ErrorCode.FAULT, "end stop: l1 = 1.1 m")
+    head, msg = P.decode(P.encode_bye(77, 12, 0.0))
+    assert isinstance(msg, P.Bye) and head.seq == 12
+
+
+def test_every_single_byte_corruption_is_detected():
+    data = P.encode_command(5, 6, 0.5, 3, 1e-3, -5.5, -4.5)
+    for i in range(len(data)):
+        bad = bytearray(data)
+        bad[i] ^= 0x5A
+        with pytest.raises(P.ProtocolError):
+            P.decode(bytes(bad))
+
+
+@pytest.mark.parametrize("mutate, reason", [
+    (lambda d: d[:10], "shorter"),
+    (lambda d: d + b"\0" * 2000, "exceeds"),
+    (lambda d: b"XXXX" + d[4:], "magic"),
+    (lambda d: P._frame(P.MsgType.COMMAND, 0, 1, 1, 0.0, b"\0" * 8), "payload"),
+    (lambda d: P._frame(99, 0, 1, 1, 0.0, b""), "unknown message type"),
+])
+def test_malformed_datagrams_are_named(mutate, reason):
+    data = P.encode_command(1, 1, 0.0, 0, 1e-3, 0.0, 0.0)
+    with pytest.raises(P.ProtocolError, match=reason):
+        P.decode(mutate(data))
+
+
+def test_other_protocol_version_is_refused():
+    head = struct.pack("!4sBBHIId", b"CKCR", 2, P.MsgType.BYE, 0, 1, 1, 0.0)
+    data = head + struct.pack("!I", zlib.crc32(head))
+    with pytest.raises(P.ProtocolError, match="version 2"):
+        P.decode(data)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=200))
+def test_random_bytes_never_raise_anything_but_protocol_error(data):
+    try:
+        P.decode(data)
+    except P.ProtocolError:
+        pass
+
+
+def test_mode_names():
+    assert P.mode_code("lockstep") == P.LOCKSTEP and P.mode_code("Real-Time") == P.REALTIME
+    with pytest.raises(P.ProtocolError, match="timing mode"):
+        P.mode_code("sometimes")
