@@ -54,6 +54,11 @@ class TableSlave(Fmi2Slave):
         self.initialized = False
         self.error = None          # message of the error that stopped the instance
         self._warned = set()
+        # outputs that depend on no input are computable from the parameters alone: such an
+        # adapter (plant, path) answers output reads in Initialization Mode too (see _preview)
+        self._outputs_from_parameters = all(v.depends == () for v in table.variables
+                                            if v.causality == "output")
+        self._preview_of = None
         for v in table.variables:
             var = _KIND[v.type](v.name, causality=getattr(Fmi2Causality, v.causality),
                                 variability=getattr(Fmi2Variability, v.variability),
@@ -78,6 +83,8 @@ class TableSlave(Fmi2Slave):
                 except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
                     self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
                               f"{_describe(exc)}")
+            elif self._outputs_from_parameters and self.error is None:
+                self._preview()
             return self.out[name]
         return get
 
@@ -119,6 +126,22 @@ class TableSlave(Fmi2Slave):
             return False
         self.time = float(current_time) + float(step_size)
         return True
+
+    def _preview(self):
+        """Outputs read in Initialization Mode (FMI 2.0: outputs with initial="calculated" may
+        be read after fmi2EnterInitializationMode; hosts such as libcosim propagate them to
+        the connected inputs before fmi2ExitInitializationMode). For an adapter whose outputs
+        depend on no input, a trial initialize() from the current parameter values computes
+        them (again only when a value changed). A failure leaves the outputs as they are: it
+        is reported by fmi2ExitInitializationMode."""
+        key = repr(sorted(self.values.items()))
+        if key == self._preview_of:
+            return
+        self._preview_of = key
+        try:
+            self.initialize()
+        except Exception:  # noqa: BLE001 - reported at fmi2ExitInitializationMode
+            pass
 
     # ------------------------------------------------------------------ adapter hooks
     def initialize(self):

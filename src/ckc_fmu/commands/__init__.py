@@ -10,6 +10,7 @@ VERB_MODULES: tuple[str, ...] = (
     "build",
     "validate",
     "run",
+    "export_ssp",
     "linearize",
     "design",
     "robot_server",

@@ -53,6 +53,10 @@ def load_scenario(args: argparse.Namespace):
 
     ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, realtime=args.realtime,
                    sets=Overrides.parse_sets(args.set))
+    if str(args.scenario).lower().endswith(".ssp"):  # an SSP archive (ckc_fmu.ssp)
+        from ..ssp import load_ssp
+
+        return load_ssp(args.scenario, ov)
     return load(args.scenario, ov)
 
 

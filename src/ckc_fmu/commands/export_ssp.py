@@ -1,0 +1,45 @@
+"""``ckc-fmu export-ssp SCENARIO -o FILE.ssp``: a scenario as an SSP 1.0 archive.
+
+The archive holds SystemStructure.ssd (components, typed connectors with units,
+connections, units, default experiment), the built FMUs and one parameter set (.ssv) per
+component; it validates against the SSP 1.0 schema. ``ckc-fmu run FILE.ssp`` runs it again
+here; libcosim, FMPy's SSP support and other SSP tools read it (see docs/export.md).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser("export-ssp", help="export a scenario as an SSP archive (system structure + FMUs + parameters)",
+                        description="Write the scenario (with the same overrides as 'ckc-fmu run') as an SSP 1.0 "
+                                    "archive: SystemStructure.ssd, the built FMUs under resources/ (built first "
+                                    "if missing) and a parameter set per component. See docs/export.md.")
+    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/line.toml")
+    ap.add_argument("-o", "--output", metavar="FILE.ssp", required=True, type=Path, help="the archive to write")
+    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the file)")
+    ap.add_argument("--step", type=float, metavar="H", help="communication step [s] (overrides the file)")
+    ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] (overrides the file)")
+    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
+                    help="set a parameter, e.g. --set controller.kp1=2000 (repeatable)")
+    ap.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import InputError
+    from ..scenario import Overrides, load
+    from ..ssp import export_ssp, is_ssp
+
+    if not is_ssp(args.output):
+        raise InputError(f"-o {args.output}: expected a file name ending in .ssp")
+    if is_ssp(args.scenario):
+        raise InputError(f"{args.scenario}: already an SSP archive; expected a scenario file (TOML)")
+    ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, sets=Overrides.parse_sets(args.set))
+    scenario = load(args.scenario, ov)
+    path = export_ssp(scenario, args.output)
+    n = len(scenario.components)
+    print(f"wrote {path}: system {scenario.name!r}, {n} component{'s' if n != 1 else ''}, "
+          f"{len(scenario.connections)} connections, step {scenario.experiment.step:g} s, "
+          f"{scenario.experiment.start:g} .. {scenario.experiment.stop:g} s")
+    return 0

@@ -1,0 +1,536 @@
+"""SSP 1.0 archives: a scenario exported as a System Structure Package, and an SSP read back
+into a :class:`~ckc_fmu.scenario.Scenario` that this project's master runs.
+
+Archive layout written by :func:`export_ssp`::
+
+    SystemStructure.ssd          the system: components, connectors (type, unit), connections,
+                                 units, default experiment
+    resources/<Model>.fmu        the built FMUs (one file per distinct FMU)
+    resources/<instance>.ssv     one parameter set per component with the scenario's values
+
+The default experiment carries two annotations: libcosim's (``com.opensimulationplatform``:
+a fixed-step algorithm with the communication step) and this project's
+(``org.ckc-fmu.scenario`` at the end of the SSD: step, algorithm, output interval, what is
+recorded, metrics roles, guard), so that ``ckc-fmu run FILE.ssp`` reproduces the scenario's
+run exactly. Tools that do not know the annotations ignore them (SSP 1.0, section 2.2.6).
+
+:func:`load_ssp` reads archives from other SSP tools too, within what the master runs: one
+system of FMU components, connections between component connectors without
+transformations, parameter bindings given inline or as ``.ssv`` files (also at the system
+level with hierarchical ``instance.parameter`` names). Anything else is an
+:class:`~ckc_fmu.errors.InputError` naming the archive and the element. Parameter names an
+FMU does not have are ignored with an :class:`SspWarning`, as SSP 1.0 prescribes.
+
+Numbers are written with Python's shortest round-trip repr, so every value reads back bit
+for bit.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import warnings
+import zipfile
+from pathlib import Path
+from typing import Iterable, Optional, Union
+
+from .errors import InputError, RunError
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "ckc": "urn:ckc-fmu:ssp:scenario:1",
+}
+SSD_NAME = "SystemStructure.ssd"
+FMU_MIME = "application/x-fmu-sharedlibrary"
+OSP_ANNOTATION = "com.opensimulationplatform"
+CKC_ANNOTATION = "org.ckc-fmu.scenario"
+_KINDS = {"input": "input", "output": "output", "parameter": "parameter",
+          "calculatedParameter": "calculatedParameter"}
+_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+
+
+class SspWarning(UserWarning):
+    """Something in an SSP archive that the master ignores (e.g. a parameter the FMU lacks)."""
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _num(x: float) -> str:
+    """A double as text that parses back to the same double (xs:double spelling of inf/nan)."""
+    x = float(x)
+    if math.isnan(x):
+        return "NaN"
+    if math.isinf(x):
+        return "INF" if x > 0 else "-INF"
+    return repr(x)
+
+
+def _bool(b: bool) -> str:
+    return "true" if b else "false"
+
+
+# ---------------------------------------------------------------------------------------------
+# schema validation
+
+def _schema(name: str):
+    from lxml import etree
+    import fmpy.ssp
+
+    path = Path(fmpy.ssp.__file__).parent / "schema" / name
+    return etree.XMLSchema(etree.parse(str(path)))
+
+
+def validate_ssp(path: Union[str, Path]) -> list[str]:
+    """Schema problems of an SSP archive: SystemStructure.ssd against SSP 1.0's
+    SystemStructureDescription.xsd and every .ssv it contains against
+    SystemStructureParameterValues.xsd (the schema files fmpy ships). Empty when valid."""
+    from lxml import etree
+
+    problems: list[str] = []
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        if SSD_NAME not in names:
+            return [f"no {SSD_NAME} in the archive"]
+        checks = [(SSD_NAME, "SystemStructureDescription.xsd")]
+        checks += [(n, "SystemStructureParameterValues.xsd") for n in names if n.endswith(".ssv")]
+        for member, xsd in checks:
+            schema = _schema(xsd)
+            try:
+                doc = etree.fromstring(z.read(member))
+            except etree.XMLSyntaxError as exc:
+                problems.append(f"{member}: not well-formed XML: {exc}")
+                continue
+            if not schema.validate(doc):
+                problems += [f"{member} line {e.line}: {e.message}" for e in schema.error_log]
+    return problems
+
+
+# ---------------------------------------------------------------------------------------------
+# export
+
+def _connector_kind(causality: str, variability: str) -> Optional[str]:
+    if causality == "parameter":
+        return "parameter"
+    return _KINDS.get(causality)
+
+
+def _fmu_file_names(components) -> dict[Path, str]:
+    """resources/ file name per distinct FMU path (the FMU's file name, made unique)."""
+    out: dict[Path, str] = {}
+    used: set[str] = set()
+    for c in components:
+        p = Path(c.fmu).resolve()
+        if p in out:
+            continue
+        stem, name, i = p.stem, p.name, 1
+        while name in used:
+            i += 1
+            name = f"{stem}_{i}.fmu"
+        used.add(name)
+        out[p] = name
+    return out
+
+
+def _ssv(instance: str, parameters, variables) -> bytes:
+    from lxml import etree
+
+    root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
+                         version="1.0", name=instance)
+    params = etree.SubElement(root, _q("ssv", "Parameters"))
+    for name, value in parameters:
+        typ = variables[name].type
+        p = etree.SubElement(params, _q("ssv", "Parameter"), name=name)
+        if typ == "Real":
+            etree.SubElement(p, _q("ssv", "Real"), value=_num(value))
+        elif typ == "Integer":
+            etree.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
+        elif typ == "Boolean":
+            etree.SubElement(p, _q("ssv", "Boolean"), value=_bool(bool(value)))
+        elif typ == "String":
+            etree.SubElement(p, _q("ssv", "String"), value=str(value))
+        elif typ == "Enumeration":
+            etree.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
+        else:
+            raise RunError(f"{instance}.{name}: cannot write a {typ} parameter to an SSP parameter set")
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def system_structure(scenario, fmu_names: dict[Path, str]) -> bytes:
+    """SystemStructure.ssd of a validated scenario (FMUs under resources/ as fmu_names says)."""
+    from fmpy import read_model_description
+    from lxml import etree
+
+    root = etree.Element(_q("ssd", "SystemStructureDescription"),
+                         nsmap={k: NS[k] for k in ("ssd", "ssc", "ssv", "osp", "ckc")},
+                         version="1.0", name=scenario.name, generationTool="ckc-fmu export-ssp")
+    system = etree.SubElement(root, _q("ssd", "System"), name=scenario.name)
+    if scenario.description:
+        system.set("description", scenario.description)
+    elements = etree.SubElement(system, _q("ssd", "Elements"))
+    unit_defs: dict[str, object] = {}
+    for c in scenario.components:
+        md = read_model_description(str(c.fmu))
+        for u in md.unitDefinitions:
+            unit_defs.setdefault(u.name, u)
+        comp = etree.SubElement(elements, _q("ssd", "Component"), name=c.name, type=FMU_MIME,
+                                source=f"resources/{fmu_names[Path(c.fmu).resolve()]}",
+                                implementation="CoSimulation")
+        conns = etree.SubElement(comp, _q("ssd", "Connectors"))
+        for v in md.modelVariables:
+            kind = _connector_kind(v.causality, v.variability)
+            if kind is None:
+                continue
+            el = etree.SubElement(conns, _q("ssd", "Connector"), name=v.name, kind=kind)
+            if v.description:
+                el.set("description", v.description)
+            if v.type == "Real":
+                t = etree.SubElement(el, _q("ssc", "Real"))
+                if v.unit:
+                    t.set("unit", v.unit)
+            elif v.type == "Enumeration":
+                etree.SubElement(el, _q("ssc", "Enumeration"), name=v.declaredType.name)
+            elif v.type in ("Integer", "Boolean", "String"):
+                etree.SubElement(el, _q("ssc", v.type))
+        if len(conns) == 0:
+            comp.remove(conns)
+        if c.parameters:
+            pb = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
+            etree.SubElement(pb, _q("ssd", "ParameterBinding"), type="application/x-ssp-parameter-set",
+                             source=f"resources/{c.name}.ssv")
+    connections = etree.SubElement(system, _q("ssd", "Connections"))
+    for conn in scenario.connections:
+        etree.SubElement(connections, _q("ssd", "Connection"), startElement=conn.source[0],
+                         startConnector=conn.source[1], endElement=conn.target[0], endConnector=conn.target[1])
+    if len(connections) == 0:
+        system.remove(connections)
+
+    used_units = sorted({el.get("unit") for el in root.iter(_q("ssc", "Real")) if el.get("unit")})
+    defined = [u for u in used_units if u in unit_defs and unit_defs[u].baseUnit is not None]
+    if defined:
+        units = etree.SubElement(root, _q("ssd", "Units"))
+        for name in defined:
+            bu = unit_defs[name].baseUnit
+            u = etree.SubElement(units, _q("ssc", "Unit"), name=name)
+            b = etree.SubElement(u, _q("ssc", "BaseUnit"))
+            for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+                e = int(getattr(bu, k, 0) or 0)
+                if e:
+                    b.set(k, str(e))
+            if float(getattr(bu, "factor", 1.0) or 1.0) != 1.0:
+                b.set("factor", _num(bu.factor))
+            if float(getattr(bu, "offset", 0.0) or 0.0) != 0.0:
+                b.set("offset", _num(bu.offset))
+
+    ex = scenario.experiment
+    de = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=_num(ex.start), stopTime=_num(ex.stop))
+    ann = etree.SubElement(de, _q("ssd", "Annotations"))
+    a = etree.SubElement(ann, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
+    alg = etree.SubElement(a, _q("osp", "Algorithm"))
+    etree.SubElement(alg, _q("osp", "FixedStepAlgorithm"), baseStepSize=_num(ex.step))
+
+    top = etree.SubElement(root, _q("ssd", "Annotations"))
+    a = etree.SubElement(top, _q("ssc", "Annotation"), type=CKC_ANNOTATION)
+    sc = etree.SubElement(a, _q("ckc", "Scenario"), name=scenario.name, step=_num(ex.step),
+                          algorithm=ex.algorithm, outputInterval=_num(ex.output_interval),
+                          realtime=_bool(ex.realtime), logLevel=ex.log_level)
+    if scenario.description:
+        sc.set("description", scenario.description)
+    rec = etree.SubElement(sc, _q("ckc", "Record"))
+    for inst, var in scenario.record:
+        etree.SubElement(rec, _q("ckc", "Variable"), name=f"{inst}.{var}")
+    m = scenario.metrics
+    met = etree.SubElement(sc, _q("ckc", "Metrics"), settlingTime=_num(m.settling_time))
+    for role in ("path", "controller", "plant"):
+        if getattr(m, role) is not None:
+            met.set(role, getattr(m, role))
+    etree.SubElement(sc, _q("ckc", "Guard"), maxTrackingError=_num(scenario.guard.max_tracking_error))
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def export_ssp(scenario, out: Union[str, Path]) -> Path:
+    """Write a validated scenario as an SSP 1.0 archive at out; returns the path.
+
+    The archive is validated against the SSP schema before it replaces out (RunError if not).
+    """
+    out = Path(out)
+    names = _fmu_file_names(scenario.components)
+    ssd = system_structure(scenario, names)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f".{out.name}.partial")
+    try:
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr(SSD_NAME, ssd)
+            for path, name in names.items():
+                z.write(path, f"resources/{name}")
+            for c in scenario.components:
+                if c.parameters:
+                    z.writestr(f"resources/{c.name}.ssv", _ssv(c.name, c.parameters, c.variables))
+        problems = validate_ssp(partial)
+        if problems:
+            raise RunError(f"the exported SSP does not validate against the SSP 1.0 schema:\n  "
+                           + "\n  ".join(problems))
+        os.replace(partial, out)
+    finally:
+        if partial.exists():
+            partial.unlink()
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# import
+
+def extract(path: Union[str, Path], cache: Optional[Path] = None) -> Path:
+    """Unpack an SSP archive into a cache folder keyed by its content hash; returns the folder.
+
+    Members that would land outside the folder (absolute paths, '..') are refused.
+    """
+    path = Path(path)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+    root = Path(cache) if cache else Path(tempfile.gettempdir()) / "ckc_fmu_ssp"
+    dest = root / digest
+    if (dest / SSD_NAME).is_file():
+        return dest
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{digest}.", dir=root))
+    try:
+        with zipfile.ZipFile(path) as z:
+            for member in z.namelist():
+                target = (tmp / member).resolve()
+                if not str(target).startswith(str(tmp.resolve()) + os.sep):
+                    raise InputError(f"{path}: archive member {member!r} points outside the archive")
+            z.extractall(tmp)
+        try:
+            os.replace(tmp, dest)
+        except OSError:  # extracted concurrently by another process: use theirs
+            shutil.rmtree(tmp, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return dest
+
+
+def _parse_xml(data: bytes, where: str):
+    from lxml import etree
+
+    try:
+        return etree.fromstring(data)
+    except etree.XMLSyntaxError as exc:
+        raise InputError(f"{where}: not well-formed XML: {exc}") from None
+
+
+def _parameter_values(pset, where: str) -> list[tuple[str, object]]:
+    """(name, value) of an ssv:ParameterSet element, values typed from the SSV element."""
+    out = []
+    for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+        name = p.get("name")
+        el = next((p.find(f"ssv:{t}", NS) for t in ("Real", "Integer", "Boolean", "String", "Enumeration")
+                   if p.find(f"ssv:{t}", NS) is not None), None)
+        if el is None:
+            raise InputError(f"{where}: parameter {name!r} has no Real, Integer, Boolean, String or "
+                             f"Enumeration value")
+        tag = el.tag.split("}")[1]
+        text = el.get("value")
+        try:
+            if tag == "Real":
+                value: object = float(text.replace("INF", "inf"))
+            elif tag == "Integer":
+                value = int(text)
+            elif tag == "Boolean":
+                if text not in ("true", "false", "1", "0"):
+                    raise ValueError(text)
+                value = text in ("true", "1")
+            elif tag == "String":
+                value = text
+            else:
+                raise InputError(f"{where}: parameter {name!r}: Enumeration values (by name) are not "
+                                 f"supported by the master; give the integer value")
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: parameter {name!r}: {text!r} is not a valid {tag} value") from None
+        out.append((name, value))
+    return out
+
+
+def _bindings(element, archive: Path, folder: Path, where: str) -> list[tuple[str, object]]:
+    """Parameter values of an element's ParameterBindings, in order, names with the binding's prefix."""
+    out: list[tuple[str, object]] = []
+    for b in element.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        btype = b.get("type", "application/x-ssp-parameter-set")
+        if btype != "application/x-ssp-parameter-set":
+            raise InputError(f"{archive}: {where}: parameter binding of type {btype!r}; expected "
+                             f"application/x-ssp-parameter-set")
+        if b.find("ssd:ParameterMapping", NS) is not None:
+            raise InputError(f"{archive}: {where}: parameter mappings are not supported by the master")
+        if b.get("sourceBase", "SSD") != "SSD":
+            raise InputError(f"{archive}: {where}: parameter sources inside a component are not supported")
+        prefix = b.get("prefix", "")
+        src = b.get("source")
+        if src is not None:
+            file = (folder / src).resolve()
+            if not str(file).startswith(str(folder.resolve()) + os.sep) or not file.is_file():
+                raise InputError(f"{archive}: {where}: parameter set {src!r} is not in the archive")
+            pset = _parse_xml(file.read_bytes(), f"{archive}: {src}")
+            if pset.tag != _q("ssv", "ParameterSet"):
+                raise InputError(f"{archive}: {src}: the root element is not ssv:ParameterSet")
+            sets = [(pset, src)]
+        else:
+            sets = [(s, where) for s in b.findall("ssd:ParameterValues/ssv:ParameterSet", NS)]
+        for pset, w in sets:
+            out += [(prefix + n, v) for n, v in _parameter_values(pset, f"{archive}: {w}")]
+    return out
+
+
+def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[dict, dict]:
+    """An SSP archive as (data, extras): data in the scenario file's format (see
+    :func:`ckc_fmu.scenario.from_dict`, FMU paths absolute, in the extraction folder), and
+    extras the settings the scenario format cannot spell (metrics roles set to none, the
+    guard in metres)."""
+    archive = Path(path)
+    if not archive.is_file():
+        raise InputError(f"{archive}: SSP archive not found")
+    if not zipfile.is_zipfile(archive):
+        raise InputError(f"{archive}: not an SSP archive (not a zip file)")
+    if validate:
+        problems = validate_ssp(archive)
+        if problems:
+            raise InputError(f"{archive}: does not validate against the SSP 1.0 schema: " + "; ".join(problems[:5]))
+    folder = extract(archive)
+    root = _parse_xml((folder / SSD_NAME).read_bytes(), f"{archive}: {SSD_NAME}")
+    system = root.find("ssd:System", NS)
+    where = f"ssd:System {system.get('name')!r}"
+    if system.find("ssd:Connectors/ssd:Connector", NS) is not None:
+        warnings.warn(f"{archive}: the system's own connectors are ignored (the master runs a closed system)",
+                      SspWarning, stacklevel=3)
+    if system.find("ssd:Elements/ssd:System", NS) is not None:
+        raise InputError(f"{archive}: {where}: nested systems are not supported; expected FMU components only")
+    if system.find("ssd:Elements/ssd:SignalDictionaryReference", NS) is not None:
+        raise InputError(f"{archive}: {where}: signal dictionaries are not supported")
+
+    components: dict[str, dict] = {}
+    for comp in system.findall("ssd:Elements/ssd:Component", NS):
+        name = comp.get("name")
+        cwhere = f"ssd:Component {name!r}"
+        ctype = comp.get("type", FMU_MIME)
+        if ctype != FMU_MIME:
+            raise InputError(f"{archive}: {cwhere}: component type {ctype!r}; expected {FMU_MIME} (an FMU)")
+        if comp.get("implementation", "any") == "ModelExchange":
+            raise InputError(f"{archive}: {cwhere}: implementation ModelExchange; the master runs co-simulation")
+        src = comp.get("source")
+        fmu = (folder / src).resolve()
+        if not str(fmu).startswith(str(folder.resolve()) + os.sep) or not fmu.is_file():
+            raise InputError(f"{archive}: {cwhere}: source {src!r} is not a file in the archive")
+        if name in components:
+            raise InputError(f"{archive}: {cwhere}: two components with this name")
+        components[name] = {"fmu": str(fmu), "parameters": _bindings(comp, archive, folder, cwhere)}
+
+    # system-level bindings: hierarchical names 'instance.parameter'
+    for full, value in _bindings(system, archive, folder, where):
+        inst, _, pname = full.partition(".")
+        if inst not in components or not pname:
+            warnings.warn(f"{archive}: system parameter {full!r} names no component parameter; ignored",
+                          SspWarning, stacklevel=3)
+            continue
+        components[inst]["parameters"].append((pname, value))
+
+    connections: dict[str, str] = {}
+    for c in system.findall("ssd:Connections/ssd:Connection", NS):
+        se, sc, ee, ec = (c.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector"))
+        text = f"ssd:Connection {se}.{sc} -> {ee}.{ec}"
+        if se is None or ee is None:
+            raise InputError(f"{archive}: {text}: connections to the system boundary are not supported")
+        if c.find("ssc:LinearTransformation", NS) is not None or len(c.findall("ssc:*", NS)):
+            raise InputError(f"{archive}: {text}: connection transformations are not supported by the master")
+        key = f"{ee}.{ec}"
+        if key in connections:
+            raise InputError(f"{archive}: {text}: input {key} is connected twice")
+        connections[key] = f"{se}.{sc}"
+
+    # the FMUs' own variables decide which parameters apply (unknown names: ignored, as SSP says)
+    from .scenario import describe_fmu
+
+    data_components = {}
+    for name, comp in components.items():
+        _, _, variables = describe_fmu(Path(comp["fmu"]))
+        params: dict[str, object] = {}
+        for pname, value in comp["parameters"]:
+            if pname not in variables:
+                warnings.warn(f"{archive}: component {name!r} has no variable {pname!r}; its parameter "
+                              f"value is ignored", SspWarning, stacklevel=3)
+                continue
+            if f"{name}.{pname}" in connections:
+                continue  # SSP: a connected input takes its value from the connection
+            if variables[pname].type == "Real" and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            params[pname] = value
+        data_components[name] = {"fmu": comp["fmu"], "parameters": params}
+
+    data: dict = {"name": root.get("name") or archive.stem, "components": data_components,
+                  "connections": connections}
+    if system.get("description"):
+        data["description"] = system.get("description")
+    experiment: dict = {}
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is not None:
+        if de.get("startTime") is not None:
+            experiment["start"] = float(de.get("startTime"))
+        if de.get("stopTime") is not None:
+            experiment["stop"] = float(de.get("stopTime"))
+        fixed = de.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/osp:Algorithm/"
+                        f"osp:FixedStepAlgorithm", NS)
+        if fixed is not None and fixed.get("baseStepSize"):
+            experiment["step"] = float(fixed.get("baseStepSize"))
+    extras: dict = {}
+    sc = root.find(f"ssd:Annotations/ssc:Annotation[@type='{CKC_ANNOTATION}']/ckc:Scenario", NS)
+    if sc is not None:
+        experiment["step"] = float(sc.get("step", experiment.get("step", 1e-3)))
+        experiment["algorithm"] = sc.get("algorithm", "gauss-seidel")
+        experiment["output_interval"] = float(sc.get("outputInterval", "0"))
+        experiment["realtime"] = sc.get("realtime", "false") == "true"
+        experiment["log_level"] = sc.get("logLevel", "warning")
+        if sc.get("name"):
+            data["name"] = sc.get("name")
+        if sc.get("description") is not None:
+            data["description"] = sc.get("description")
+        rec = [v.get("name") for v in sc.findall("ckc:Record/ckc:Variable", NS)]
+        if rec:
+            data["record"] = {"variables": rec}
+        met = sc.find("ckc:Metrics", NS)
+        if met is not None:
+            data["metrics"] = {r: met.get(r) for r in ("path", "controller", "plant") if met.get(r)}
+            data["metrics"]["settling_time"] = float(met.get("settlingTime", "0.5"))
+            extras["no_roles"] = [r for r in ("path", "controller", "plant") if met.get(r) is None]
+        gd = sc.find("ckc:Guard", NS)
+        if gd is not None:
+            extras["guard_m"] = float(gd.get("maxTrackingError", "0"))
+            data["guard"] = {"max_tracking_error_mm": extras["guard_m"] * 1e3}
+    data["experiment"] = experiment
+    return data, extras
+
+
+def load_ssp(path: Union[str, Path], overrides=None):
+    """A validated :class:`~ckc_fmu.scenario.Scenario` from an SSP archive (InputError otherwise);
+    the command line's overrides apply as for a scenario file."""
+    from .scenario import Guard, Overrides, from_dict
+
+    archive = Path(path)
+    data, extras = read_scenario_data(archive)
+    scenario = from_dict(data, archive, overrides or Overrides())
+    if extras.get("no_roles"):
+        scenario = dataclasses.replace(scenario, metrics=dataclasses.replace(
+            scenario.metrics, **{r: None for r in extras["no_roles"]}))
+    if "guard_m" in extras:
+        scenario = dataclasses.replace(scenario, guard=Guard(extras["guard_m"]))
+    return scenario
+
+
+def is_ssp(path: Union[str, Path]) -> bool:
+    """Whether a run argument names an SSP archive (by its .ssp suffix)."""
+    return str(path).lower().endswith(".ssp")
