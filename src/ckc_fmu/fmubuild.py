@@ -338,7 +338,7 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
 
         info = {"model": interface.model_name, "hash": digest, "core_package": package,
                 "script_module": script.stem, "pythonfmu": pythonfmu.__version__, "ckc_fmu": __version__}
-        partial = out_dir / f".{interface.model_name}.fmu.partial"
+        partial = out_dir / f".{interface.model_name}.{os.getpid()}.fmu.partial"  # atomic, per builder
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
             for item in zin.infolist():
                 data = zin.read(item.filename)
