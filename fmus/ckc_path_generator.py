@@ -16,6 +16,7 @@ _SPEC_FIELDS = ("kind", "speed", "direction", "length", "laps", "line_unit", "si
 
 class PathGenerator(TableSlave):
     interface = PATH_GENERATOR
+    preview_outputs = True  # initialize() is pure: outputs readable in Initialization Mode
 
     def initialize(self):
         v = self.values

@@ -17,6 +17,7 @@ from ckc_fmu.params import NAMES, RobotParams
 
 class CkcPlant(TableSlave):
     interface = CKC_PLANT
+    preview_outputs = True  # initialize() is pure: outputs readable in Initialization Mode
 
     def initialize(self):
         v = self.values

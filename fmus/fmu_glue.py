@@ -41,6 +41,9 @@ class TableSlave(Fmi2Slave):
     """
 
     interface = None  # the ckc_fmu.interfaces.Interface of the FMU
+    #: answer output reads in Initialization Mode by a trial initialize() (see _preview);
+    #: only for adapters whose initialize() has no side effects
+    preview_outputs = False
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -56,8 +59,9 @@ class TableSlave(Fmi2Slave):
         self._warned = set()
         # outputs that depend on no input are computable from the parameters alone: such an
         # adapter (plant, path) answers output reads in Initialization Mode too (see _preview)
-        self._outputs_from_parameters = all(v.depends == () for v in table.variables
-                                            if v.causality == "output")
+        # (opt-in: initialize() must then be free of side effects, unlike a network session)
+        self._outputs_from_parameters = type(self).preview_outputs and all(
+            v.depends == () for v in table.variables if v.causality == "output")
         self._preview_of = None
         for v in table.variables:
             var = _KIND[v.type](v.name, causality=getattr(Fmi2Causality, v.causality),

@@ -31,7 +31,8 @@ class FmuFailure(Exception):
 
 
 class Instance:
-    def __init__(self, fmu: Path, name: str = "inst", start_time: float = 0.0, **params):
+    def __init__(self, fmu: Path, name: str = "inst", start_time: float = 0.0, initialize: bool = True,
+                 **params):
         self.md = read_model_description(str(fmu))
         self.dir = extract(str(fmu), tempfile.mkdtemp(prefix="ckc_fmu_test_"))
         self.vars = {v.name: v for v in self.md.modelVariables}
@@ -48,7 +49,8 @@ class Instance:
         self.call("setupExperiment", startTime=start_time)
         self.call("enterInitializationMode")
         self.set(**params)
-        self.call("exitInitializationMode")
+        if initialize:
+            self.call("exitInitializationMode")
 
     def _on_log(self, component, instance, status, category, message):
         self.log.append((STATUS[status], message.decode("utf-8", "replace")))

@@ -154,3 +154,13 @@ def test_invalid_parameters_are_fmi_errors(built_fmus, params, text):
         assert e.value.status == 2
         msg = " ".join(e.value.messages)
         assert "invalid parameter" in msg and text in msg, msg
+
+
+def test_outputs_readable_in_initialization_mode(built_fmus):
+    """FMI 2.0 lets a master read calculated outputs in Initialization Mode (libcosim does)."""
+    with Instance(built_fmus["CkcPlant"], initialize=False, l1_0=0.9, l2_0=0.88) as p:
+        assert p.get("l1", "l2", "x", "y") == [0.9, 0.88, *forward(0.9, 0.88, P)]
+        p.set(l1_0=0.91)
+        assert p.get("l1") == [0.91]
+        p.call("exitInitializationMode")
+        assert p.get("l1", "l2") == [0.91, 0.88]
