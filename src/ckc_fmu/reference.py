@@ -61,10 +61,12 @@ def trajectory_of(scenario: Scenario) -> Trajectory:
 
 
 def simulate(scenario: Scenario, rtol: float = 1e-10, atol: float = 1e-13,
-             stop: Optional[float] = None) -> "Result":
+             stop: Optional[float] = None, delay: bool = False) -> "Result":
     """Monolithic closed loop of the scenario's path, controller and plant [SI units].
 
-    rtol, atol : solve_ivp tolerances (atol in m and m/s); stop : [s] overrides the stop time.
+    rtol, atol : solve_ivp tolerances (atol in m and m/s); stop : [s] overrides the stop time;
+    delay : the controller sees the set-point and measurement of the previous communication
+    point (one step of delay, what the Jacobi algorithm does); default: the same instant.
     """
     from scipy.integrate import solve_ivp
 
@@ -93,7 +95,12 @@ def simulate(scenario: Scenario, rtol: float = 1e-10, atol: float = 1e-13,
     for k in range(n_steps + 1):
         t = t0 + k * h
         xd, yd, vxd, vyd = traj.evaluate(t - t0)
-        f1, f2 = law.output(t, xd, yd, vxd, vyd, z[0], z[1])
+        seen = (xd, yd, vxd, vyd, z[0], z[1])
+        if delay and k > 0:
+            f1, f2 = law.output(t, *previous)
+        else:
+            f1, f2 = law.output(t, *seen)
+        previous = seen
         x, y = forward(z[0], z[1], robot, stroke=False)
         data[k] = (t, xd, yd, vxd, vyd, f1, f2, z[0], z[1], z[2], z[3], x, y)
         if k == n_steps:

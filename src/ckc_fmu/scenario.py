@@ -202,12 +202,24 @@ def _resolve_model(name: str, where: str) -> Path:
     if name not in interfaces.REGISTRY:
         raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
                          f"({', '.join(sorted(interfaces.REGISTRY))}) or a path ending in .fmu")
+    from .errors import CkcError, RunError
+
     fmubuild = _fmubuild()
-    path = Path(fmubuild.fmu_path(name))
-    if not path.exists():
-        built = fmubuild.build_all(names=[name])
-        path = Path(built[name])
-    return path
+    try:  # builds a missing or out-of-date FMU; an up-to-date one is kept (a few ms)
+        build_dir = Path(fmubuild.default_build_dir())
+        build_dir.mkdir(parents=True, exist_ok=True)
+        with open(build_dir / ".build.lock", "w") as lock:  # runs in parallel must not race a build
+            try:
+                import fcntl
+
+                fcntl.flock(lock, fcntl.LOCK_EX)
+            except ImportError:  # pragma: no cover - not POSIX
+                pass
+            return Path(fmubuild.build_all(names=[name])[name])
+    except CkcError:
+        raise
+    except Exception as exc:
+        raise RunError(f"{where}: building FMU {name} failed: {exc}") from None
 
 
 def _fmubuild():
@@ -467,8 +479,7 @@ def from_dict(data: dict, file: Optional[Path], overrides: Overrides = Overrides
     connected = {c.target for c in connections}
     for c in components:
         for v in c.inputs:
-            if (c.name, v.name) not in connected and not any(n == v.name for n, _ in c.parameters) \
-                    and v.start is None:
+            if (c.name, v.name) not in connected and not any(n == v.name for n, _ in c.parameters):
                 raise ck.fail(f"components.{c.name}", f"input {c.name}.{v.name} is not connected and has "
                               "no value", f"a connection \"{c.name}.{v.name}\" = \"<instance>.<output>\" or "
                               f"components.{c.name}.parameters.{v.name}")
@@ -500,14 +511,16 @@ def from_dict(data: dict, file: Optional[Path], overrides: Overrides = Overrides
     ck.keys(met, _METRICS_KEYS, "metrics")
     roles = {}
     for role in ("path", "controller", "plant"):
-        default = role if role in by_name else None
-        r = ck.string(met, role, "metrics", default)
-        if r is not None and r not in by_name:
-            raise ck.fail(f"metrics.{role}", f"unknown instance {r!r}", f"one of {', '.join(by_name)}")
+        if role in met:  # named in the file: must exist and have the role's outputs
+            r = ck.string(met, role, "metrics", None)
+            if r not in by_name:
+                raise ck.fail(f"metrics.{role}", f"unknown instance {r!r}", f"one of {', '.join(by_name)}")
+            _check_role(ck, role, r, by_name)
+        else:  # default: the instance of that name, if it has the role's outputs
+            r = role if role in by_name and not _missing(role, by_name[role]) else None
         roles[role] = r
     settling = ck.number(met, "settling_time", "metrics", 0.5, non_negative=True)
     metrics = MetricsRoles(roles["path"], roles["controller"], roles["plant"], settling)
-    _check_roles(ck, metrics, by_name)
 
     gd = ck.table(data.get("guard", {}), "guard")
     ck.keys(gd, _GUARD_KEYS, "guard")
@@ -523,16 +536,15 @@ _ROLE_VARS = {"path": ("x_d", "y_d", "vx_d", "vy_d"), "controller": ("F1", "F2")
               "plant": ("x", "y", "l1", "l2", "l1_dot", "l2_dot")}
 
 
-def _check_roles(ck: _Checker, roles: MetricsRoles, by_name: Mapping[str, Component]) -> None:
-    for role, names in _ROLE_VARS.items():
-        inst = getattr(roles, role)
-        if inst is None:
-            continue
-        missing = [n for n in names if n not in by_name[inst].variables
-                   or by_name[inst].variables[n].causality != "output"]
-        if missing:
-            raise ck.fail(f"metrics.{role}", f"instance {inst!r} ({by_name[inst].model}) has no output "
-                          f"{', '.join(missing)}", f"an instance with outputs {', '.join(names)}")
+def _missing(role: str, comp: Component) -> list[str]:
+    return [n for n in _ROLE_VARS[role] if n not in comp.variables or comp.variables[n].causality != "output"]
+
+
+def _check_role(ck: _Checker, role: str, inst: str, by_name: Mapping[str, Component]) -> None:
+    missing = _missing(role, by_name[inst])
+    if missing:
+        raise ck.fail(f"metrics.{role}", f"instance {inst!r} ({by_name[inst].model}) has no output "
+                      f"{', '.join(missing)}", f"an instance with outputs {', '.join(_ROLE_VARS[role])}")
 
 
 def _check_ref(ck: _Checker, key: str, by_name: Mapping[str, Component], inst: str, var: str) -> VariableInfo:

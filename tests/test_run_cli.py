@@ -1,0 +1,104 @@
+"""``ckc-fmu run`` as a user runs it (subprocess, temporary folder): the README's main job,
+the divergence of the 3 samples/s scenario and an FMU error mid-run."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+
+def ckc_fmu(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    exe = shutil.which("ckc-fmu")
+    cmd = [exe] if exe else [sys.executable, "-m", "ckc_fmu"]
+    return subprocess.run(cmd + list(args), cwd=cwd, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+@pytest.fixture(scope="module")
+def main_job(tmp_path_factory):
+    """`ckc-fmu run scenarios/line.toml` in a fresh folder holding a copy of scenarios/."""
+    tmp = tmp_path_factory.mktemp("mainjob")
+    shutil.copytree(SCENARIOS, tmp / "scenarios")
+    return ckc_fmu("run", "scenarios/line.toml", cwd=tmp), tmp / "results" / "line"
+
+
+def test_main_job_writes_results_metrics_and_plots(main_job):
+    proc, out = main_job
+    assert proc.returncode == 0, proc.stderr
+    for name in ("results.csv", "metrics.json", "path_xy.png", "deviation.png", "velocity.png", "forces.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    for name in ("max path deviation", "rms path deviation", "velocity ratio", "peak forces"):
+        assert name in proc.stdout
+    assert "Traceback" not in proc.stderr
+
+
+def test_results_csv_is_readable_by_fmpy_and_matches_the_reference(main_job):
+    from fmpy.util import read_csv
+
+    from ckc_fmu import reference, scenario
+
+    _, out = main_job
+    res = read_csv(out / "results.csv")
+    names = res.dtype.names
+    assert names[0] == "time"
+    for col in ("path.x_d", "path.y_d", "controller.F1", "controller.F2", "plant.x", "plant.y", "plant.l1"):
+        assert col in names
+    assert res["time"][-1] == pytest.approx(8.0) and res.size == 8001
+    # against the monolithic reference over the first 2.5 s (independent integration, no FMI)
+    s = scenario.load(SCENARIOS / "line.toml")
+    ref = reference.simulate(s, stop=2.5)
+    n = ref.data.shape[0]
+    dx = np.hypot(res["plant.x"][:n] - ref["plant.x"], res["plant.y"][:n] - ref["plant.y"])
+    assert dx.max() < 0.05e-3
+
+
+def test_metrics_json_matches_metrics_recomputed_from_the_reference(main_job):
+    from ckc_fmu import metrics, reference, scenario
+
+    _, out = main_job
+    info = json.loads((out / "metrics.json").read_text())
+    assert info["completed"] is True and info["algorithm"] == "gauss-seidel" and info["step_s"] == 1e-3
+    m = info["metrics"]
+    assert m["t_approach"] == 2.0 and m["settling_time"] == 1.0
+    s = scenario.load(SCENARIOS / "line.toml")
+    ref = metrics.from_result(reference.simulate(s), s)
+    for key in ("max_path_deviation_mm", "rms_path_deviation_mm", "max_tracking_error_mm", "velocity_ratio"):
+        assert m[key] == pytest.approx(getattr(ref, key), rel=1e-3, abs=1e-4), key
+
+
+def test_three_samples_per_second_diverges_and_stops_cleanly(tmp_path):
+    proc = ckc_fmu("run", str(SCENARIOS / "line_3sps.toml"), "--out", "out", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    assert "diverged" in proc.stderr and "max_tracking_error_mm" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    info = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert info["completed"] is False and "diverged" in info["error"]
+    data = np.loadtxt(tmp_path / "out" / "results.csv", delimiter=",", skiprows=1)
+    assert np.isfinite(data).all()
+    x, y = data[:, -2], data[:, -1]
+    assert np.hypot(x - x[0], y - y[0]).max() < 0.2   # stopped near the guard, not flung away
+    assert not list((tmp_path / "out").glob("*.png"))
+
+
+def test_fmu_error_mid_run_exits_1_with_every_step_before_it(tmp_path):
+    proc = ckc_fmu("run", str(SCENARIOS / "line.toml"), "--out", "out", "--stop", "3",
+                   "--set", "plant.min_depth=0.755", "--set", "path.direction=-1", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    assert "[plant] Error:" in proc.stderr            # the FMU's own message, with the instance name
+    assert "near-singular" in proc.stderr and "run failed" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    data = np.loadtxt(tmp_path / "out" / "results.csv", delimiter=",", skiprows=1)
+    k = np.arange(data.shape[0])
+    assert data[:, 0] == pytest.approx(k * 1e-3, abs=1e-9)    # every step, none missing
+    t_fail = float(proc.stderr.split("fmi2DoStep from t = ")[1].split(" s")[0])
+    assert data[-1, 0] == pytest.approx(t_fail)                # up to the failing step's start
+    assert np.isfinite(data).all()
