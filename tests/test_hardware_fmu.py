@@ -1,0 +1,199 @@
+"""The HardwarePlant FMU and the swap: through fmpy directly and through ``ckc-fmu run``.
+
+Every wait is bounded (subprocess time-outs, the client's retry policy, the watchdog)."""
+import json
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ckc_fmu.dynamics import gravity
+from ckc_fmu.hardware.emulator import make_emulator
+from ckc_fmu.hardware.server import RobotServer
+from ckc_fmu.params import REPORT
+from conftest import ROOT, run_cli
+from fmu_driver import FmuFailure, Instance
+
+SC = ROOT / "scenarios"
+
+
+def free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def read_results(path: Path):
+    with open(path) as fh:
+        names = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+class ThreadServer:
+    """An in-process server; ``die_after`` commands it closes its socket without a word (a kill)."""
+
+    def __init__(self, driver=None, die_after=None, **kw):
+        self.driver = driver or make_emulator("ideal")
+        self.srv = RobotServer(self.driver, port=0, **kw)
+        self.port = self.srv.address[1]
+        self.die_after = die_after
+        self.done = threading.Event()
+        self.th = threading.Thread(target=self._loop, daemon=True)
+        self.th.start()
+
+    def _loop(self):
+        end = time.monotonic() + 60.0
+        while not self.done.is_set() and time.monotonic() < end:
+            if self.die_after is not None and self.srv.counters["commands"] >= self.die_after:
+                self.srv.sock.close()           # gone: no SHUTDOWN message, like a SIGKILL
+                return
+            self.srv.tick()
+        self.srv.close()
+
+    def stop(self):
+        self.done.set()
+        self.th.join(5.0)
+
+
+# ------------------------------------------------------------------------------------------
+# through fmpy
+
+def test_fmu_reproduces_the_server_and_fails_on_a_watchdog_trip(built_fmus):
+    emu = make_emulator("ideal")
+    server = ThreadServer(emu, watchdog=0.2)
+    g = gravity(REPORT.home_l1, REPORT.home_l2, REPORT)
+    try:
+        fmu = Instance(built_fmus["HardwarePlant"], "plant", port=server.port, timeout=0.5)
+        try:
+            assert fmu.get("l1", "l2") == [REPORT.home_l1, REPORT.home_l2]
+            assert any("session with robot server" in m and "lockstep" in m for _, m in fmu.log)
+            fmu.set(F1=g[0], F2=g[1])
+            for _ in range(20):
+                fmu.step(1e-3)
+            l1, l2 = fmu.get("l1", "l2")
+            assert abs(l1 - REPORT.home_l1) < 1e-12 and abs(l2 - REPORT.home_l2) < 1e-12
+            assert (emu.f1, emu.f2) == g
+            time.sleep(0.5)                               # the master stalls past the watchdog
+            assert (emu.f1, emu.f2) == (0.0, 0.0)         # the emulated robot stopped pushing
+            with pytest.raises(FmuFailure) as err:
+                fmu.step(1e-3)
+            msg = " ".join(err.value.messages)
+            assert "watchdog tripped" in msg and f"127.0.0.1:{server.port}" in msg
+            assert all(np.isnan(v) for v in fmu.get("l1", "l2", "x", "y"))   # no invented values
+        finally:
+            fmu.close()
+    finally:
+        server.stop()
+    assert server.srv.counters["watchdog_trips"] == 1
+
+
+def test_fmu_without_server_fails_at_initialization_naming_the_address(built_fmus):
+    port = free_port()
+    t0 = time.monotonic()
+    with Instance(built_fmus["HardwarePlant"], "plant", port=port, timeout=0.3, retries=1) as fmu:
+        assert time.monotonic() - t0 < 2.0
+        assert any(f"127.0.0.1:{port}" in m and "no robot server" in m for m in fmu.errors())
+        with pytest.raises(FmuFailure) as err:           # the glue refuses every step after the error
+            fmu.step(1e-3)
+        assert any(f"127.0.0.1:{port}" in m for m in err.value.messages)
+        assert all(np.isnan(v) for v in fmu.get("l1", "l2"))
+
+
+def test_fmu_rejects_an_unknown_timing_mode(built_fmus):
+    with Instance(built_fmus["HardwarePlant"], "plant", port=50870, timing="sometimes") as fmu:
+        assert any("timing mode 'sometimes'" in m for m in fmu.errors())
+
+
+# ------------------------------------------------------------------------------------------
+# through the command line
+
+def test_hardware_scenarios_differ_from_their_twins_only_in_the_plant():
+    import tomllib
+    for name in ("line", "sinusoid", "circle"):
+        sim = tomllib.loads((SC / f"{name}.toml").read_text())
+        hw = tomllib.loads((SC / f"{name}_hardware.toml").read_text())
+        assert hw["components"]["plant"]["fmu"] == "HardwarePlant"
+        assert sim["components"]["plant"]["fmu"] == "CkcPlant"
+        for d in (sim, hw):
+            del d["components"]["plant"], d["name"], d["description"]
+        assert sim == hw, name
+
+
+def test_swap_changes_nothing_line_against_the_ideal_emulator_in_lockstep(tmp_path):
+    sim = run_cli("run", str(SC / "line.toml"), "--out", str(tmp_path / "sim"), "--no-plots", "--quiet",
+                  timeout=120)
+    assert sim.returncode == 0, sim.stderr
+    hw = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "--out", str(tmp_path / "hw"),
+                 "--no-plots", "--quiet", timeout=120)
+    assert hw.returncode == 0, hw.stderr
+    a, b = read_results(tmp_path / "sim" / "results.csv"), read_results(tmp_path / "hw" / "results.csv")
+    assert len(a["time"]) == len(b["time"]) == 8001 and np.array_equal(a["time"], b["time"])
+    for v in ("x", "y", "l1", "l2"):
+        assert np.max(np.abs(a[f"plant.{v}"] - b[f"plant.{v}"])) < 1e-5      # 0.01 mm over the whole run
+    assert np.max(np.abs(a["controller.F1"] - b["controller.F1"])) < 1e-6
+    m = json.loads((tmp_path / "hw" / "metrics.json").read_text())
+    assert m["completed"] and m["robot_server"]["commands"] == 8000
+    assert m["robot_server"]["watchdog_trips"] == 0 and m["robot_server"]["faults"] == 0
+
+
+def test_no_server_running_exits_1_naming_the_address(tmp_path):
+    port = free_port()
+    t0 = time.monotonic()
+    r = run_cli("run", str(SC / "line_hardware.toml"), "--set", f"plant.port={port}", "--set", "plant.timeout=0.5",
+                "--out", str(tmp_path), "--no-plots", "--quiet", timeout=60)
+    assert r.returncode == 1
+    assert f"127.0.0.1:{port}" in r.stderr and "Traceback" not in r.stderr
+    assert time.monotonic() - t0 < 30
+
+
+def test_server_killed_mid_run_exits_1_with_every_step_before_the_fault(tmp_path):
+    server = ThreadServer(die_after=1500)
+    try:
+        r = run_cli("run", str(SC / "line_hardware.toml"), "--set", f"plant.port={server.port}",
+                    "--set", "plant.timeout=0.3", "--set", "plant.retries=1", "--out", str(tmp_path),
+                    "--no-plots", "--quiet", timeout=60)
+    finally:
+        server.stop()
+    assert r.returncode == 1 and f"127.0.0.1:{server.port}" in r.stderr, r.stderr
+    res = read_results(tmp_path / "results.csv")
+    t = res["time"]
+    # the server answered steps 0..1499; step 1500 (from t = 1.5 s) failed: rows t = 0 .. 1.5 s, none missing
+    assert len(t) == 1501 and np.allclose(t, np.arange(1501) * 1e-3, atol=1e-12)
+    assert np.all(np.isfinite(res["plant.x"]))
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["completed"] is False and "127.0.0.1" in m["error"]
+
+
+def test_twenty_percent_loss_completes_identically_with_the_losses_counted(tmp_path):
+    args = ("--stop", "0.5", "--no-plots", "--quiet")
+    sim = run_cli("run", str(SC / "line.toml"), "--out", str(tmp_path / "sim"), *args, timeout=120)
+    assert sim.returncode == 0, sim.stderr
+    hw = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "--server-arg=--drop-rate=0.2",
+                 "--server-arg=--seed=7", "--set", "plant.timeout=0.01", "--set", "plant.retries=20",
+                 "--out", str(tmp_path / "hw"), *args, timeout=120)
+    assert hw.returncode == 0, hw.stderr
+    a, b = read_results(tmp_path / "sim" / "results.csv"), read_results(tmp_path / "hw" / "results.csv")
+    assert np.array_equal(a["plant.x"], b["plant.x"]) and np.array_equal(a["plant.y"], b["plant.y"])
+    srv = json.loads((tmp_path / "hw" / "metrics.json").read_text())["robot_server"]
+    # 500 steps, each request and each reply dropped with p = 0.2: about 0.36 retransmissions per step
+    assert 100 < srv["injected_drops"] < 400 and srv["duplicate"] > 30
+    assert srv["replies"] >= 500 and srv["faults"] == 0
+
+
+def test_realtime_run_at_1ms_for_10s_reports_latency(tmp_path):
+    r = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "--realtime", "--stop", "10",
+                "--set", "plant.timing=realtime", "--out", str(tmp_path), "--no-plots", "--quiet", timeout=120)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    tm = m["timing"]
+    assert tm["steps"] == 10000 and 0 <= tm["deadline_misses"] <= tm["steps"]
+    assert 0 < tm["step_latency_p50_s"] <= tm["step_latency_p99_s"] <= tm["step_latency_max_s"]
+    assert tm["step_latency_p50_s"] < 1e-3                       # a loopback step fits its 1 ms slot
+    assert m["wall_time_s"] >= 10.0 - 0.05                       # paced, not faster than real time
+    assert m["robot_server"]["commands"] >= 10000 and m["robot_server"]["watchdog_trips"] == 0
