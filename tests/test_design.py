@@ -239,6 +239,28 @@ def test_nonlinear_core_loop_grows_at_the_spectral_radius():
     assert growth == pytest.approx(rho, rel=0.03)
 
 
+def test_nonlinear_core_loop_with_gravity_feedforward_decays_at_the_spectral_radius():
+    """With feed-forward G(l_k) the sampled loop is the one with P - K; checked on the nonlinear loop at 100 Hz."""
+    rate, T = 100.0, 0.01
+    xd, yd = kinematics.forward(*P.home, P)
+    c = CartesianPD(P, PDGains(), sample_period=T, gravity_feedforward=True)
+    rhs = dynamics.make_rhs(P)
+    z = (P.home_l1 + 2e-6, P.home_l2 - 1e-6, 0.0, 0.0)
+    errs = []
+    for k in range(401):
+        f = c.output(k * T, xd, yd, 0.0, 0.0, z[0], z[1])
+        z = advance(rhs, z, f[0], f[1], T, 1e-3)
+        errs.append(math.hypot(z[0] - P.home_l1, z[1] - P.home_l2, z[2] * T, z[3] * T))
+    # geometric mean of the decay over 200 samples, from windows of one oscillation period
+    w = 7
+    a, b = max(errs[100:100 + w]), max(errs[300:300 + w])
+    growth = (b / a) ** (1.0 / 200)
+    rho_ff = D.spectral_radius(REPORT_GAINS, rate, *P.home, P, gravity_feedforward=True)
+    rho = D.spectral_radius(REPORT_GAINS, rate, *P.home, P)
+    assert math.log(growth) == pytest.approx(math.log(rho_ff), rel=0.05)
+    assert abs(math.log(rho) - math.log(rho_ff)) > 0.05 * abs(math.log(rho_ff))   # the two models differ
+
+
 # ------------------------------------------------------------------------- gain schedule
 
 def path_configurations():
@@ -281,6 +303,20 @@ def test_schedule_runs_without_scipy_or_numpy():
     g = eval(r.stdout)
     poles = D.axis_poles([64.11, 66.77], [0.2644, 0.2538])
     assert match(reference_eigenvalues(g, 0.95, 0.9), poles) < 1e-6
+
+
+def test_schedule_from_gains_and_from_fmu_parameters():
+    from ckc_fmu.gain_schedule import schedule_from_parameters
+
+    s = D.GainSchedule.from_gains(REPORT_GAINS, P)
+    assert s(*P.home) == pytest.approx(REPORT_GAINS, rel=1e-9)
+    l = (0.95, 0.90)
+    assert match(reference_eigenvalues(s(*l), *l), MODEL_POLES) < 1e-4          # the poles of the report's gains
+    assert schedule_from_parameters(P, REPORT_GAINS)(*l) == pytest.approx(s(*l), rel=1e-12)
+    t = schedule_from_parameters(P, REPORT_GAINS, 50.0, 80.0, 0.7, 0.6)
+    assert match(reference_eigenvalues(t(*l), *l), D.axis_poles([50, 80], [0.7, 0.6])) < 1e-8
+    with pytest.raises(ValueError, match="given together"):
+        schedule_from_parameters(P, REPORT_GAINS, 50.0, math.nan, 0.7, 0.6)
 
 
 def test_schedule_rejects_reference_that_misses_the_poles():

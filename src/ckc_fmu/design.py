@@ -175,13 +175,16 @@ def workspace_modes(gains: Sequence[float], p: RobotParams, n: int = 60,
 # sampled loop
 # ---------------------------------------------------------------------------------------
 
-def sampled_loop_matrix(gains: Sequence[float], period: float, l1: float, l2: float, p: RobotParams) -> np.ndarray:
+def sampled_loop_matrix(gains: Sequence[float], period: float, l1: float, l2: float, p: RobotParams,
+                        gravity_feedforward: bool = False) -> np.ndarray:
     """Transition matrix (6, 6) of the sampled loop at (l1, l2) [m] with sample period [s].
 
     State ``X_k = (dl_k, dl'_k, dl_(k-1))``: the plant's exact zero-order-hold
     discretization (``expm`` of the augmented matrix ``[[A, B], [0, 0]] T``) and the
     controller's memory of the previous measured position; the force over
-    ``[kT, (k+1)T)`` is ``u_k = -P dl_k - D (dl_k - dl_(k-1)) / T``.
+    ``[kT, (k+1)T)`` is ``u_k = -P dl_k - D (dl_k - dl_(k-1)) / T``. With gravity
+    feed-forward the law adds G(l_k) = G(l0) + K dl_k + ..., i.e. P is replaced by P - K
+    (the feed-forward cancels gravity's stiffness at the sample instants only).
     """
     from scipy.linalg import expm
 
@@ -194,6 +197,9 @@ def sampled_loop_matrix(gains: Sequence[float], period: float, l1: float, l2: fl
     e = expm(aug)
     ad, bd = e[:4, :4], e[:4, 4:]
     pm = np.diag(gains[:2])
+    if gravity_feedforward:
+        k11, k22, k12 = stiffness(l1, l2, p)
+        pm = pm - np.array([[k11, k12], [k12, k22]])
     dm = np.diag(gains[2:]) / period
     phi = np.zeros((6, 6))
     phi[:4, :4] = ad - bd @ (pm + dm) @ c
@@ -202,15 +208,17 @@ def sampled_loop_matrix(gains: Sequence[float], period: float, l1: float, l2: fl
     return phi
 
 
-def spectral_radius(gains: Sequence[float], rate: float, l1: float, l2: float, p: RobotParams) -> float:
+def spectral_radius(gains: Sequence[float], rate: float, l1: float, l2: float, p: RobotParams,
+                    gravity_feedforward: bool = False) -> float:
     """Spectral radius [1] of the sampled loop at sample rate [Hz]; < 1 means asymptotically stable."""
     if not (rate > 0.0 and math.isfinite(rate)):
         raise ParameterError(f"sample rate must be a positive finite number in Hz, got {rate!r}")
-    return float(max(abs(np.linalg.eigvals(sampled_loop_matrix(gains, 1.0 / rate, l1, l2, p)))))
+    return float(max(abs(np.linalg.eigvals(sampled_loop_matrix(gains, 1.0 / rate, l1, l2, p, gravity_feedforward)))))
 
 
 def slowest_stable_rate(gains: Sequence[float], l1: float, l2: float, p: RobotParams,
-                        f_min: float = 0.5, f_max: float = 1e5, n: int = 241) -> Optional[float]:
+                        f_min: float = 0.5, f_max: float = 1e5, n: int = 241,
+                        gravity_feedforward: bool = False) -> Optional[float]:
     """The smallest rate f* [Hz] such that the sampled loop is stable for all scanned rates in [f*, f_max].
 
     Scans a log grid (n points) and refines the last crossing by bisection on rho = 1
@@ -219,7 +227,7 @@ def slowest_stable_rate(gains: Sequence[float], l1: float, l2: float, p: RobotPa
     from scipy.optimize import brentq
 
     fs = np.geomspace(f_min, f_max, n)
-    rho = [spectral_radius(gains, f, l1, l2, p) for f in fs]
+    rho = [spectral_radius(gains, f, l1, l2, p, gravity_feedforward) for f in fs]
     if rho[-1] >= 1.0:
         return None
     i = len(fs) - 1
@@ -227,7 +235,8 @@ def slowest_stable_rate(gains: Sequence[float], l1: float, l2: float, p: RobotPa
         i -= 1
     if i == 0:
         return float(fs[0])
-    return float(brentq(lambda f: spectral_radius(gains, f, l1, l2, p) - 1.0, fs[i - 1], fs[i], rtol=1e-9))
+    return float(brentq(lambda f: spectral_radius(gains, f, l1, l2, p, gravity_feedforward) - 1.0, fs[i - 1], fs[i],
+                        rtol=1e-9))
 
 
 def plot_spectral_radius(rates: Sequence[float], rho: Sequence[float], path: str, f_star: Optional[float],

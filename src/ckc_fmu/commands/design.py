@@ -42,6 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--rates", nargs="?", const="", default=None, metavar="F1,F2,...",
                     help="sampled-loop spectral radius at these rates [Hz] (default 3,10,30,50,100,200,500,1000,2000), "
                          "the slowest stable rate and a plot")
+    ap.add_argument("--gravity-feedforward", action="store_true",
+                    help="--rates: the loop with gravity feed-forward G(l_k) added at each sample (P -> P - K)")
     ap.add_argument("--plot", metavar="FILE.png", default="spectral_radius.png",
                     help="where --rates writes its plot (default ./spectral_radius.png)")
     ap.add_argument("--path-points", type=int, default=60, metavar="N",
@@ -140,18 +142,20 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--rates {args.rates!r}: sample rates must be positive (Hz)")
         import numpy as np
 
-        rho = [D.spectral_radius(gains, f, l1, l2, p) for f in rates]
-        f_star = D.slowest_stable_rate(gains, l1, l2, p)
+        ff = bool(args.gravity_feedforward)
+        rho = [D.spectral_radius(gains, f, l1, l2, p, ff) for f in rates]
+        f_star = D.slowest_stable_rate(gains, l1, l2, p, gravity_feedforward=ff)
         curve_f = np.geomspace(1.0, 5000.0, 300)
-        curve_rho = [D.spectral_radius(gains, f, l1, l2, p) for f in curve_f]
+        curve_rho = [D.spectral_radius(gains, f, l1, l2, p, ff) for f in curve_f]
         try:
             D.plot_spectral_radius(curve_f, curve_rho, args.plot, f_star,
                                    f"sampled PD loop at l = ({l1:.4f}, {l2:.4f}) m, gains "
-                                   f"{', '.join(f'{g:.4g}' for g in gains)}")
+                                   f"{', '.join(f'{g:.4g}' for g in gains)}"
+                                   + (", gravity feed-forward" if ff else ""))
         except OSError as exc:
             raise InputError(f"--plot {args.plot!r}: cannot write the plot: {exc}") from None
         out["sampled"] = {"rates": rates, "spectral_radius": rho, "slowest_stable_rate": f_star,
-                          "plot": args.plot}
+                          "gravity_feedforward": ff, "plot": args.plot}
 
     if args.json:
         print(json.dumps(out))
@@ -175,7 +179,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"  largest real part {ws['max_real_part']:.4f} 1/s")
     if "sampled" in out:
         s = out["sampled"]
-        print("Sampled loop (zero-order-hold force, backward-difference velocity over one sample):")
+        print("Sampled loop (zero-order-hold force, backward-difference velocity over one sample"
+              + (", gravity feed-forward" if s["gravity_feedforward"] else "") + "):")
         for f, r in zip(s["rates"], s["spectral_radius"]):
             print(f"  {f:9.4g} Hz: spectral radius {r:.6g}{'' if r < 1.0 else '  UNSTABLE'}")
         fs = s["slowest_stable_rate"]

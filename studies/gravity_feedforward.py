@@ -1,0 +1,107 @@
+"""Study: with versus without gravity feed-forward (report gains, controller at 1 kHz).
+
+* the three paths: max and rms path deviation with and without ``gravity_feedforward``;
+* holding still at home (``studies/hold_home.toml``, zero path speed): the static sag of
+  each link at the end of the run, against the prediction P^-1 G(home) (MODEL.md: about
+  2.3 mm / 1.8 mm) and the slightly smaller (P + K)^-1 G(home) that includes gravity's
+  own stiffness K = dG/dl.
+
+Run: ``python studies/gravity_feedforward.py [--out DIR]`` (8 runs, ~1 min).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from _common import SCENARIOS, out_dir, read_csv, run, write_tables
+
+import numpy as np
+
+from ckc_fmu import design as D
+from ckc_fmu.dynamics import gravity
+from ckc_fmu.params import REPORT as P
+
+PATHS = ("line", "sinusoid", "circle")
+HOLD = Path(__file__).resolve().parent / "hold_home.toml"
+
+
+def main(argv: list[str]) -> int:
+    out = out_dir("gravity_feedforward", argv)
+    rows = []
+    for path in PATHS:
+        res = {}
+        for ff in (False, True):
+            info = run(SCENARIOS / f"{path}.toml", out / "runs" / f"{path}_ff_{str(ff).lower()}",
+                       [f"controller.gravity_feedforward={str(ff).lower()}"])
+            if info["returncode"] != 0:
+                raise SystemExit(f"{path} ff={ff}: run failed: {info['stderr']}")
+            res[ff] = info["metrics"]
+            print(f"{path:9s} ff={ff!s:5s} max {res[ff]['max_path_deviation_mm']:.4f} mm  "
+                  f"rms {res[ff]['rms_path_deviation_mm']:.4f} mm", flush=True)
+        rows.append([path, res[False]["max_path_deviation_mm"], res[True]["max_path_deviation_mm"],
+                     res[False]["rms_path_deviation_mm"], res[True]["rms_path_deviation_mm"],
+                     res[False]["max_tracking_error_mm"], res[True]["max_tracking_error_mm"]])
+    write_tables(out, "gravity_feedforward",
+                 ["path", "max dev without FF [mm]", "max dev with FF [mm]", "rms dev without FF [mm]",
+                  "rms dev with FF [mm]", "max tracking err without FF [mm]", "max tracking err with FF [mm]"],
+                 rows, "Report gains (2400, 2600, 20, 20), controller at 1 kHz, CkcPlant, master step 1 ms.")
+
+    g = np.array(gravity(*P.home, P))
+    kp = np.diag(D.REPORT_GAINS[:2])
+    k11, k22, k12 = D.stiffness(*P.home, P)
+    pred_p = -np.linalg.solve(kp, g)
+    pred_pk = -np.linalg.solve(kp + np.array([[k11, k12], [k12, k22]]), g)
+    hold_rows, traces = [], {}
+    for ff in (False, True):
+        d = out / "runs" / f"hold_ff_{str(ff).lower()}"
+        info = run(HOLD, d, [f"controller.gravity_feedforward={str(ff).lower()}"])
+        if info["returncode"] != 0:
+            raise SystemExit(f"hold ff={ff}: run failed: {info['stderr']}")
+        col = read_csv(d / "results.csv")
+        sag = np.array([col["plant.l1"][-1] - P.home_l1, col["plant.l2"][-1] - P.home_l2])
+        dx = np.hypot(col["plant.x"][-1] - col["controller.x"][0], col["plant.y"][-1] - col["controller.y"][0])
+        traces[ff] = col
+        hold_rows.append(["with FF" if ff else "without FF", sag[0] * 1e3, sag[1] * 1e3, dx * 1e3])
+    hold_rows.append(["prediction P^-1 G(home)", pred_p[0] * 1e3, pred_p[1] * 1e3, ""])
+    hold_rows.append(["prediction (P + K)^-1 G(home)", pred_pk[0] * 1e3, pred_pk[1] * 1e3, ""])
+    write_tables(out, "static_sag", ["case", "sag l1 [mm]", "sag l2 [mm]", "gripper offset [mm]"], hold_rows,
+                 "Hold still at home for 2 s (set-point home, at rest); sag = final link length - home "
+                 "(positive: the link extends under gravity).")
+    plot(out, rows, traces)
+    for name in ("gravity_feedforward", "static_sag"):
+        print((out / f"{name}.md").read_text())
+    return 0
+
+
+def plot(out, rows, traces) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    x = np.arange(len(rows))
+    ax = axes[0]
+    ax.bar(x - 0.2, [r[1] for r in rows], 0.4, label="without gravity FF (report)")
+    ax.bar(x + 0.2, [r[2] for r in rows], 0.4, label="with gravity FF")
+    ax.set_xticks(x, [r[0] for r in rows])
+    ax.set_yscale("log")
+    ax.set_ylabel("max path deviation [mm]")
+    ax.grid(True, axis="y", which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    for ff, col in traces.items():
+        t = np.array(col["time"])
+        for name, home, ls in (("plant.l1", P.home_l1, "-"), ("plant.l2", P.home_l2, "--")):
+            ax.plot(t, (np.array(col[name]) - home) * 1e3, ls, label=f"{name[6:]} {'with' if ff else 'without'} FF")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("link length - home [mm]")
+    ax.set_title("holding still at home", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "gravity_feedforward.png", dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
