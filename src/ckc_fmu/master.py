@@ -272,7 +272,9 @@ def plan_order(scenario: Scenario) -> list[str]:
 
 @dataclass
 class Pacing:
-    """Real-time pacing statistics: deadline misses and step latency [s]."""
+    """Real-time pacing statistics [s]: a step t_k -> t_k+1 (set inputs, get outputs, doStep) starts
+    no earlier than wall time w0 + k h and misses its deadline when it ends after w0 + (k + 1) h;
+    latency is the time from its start to the end of its doSteps."""
 
     latencies: np.ndarray
     misses: int = 0
@@ -360,11 +362,6 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
                 now = perf()
                 if now < target:
                     time.sleep(target - now)
-                else:
-                    late = now - target
-                    if late > h:
-                        pacing.misses += 1
-                    pacing.late_by_max = max(pacing.late_by_max, late)
                 ts = perf()
             # set inputs / get outputs at t_k
             for call, vr, n, buf, src, npbuf, g in ev:
@@ -386,8 +383,14 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
                 status = step(t, h, 1)
                 if status > 1:
                     _fail_step(name, status, t, h, log)
-            if pace:
-                pacing.latencies[k] = perf() - ts
+            if pace:  # deadline: the step t_k -> t_k+1 must be done by wall time w0 + (k + 1) h
+                te = perf()
+                pacing.latencies[k] = te - ts
+                late = te - (w0 + (k + 1) * h)
+                if late > 0.0:
+                    pacing.misses += 1
+                    if late > pacing.late_by_max:
+                        pacing.late_by_max = late
             if progress is not None and k & 63 == 0:
                 now = perf()
                 if now >= next_report:
@@ -472,7 +475,7 @@ def _guard(scenario: Scenario, plan: _Plan) -> Optional[Callable[[float, np.ndar
     lim2 = limit * limit
 
     def check(t: float, row: np.ndarray) -> None:
-        if not np.isfinite(row).all():
+        if not isfinite(row.sum()):  # one reduction: a NaN or an infinity anywhere makes the sum non-finite
             bad = [observer_cols[i - 1] for i in range(1, row.size) if not isfinite(row[i])]
             raise DivergenceError(f"diverged at t = {t:.6g} s: non-finite values in {', '.join(bad[:6])}")
         if limit > 0:

@@ -1,0 +1,110 @@
+"""Benchmark of the co-simulation master (not a test): ``python benchmarks/bench_master.py``.
+
+Measured in one run, each the best of ``--repeat`` runs (the machine is shared):
+
+1. co-simulation of ``scenarios/line.toml`` (three pythonfmu FMUs, 1 ms communication
+   step, Gauss-Seidel): wall time per simulated second, and the real-time factor;
+2. the same closed loop monolithic, without FMI, two ways: the test reference
+   (``ckc_fmu.reference``, scipy DOP853 at rtol 1e-10 between communication points) and a
+   plain loop calling the same core objects the FMUs call (Trajectory, CartesianPD, the
+   plant's RK4 ``integrator.advance``): the cost of the models alone;
+3. the FMI floor: three trivial FMUs with the same ports, step and master
+   (``benchmarks/floor``): what FMI + pythonfmu + this master cost per step.
+
+Targets (2-core machine): >= 10x faster than real time at 1 ms; within 2x of the floor.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE / "floor"))
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        times.append(fn())
+    return min(times)
+
+
+def plain_loop(s, stop: float) -> float:
+    """The closed loop monolithic in plain Python with the FMUs' own core calls; wall time [s]."""
+    from ckc_fmu.control import CartesianPD, PDGains
+    from ckc_fmu.dynamics import make_rhs
+    from ckc_fmu.integrator import advance
+    from ckc_fmu.kinematics import forward
+    from ckc_fmu.reference import robot_of, trajectory_of
+
+    traj = trajectory_of(s)
+    ctl, plant = s.component("controller"), s.component("plant")
+    law = CartesianPD(robot_of(ctl), PDGains(*(ctl.parameter(k) for k in ("kp1", "kp2", "kd1", "kd2"))),
+                      ctl.parameter("sample_period"))
+    robot = robot_of(plant)
+    rhs = make_rhs(robot, plant.parameter("coriolis"))
+    max_step = plant.parameter("max_step")
+    z = tuple(plant.parameter(n) for n in ("l1_0", "l2_0", "l1_dot_0", "l2_dot_0"))
+    h = s.experiment.step
+    n = int(round(stop / h))
+    w0 = time.perf_counter()
+    for k in range(n + 1):
+        t = k * h
+        xd, yd, vxd, vyd = traj.evaluate(t)
+        f1, f2 = law.output(t, xd, yd, vxd, vyd, z[0], z[1])
+        forward(z[0], z[1], robot, stroke=False)
+        if k < n:
+            z = advance(rhs, z, f1, f2, h, max_step)
+    return time.perf_counter() - w0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stop", type=float, default=8.0, help="simulated time per run [s] (default 8, line.toml)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per measurement; the best counts")
+    args = ap.parse_args()
+
+    from build_floor import build_floor
+
+    from ckc_fmu import master, reference, scenario
+    from ckc_fmu.fmubuild import build_all
+
+    build_all()
+    build_floor()
+    ov = scenario.Overrides(stop=args.stop)
+    line = scenario.load(ROOT / "scenarios" / "line.toml", ov)
+    floor = scenario.load(HERE / "floor" / "floor.toml", ov)
+    quiet = master.LogSink(level=5)
+    T = args.stop
+
+    t_cosim = best(lambda: master.simulate(line, log=quiet).wall_time, args.repeat)
+    t_jacobi = best(lambda: master.simulate(scenario.with_experiment(line, algorithm="jacobi"),
+                                            log=quiet).wall_time, args.repeat)
+    t_floor = best(lambda: master.simulate(floor, log=quiet).wall_time, args.repeat)
+    t_plain = best(lambda: plain_loop(line, T), args.repeat)
+    t_ref = best(lambda: reference.simulate(line).wall_time, 1)
+
+    steps = line.experiment.steps
+    print(f"line.toml, {T:g} s simulated at a {line.experiment.step * 1e3:g} ms communication step "
+          f"({steps} steps), best of {args.repeat}:")
+    print(f"  co-simulation (Gauss-Seidel)   {t_cosim / T * 1e3:8.1f} ms wall per simulated s   "
+          f"{T / t_cosim:6.1f}x faster than real time   {t_cosim / steps * 1e6:6.1f} us/step")
+    print(f"  co-simulation (Jacobi)         {t_jacobi / T * 1e3:8.1f} ms wall per simulated s   "
+          f"{T / t_jacobi:6.1f}x faster than real time")
+    print(f"  FMI floor (3 trivial FMUs)     {t_floor / T * 1e3:8.1f} ms wall per simulated s   "
+          f"{T / t_floor:6.1f}x faster than real time   {t_floor / steps * 1e6:6.1f} us/step")
+    print(f"  monolithic, plain Python/RK4   {t_plain / T * 1e3:8.1f} ms wall per simulated s")
+    print(f"  monolithic reference (scipy)   {t_ref / T * 1e3:8.1f} ms wall per simulated s")
+    print("ratios:")
+    print(f"  co-simulation / FMI floor            {t_cosim / t_floor:5.2f}   (target <= 2)")
+    print(f"  co-simulation / monolithic reference {t_cosim / t_ref:5.2f}")
+    print(f"  co-simulation / monolithic plain     {t_cosim / t_plain:5.2f}")
+    print(f"  real-time factor                     {T / t_cosim:5.1f}   (target >= 10)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
