@@ -85,6 +85,7 @@ def plot(out, rows, traces) -> None:
     ax.bar(x + 0.2, [r[2] for r in rows], 0.4, label="with gravity FF")
     ax.set_xticks(x, [r[0] for r in rows])
     ax.set_yscale("log")
+    ax.set_ylim(top=200.0)   # room for the legend
     ax.set_ylabel("max path deviation [mm]")
     ax.grid(True, axis="y", which="both", alpha=0.3)
     ax.legend(fontsize=8)
