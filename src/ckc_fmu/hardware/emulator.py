@@ -94,7 +94,7 @@ class LabProfile:
     adc_bits: int = 12
     lvdt_offset: tuple[float, float] = (0.0, 0.0)
     daq_rate: float = 1000.0
-    rate_window: float = 0.01
+    rate_window: float = 0.05
     max_step: float = 2e-4
     seed: int = 0
     l0: Optional[tuple[float, float]] = None
