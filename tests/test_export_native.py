@@ -21,8 +21,7 @@ from ckc_fmu.integrator import advance
 from ckc_fmu.kinematics import forward
 from ckc_fmu.params import REPORT
 
-HOST_SOURCE = Path(__file__).parent / "c" / "fmi2_host.c"
-CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LC_ALL": "C"}
+from export_helpers import compile_host, extract, run_host
 
 CC = nativehost.find_compiler()
 RUNTIME = nativehost.discover_python()
@@ -35,31 +34,15 @@ needs_runtime = pytest.mark.skipif(bool(RUNTIME.problems()), reason="; ".join(RU
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("host") / "fmi2_host"
-    proc = subprocess.run([*CC.split(), "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", str(HOST_SOURCE),
-                           "-o", str(exe), "-ldl"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return compile_host(CC, tmp_path_factory.mktemp("host") / "fmi2_host")
 
 
-def _extract(fmu: Path, dest: Path) -> tuple[Path, dict]:
-    from fmpy import read_model_description
-
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(dest)
-    md = read_model_description(str(fmu))
-    return dest, md
+def _extract(fmu: Path, dest: Path):
+    return extract(fmu, dest)
 
 
 def _run_host(host: Path, unzipped: Path, md, binary: str, h: float, n: int, sets: dict, gets: list[str]):
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    args = [str(host), str(unzipped / "binaries" / "linux64" / binary), (unzipped / "resources").as_uri(),
-            md.guid, "plant", repr(h), str(n)]
-    for name, value in sets.items():
-        args += ["--set", f"{vr[name]}={value!r}"]
-    for name in gets:
-        args += ["--get", str(vr[name])]
-    return subprocess.run(args, capture_output=True, text=True, env=CLEAN_ENV, timeout=60)
+    return run_host(host, unzipped, md, binary, h, n, sets, gets, instance="plant")
 
 
 @needs_runtime
@@ -74,7 +57,7 @@ def test_c_host_runs_ckc_plant_like_the_core_integrator(built_fmus, host, tmp_pa
     proc = _run_host(host, unzipped, md, "CkcPlant.so", h, n, {"F1": f1, "F2": f2},
                      ["l1", "l2", "l1_dot", "l2_dot", "x", "y"])
     assert proc.returncode == 0, f"C host failed:\n{proc.stderr}"
-    rows = [[float(c) for c in line.split(",")] for line in proc.stdout.split()]
+    rows = [[float(c) for c in line.split(",")] for line in proc.stdout.split()]  # t, then the outputs
     assert len(rows) == n + 1
 
     # the reference: the core integrator, same step and the FMU's default sub-step (1 ms)

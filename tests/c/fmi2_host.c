@@ -12,13 +12,14 @@
  * per communication point (time first, then the outputs in the order asked for).
  *
  * Usage:
- *   fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N [--set VR=VALUE]... [--get VR]...
+ *   fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N [--set VR=VALUE]... [--get VR]... [--logging]
  *
  *   BINARY        path of binaries/linux64/<modelIdentifier>.so of an extracted FMU
  *   RESOURCE_URI  file:// URI of the extracted FMU's resources directory
  *   STEP          communication step size [s];  N  number of steps
  *   --set VR=V    a Real value set before initialization and again before every step
  *   --get VR      a Real output printed at every communication point
+ *   --logging     instantiate with loggingOn = fmi2True (FMU messages go to stderr)
  *
  * The FMI 2.0 types and function signatures are declared here directly from the standard
  * (section 2.1), so that the program needs nothing but a C compiler and libdl.
@@ -102,11 +103,11 @@ int main(int argc, char **argv)
     fmi2Component c;
     double h;
     long n, k;
-    int a;
+    int a, logging = 0;
 
     if (argc < 7) {
         fprintf(stderr, "usage: fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N "
-                        "[--set VR=VALUE]... [--get VR]...\n");
+                        "[--set VR=VALUE]... [--get VR]... [--logging]\n");
         return 2;
     }
     h = strtod(argv[5], NULL);
@@ -119,6 +120,8 @@ int main(int argc, char **argv)
             set_val[nset++] = strtod(eq + 1, NULL);
         } else if (!strcmp(argv[a], "--get") && a + 1 < argc && nget < MAX_VARS) {
             get_vr[nget++] = (fmi2ValueReference)strtoul(argv[++a], NULL, 10);
+        } else if (!strcmp(argv[a], "--logging")) {
+            logging = 1;
         } else {
             fprintf(stderr, "fmi2_host: unexpected argument %s\n", argv[a]);
             return 2;
@@ -149,7 +152,7 @@ int main(int argc, char **argv)
     GetReal_t get_real = (GetReal_t)need(lib, "fmi2GetReal");
     DoStep_t do_step = (DoStep_t)need(lib, "fmi2DoStep");
 
-    c = instantiate(argv[4], fmi2CoSimulation, argv[3], argv[2], &cb, 0, 1);
+    c = instantiate(argv[4], fmi2CoSimulation, argv[3], argv[2], &cb, 0, logging);
     if (!c) {
         fprintf(stderr, "fmi2_host: fmi2Instantiate returned NULL\n");
         return 1;

@@ -11,6 +11,7 @@ VERB_MODULES: tuple[str, ...] = (
     "validate",
     "run",
     "export_ssp",
+    "export_fmu",
     "linearize",
     "design",
     "robot_server",

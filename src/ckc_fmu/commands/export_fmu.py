@@ -1,0 +1,48 @@
+"""``ckc-fmu export-fmu SCENARIO -o SYSTEM.fmu``: the scenario's whole system as one FMU.
+
+The scenario's FMUs go into fmpy's container FMU (one FMI 2.0 co-simulation FMU that runs
+the nested FMUs along the scenario's connections), for tools that take a single FMU. See
+ckc_fmu.container and docs/export.md for its interface and timing semantics.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser("export-fmu", help="export a scenario's whole system (e.g. the controlled robot) as one FMU",
+                        description="Pack the scenario's FMUs (built first if missing) into one FMI 2.0 "
+                                    "co-simulation FMU (fmpy's container FMU) whose parameters are the "
+                                    "components' parameters with the scenario's values, whose outputs are every "
+                                    "component output (<instance>.<variable>), and whose internal step is the "
+                                    "scenario's communication step. See docs/export.md.")
+    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/line.toml")
+    ap.add_argument("-o", "--output", metavar="FILE.fmu", required=True, type=Path, help="the FMU to write")
+    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="transfer order (overrides the file)")
+    ap.add_argument("--step", type=float, metavar="H", help="internal communication step [s] (overrides the file)")
+    ap.add_argument("--stop", type=float, metavar="T", help="default stop time [s] (overrides the file)")
+    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
+                    help="set a parameter's start value, e.g. --set controller.kp1=2000 (repeatable)")
+    ap.add_argument("--name", help="modelName of the FMU (default: <scenario>_system)")
+    ap.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..container import export_container
+    from ..errors import InputError
+    from ..scenario import Overrides, load
+
+    if not str(args.output).lower().endswith(".fmu"):
+        raise InputError(f"-o {args.output}: expected a file name ending in .fmu")
+    ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, sets=Overrides.parse_sets(args.set))
+    if str(args.scenario).lower().endswith(".ssp"):
+        from ..ssp import load_ssp
+
+        scenario = load_ssp(args.scenario, ov)
+    else:
+        scenario = load(args.scenario, ov)
+    path = export_container(scenario, args.output, args.name)
+    print(f"wrote {path}: {len(scenario.components)} FMUs of {scenario.name!r} in one co-simulation FMU "
+          f"(internal step {scenario.experiment.step:g} s, {scenario.experiment.algorithm} transfer order)")
+    return 0
