@@ -102,3 +102,33 @@ def test_fmu_error_mid_run_exits_1_with_every_step_before_it(tmp_path):
     t_fail = float(proc.stderr.split("fmi2DoStep from t = ")[1].split(" s")[0])
     assert data[-1, 0] == pytest.approx(t_fail)                # up to the failing step's start
     assert np.isfinite(data).all()
+
+
+def test_fmu_warnings_are_surfaced_with_the_instance_name_at_the_chosen_level(tmp_path):
+    args = ("run", str(SCENARIOS / "line.toml"), "--stop", "3.5", "--no-plots", "--set", "plant.l_max=0.865")
+    shown = ckc_fmu(*args, "--out", "a", cwd=tmp_path)
+    assert shown.returncode == 0, shown.stderr
+    assert "[plant] Warning:" in shown.stderr and "left the actuator stroke" in shown.stderr
+    hidden = ckc_fmu(*args, "--out", "b", "--log-level", "error", cwd=tmp_path)
+    assert hidden.returncode == 0 and "[plant]" not in hidden.stderr
+
+
+def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path):
+    import signal
+    import time
+
+    exe = shutil.which("ckc-fmu")
+    cmd = ([exe] if exe else [sys.executable, "-m", "ckc_fmu"]) + [
+        "run", str(SCENARIOS / "circle.toml"), "--out", "out", "--quiet", "--realtime"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    header = proc.stderr.readline()  # printed (with --quiet, to stderr) just before the FMUs load
+    assert header.startswith("ckc-fmu run: circle"), header
+    time.sleep(2.5)   # loading takes under a second, then the run is paced to the wall clock
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    info = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert info["completed"] is False and "interrupted" in info["error"]
+    data = np.loadtxt(tmp_path / "out" / "results.csv", delimiter=",", skiprows=1)
+    assert 100 < data.shape[0] < 45000 and np.isfinite(data).all()

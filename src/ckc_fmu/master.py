@@ -341,6 +341,8 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         # FMUs that compute their outputs only when leaving initialization (pythonfmu-based
         # ones) publish them now: exchange once more, so every input holds its t0 value
         _run_groups(*exchange, plan.np_values, log, t0)
+        if log.errors:
+            _fail_logged(log, 0, "initialization")
         evaluate, before = plan.build(scenario, ex.algorithm)
         # the loop
         every = observer.every
@@ -353,6 +355,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         if pace:
             pacing = Pacing(np.empty(n_steps + 1))
         perf = time.perf_counter
+        n_errors = log.errors
         w0 = perf()
         next_report = w0 + 0.1
         for k in range(n_steps + 1):
@@ -369,6 +372,8 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
                     take(values, src, out=npbuf)
                 if call(vr, n, buf) > 1:
                     _fail(g, t, log)
+            if log.errors != n_errors:  # an FMU logged an error without failing the call
+                _fail_logged(log, n_errors, f"t = {t:.6g} s")
             if k % every == 0 or k == n_steps:
                 row = observer.observe(t, values)
                 if guard is not None:
@@ -435,6 +440,13 @@ def _fail(g: _Group, t: float, log: LogSink):
     msgs = log.last(g.slave.name)
     raise RunError(f"{g.slave.name}: {g.what} failed at t = {t:.6g} s"
                    + (f": {' / '.join(msgs)}" if msgs else ""))
+
+
+def _fail_logged(log: LogSink, since: int, when: str):
+    errs = [(i, m) for (i, st, _c, m) in log.messages if st >= 3]
+    new = errs[-(log.errors - since):] if log.errors > since else errs[-1:]
+    inst, msg = new[0] if new else ("?", "an FMU reported an error")
+    raise RunError(f"{inst}: FMU error at {when}: {msg}")
 
 
 def _fail_step(name: str, status: int, t: float, h: float, log: LogSink):

@@ -40,8 +40,12 @@ class LogSink:
     keep: int = 20
     messages: list = field(default_factory=list)
 
+    errors: int = 0
+
     def __call__(self, instance: str, status: int, category: str, message: str) -> None:
         self.messages.append((instance, status, category, message))
+        if status >= 3:
+            self.errors += 1
         if len(self.messages) > 10 * self.keep:
             del self.messages[: len(self.messages) - self.keep * 5]
         if status >= self.level:
@@ -51,6 +55,35 @@ class LogSink:
         """The latest n messages of ``instance`` with status >= min_status (oldest first)."""
         out = [m for (i, s, _c, m) in self.messages if i == instance and s >= min_status]
         return out[-n:]
+
+
+#: instance name -> where its log messages go (see FmuSlave.instantiate)
+_ROUTES: dict = {}
+_LOGGER = None
+
+
+def _route(env, instance_name, status, category, message) -> None:
+    try:
+        name = (instance_name or b"?").decode("utf-8", "replace")
+        sink = _ROUTES.get(name)
+        text = (message or b"").decode("utf-8", "replace")
+        cat = (category or b"").decode("utf-8", "replace")
+        if sink is not None:
+            sink(name, int(status), cat, text)
+        else:
+            print(f"[{name}] {status_name(int(status))}: {text}", file=sys.stderr)
+    except Exception:  # never let a Python error escape into C
+        pass
+
+
+def _logger():
+    """The process-wide fmi2CallbackLogger (created once, kept alive)."""
+    global _LOGGER
+    if _LOGGER is None:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        _LOGGER = fmi2CallbackLoggerTYPE(_route)
+    return _LOGGER
 
 
 class Slave:
@@ -89,28 +122,24 @@ class FmuSlave(Slave):
 
     def instantiate(self, log: LogSink) -> None:
         from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-            fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackAllocateMemoryTYPE, \
+            fmi2CallbackFreeMemoryTYPE
         from fmpy.fmi1 import calloc, free
         from fmpy.logging import addLoggerProxy
 
         md = read_model_description(str(self.fmu))
         self._unzipped = extract(str(self.fmu))
         name = self.name
-
-        def logger(env, instance_name, status, category, message):
-            try:
-                log(name, int(status), (category or b"").decode("utf-8", "replace"),
-                    (message or b"").decode("utf-8", "replace"))
-            except Exception:  # never let a Python error escape into C
-                pass
-
+        # fmpy's native logger proxy (it formats the variadic message) keeps ONE Python logger
+        # for the whole process: every instance gets the same callback, which routes each
+        # message by the instance name the FMU passes with it
+        _ROUTES[name] = log
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.logger = _logger()
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(cb))
-        self._callbacks = (cb, logger)  # keep the C callbacks alive as long as the instance
+        self._callbacks = cb  # keep the C structure alive as long as the instance
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         try:
@@ -171,6 +200,8 @@ class FmuSlave(Slave):
                     pass
                 self._fmu = None
         finally:
+            if _ROUTES.get(self.name) is not None:
+                _ROUTES.pop(self.name, None)
             if self._unzipped:
                 shutil.rmtree(self._unzipped, ignore_errors=True)
                 self._unzipped = None
