@@ -145,3 +145,19 @@ def test_c_string_literals_round_trip_through_the_compiler(tmp_path):
     exe = tmp_path / "s"
     subprocess.run([*CC.split(), str(src), "-o", str(exe)], check=True, capture_output=True)
     assert subprocess.run([str(exe)], capture_output=True).stdout.decode("utf-8") == text
+
+
+def test_an_interpreter_without_shared_libpython_is_reported(monkeypatch, tmp_path):
+    """A static interpreter (Py_ENABLE_SHARED = 0) with no libpython installed beside it."""
+    real = nativehost.sysconfig.get_config_var
+    fake = {"Py_ENABLE_SHARED": 0, "LIBDIR": str(tmp_path), "LDLIBRARY": "libpython3.11.a",
+            "INSTSONAME": "libpython3.11.a", "MULTIARCH": ""}
+    monkeypatch.setattr(nativehost.sysconfig, "get_config_var", lambda k: fake.get(k, real(k)))
+    monkeypatch.setattr(nativehost.sys, "base_prefix", str(tmp_path))
+    rt = nativehost.discover_python()
+    assert rt.libpython is None and not rt.shared
+    assert rt.soname.endswith(".so.1.0")
+    (problem,) = [p for p in rt.problems() if "libpython" in p]
+    assert "--enable-shared" in problem
+    with pytest.raises(nativehost.NativeHostError, match="enable-shared"):
+        nativehost.compile_shim(tmp_path / "x.so", rt)
