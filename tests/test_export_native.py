@@ -161,3 +161,14 @@ def test_an_interpreter_without_shared_libpython_is_reported(monkeypatch, tmp_pa
     assert "--enable-shared" in problem
     with pytest.raises(nativehost.NativeHostError, match="enable-shared"):
         nativehost.compile_shim(tmp_path / "x.so", rt)
+
+
+def test_only_pythonfmu_binaries_are_wrapped(tmp_path):
+    fmu = tmp_path / "Other.fmu"
+    md = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" modelName="Other" guid="{x}">'
+          '<CoSimulation modelIdentifier="Other"/><ModelVariables/><ModelStructure/></fmiModelDescription>')
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", md)
+        z.writestr("binaries/linux64/Other.so", b"\x7fELF not python at all")
+    with pytest.raises(nativehost.NativeHostError, match="not a pythonfmu binary"):
+        nativehost.make_native_loadable(fmu)

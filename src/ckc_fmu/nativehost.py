@@ -257,6 +257,10 @@ def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None
         real = f"binaries/{PLATFORM}/{mid}{REAL_SUFFIX}"
         if binary not in names:
             raise NativeHostError(f"{fmu_path}: no {binary} in the FMU")
+        original = z.read(real if real in names else binary)
+        if b"PyGILState_Ensure" not in original or b"fmi2Instantiate" not in original:
+            raise NativeHostError(f"{fmu_path}: {binary} is not a pythonfmu binary (it does not call the "
+                                  f"Python C API); only pythonfmu FMUs need the native-host shim")
         rt = discover_python()
         with tempfile.TemporaryDirectory(prefix="ckc_native_") as tmp:
             shim = Path(tmp) / f"{mid}.so"
