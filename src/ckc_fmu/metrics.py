@@ -8,7 +8,8 @@ settled, until the desired point reaches the path end (after which it stops).
 metric                        definition
 ============================  ==============================================================
 max_path_deviation_mm         max over the window of the geometric distance from the gripper
-                              to the desired curve (the report's "deviation")
+                              to the desired curve (the report's "deviation"; a line or
+                              sinusoid continued 5 cm past the travelled stretch)
 rms_path_deviation_mm         root mean square of the same distance
 max_tracking_error_mm         max distance from the gripper to the moving set-point (x_d, y_d)
 velocity_ratio                mean actual speed / mean desired speed |(vx_d, vy_d)|; the
@@ -49,6 +50,31 @@ class Metrics:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+#: [m] how far the desired line or sinusoid is continued past the travelled stretch for distances
+EXTENSION = 0.05
+
+
+def extended(trajectory):
+    """The trajectory's curve continued by EXTENSION past its end (line, sinusoid), for distances.
+
+    The report's paths are whole curves (y = -x - 42 cm is a line, not a segment). A gripper
+    that runs slightly ahead of its set-point (the gravity sag has a component along a
+    descending path) would otherwise be measured against the segment's end point in the
+    last moments before the set-point stops. The circle is closed already.
+    """
+    from dataclasses import replace
+
+    from .paths import Trajectory
+
+    if trajectory.kind == "circle":
+        return trajectory
+    spec = trajectory.spec
+    try:
+        return Trajectory(replace(spec, length=spec.length + EXTENSION), trajectory.params)
+    except Exception:  # the continuation leaves the robot's reach: keep the travelled stretch
+        return trajectory
 
 
 def fit_ellipse(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float]:
@@ -95,7 +121,7 @@ def compute(t: np.ndarray, x: np.ndarray, y: np.ndarray, x_d: np.ndarray, y_d: n
         sel = np.ones_like(t, dtype=bool)
         w0, w1 = float(t[0]), float(t[-1])
     xs, ys = np.asarray(x)[sel], np.asarray(y)[sel]
-    dev = np.asarray(trajectory.distance_to_curve(xs, ys))
+    dev = np.asarray(extended(trajectory).distance_to_curve(xs, ys))
     err = np.hypot(xs - np.asarray(x_d)[sel], ys - np.asarray(y_d)[sel])
     speed = np.hypot(np.asarray(vx)[sel], np.asarray(vy)[sel])
     speed_d = np.hypot(np.asarray(vx_d)[sel], np.asarray(vy_d)[sel])

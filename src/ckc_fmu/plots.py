@@ -38,7 +38,7 @@ def _mark(ax, m) -> None:
 
 def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str] = None) -> list[Path]:
     """Write the PNGs into out_dir; return their paths. Skips what the recorded columns lack."""
-    from .metrics import cartesian_velocity
+    from .metrics import cartesian_velocity, extended
     from .reference import trajectory_of
 
     plt = _plt()
@@ -92,12 +92,19 @@ def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str]
     written.append(_save(fig, out_dir / "path_xy.png", plt))
 
     # deviation over time ------------------------------------------------------------------
-    dev = np.asarray(traj.distance_to_curve(x, y)) / MM
+    dev = np.asarray(extended(traj).distance_to_curve(x, y)) / MM
     err = np.hypot(x - xd, y - yd) / MM
     fig, ax = plt.subplots(figsize=(9, 4.2))
     _mark(ax, metrics)
     ax.plot(t, dev, color="C3", lw=1.1, label="deviation: distance to the desired curve")
     ax.plot(t, err, color="C0", lw=0.9, ls="--", label="tracking error: distance to the set-point")
+    if metrics is not None:  # millimetres of the tracking window, not the approach, set the scale
+        inwin = (t >= metrics.window[0]) & (t <= metrics.window[1])
+        if inwin.any():
+            top = 1.4 * max(dev[inwin].max(), err[inwin].max())
+            if np.nanmax(np.r_[dev, err]) > top:
+                ax.set_ylim(0.0, top)
+                ax.text(0.01, 0.97, "approach clipped", transform=ax.transAxes, fontsize=8, va="top")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("[mm]")
     ax.set_title(f"{title}: path deviation" + (f" (max {metrics.max_path_deviation_mm:.2f} mm in the window)"
