@@ -248,3 +248,24 @@ def test_twenty_percent_loss_changes_nothing_in_lockstep_and_is_counted():
     assert 0.25 < st["timeouts"] / attempts < 0.47                      # 1 - 0.8^2 = 0.36 expected
     assert drops == pytest.approx(0.2 * (attempts + received), rel=0.35)
     assert lossy[-1].counter("duplicate") > 0                            # repeats served from the cache
+
+
+def test_a_retransmitted_hello_names_the_same_session_and_a_later_one_starts_afresh():
+    with serving() as srv:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.settimeout(2.0)
+        s.connect(("127.0.0.1", srv.address[1]))
+        try:
+            s.send(P.encode_hello(1, 0.0, P.LOCKSTEP, 1e-3))
+            h1, _ = P.decode(s.recv(2048))
+            s.send(P.encode_hello(2, 0.1, P.LOCKSTEP, 1e-3))        # as if the first WELCOME were lost
+            h2, _ = P.decode(s.recv(2048))
+            assert h1.session == h2.session != 0
+            s.send(P.encode_command(h1.session, 3, 0.2, 0, 1e-3, 0.0, 0.0))
+            h3, m3 = P.decode(s.recv(2048))
+            assert h3.type == P.MsgType.SAMPLE and m3.k == 0
+            s.send(P.encode_hello(4, 0.3, P.LOCKSTEP, 1e-3))        # after a command: a new session
+            h4, m4 = P.decode(s.recv(2048))
+            assert h4.session != h1.session and m4.sample[0] == 0.0  # reset to the initial state
+        finally:
+            s.close()

@@ -10,10 +10,11 @@ switched off at a time (Coulomb friction, backlash, sensor noise and quantizatio
 actuator mismatch, the back-EMF damping; and the bare ``ideal`` model), which shows which
 assumption drives which figure. Prints a markdown table; writes ``experiment.json``.
 
-Besides the master's metrics it reports ``progress_ratio``: the actual over the desired path
-length travelled in the tracking window, both from positions decimated to 10 Hz. The
-master's ``velocity_ratio`` averages the speed magnitude of the plant's measured rates,
-which sensor noise biases upwards; the progress ratio has no such bias.
+Besides the master's metrics it reports ``length_ratio``: the actual over the desired path
+length travelled in the tracking window, both from positions decimated to 10 Hz (mean path
+speed ratio). The master's ``velocity_ratio`` averages the speed magnitude of the plant's
+measured rates, which sensor noise biases upwards; the length ratio has almost no such bias
+(but a path that cuts the sinusoid's wiggles is shorter).
 """
 from __future__ import annotations
 
@@ -60,8 +61,8 @@ def run_one(path: str, variant: str, out: Path) -> dict:
     info = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").is_file() else {}
     row = {"path": path, "variant": variant, "exit": r.returncode, "completed": bool(info.get("completed"))}
     if r.returncode != 0:
-        row["error"] = (info.get("error") or r.stderr.strip().splitlines()[-1:] or ["?"])[0] \
-            if isinstance(info.get("error"), str) else r.stderr.strip()[-300:]
+        err = info.get("error")
+        row["error"] = err if isinstance(err, str) and err else (r.stderr.strip().splitlines() or ["?"])[-1]
         return row
     m = info["metrics"]
     row.update({k: m[k] for k in ("max_path_deviation_mm", "rms_path_deviation_mm", "max_tracking_error_mm",
@@ -69,11 +70,11 @@ def run_one(path: str, variant: str, out: Path) -> dict:
     if m.get("circle_fit"):
         row.update({k: m["circle_fit"][k] for k in ("centre_shift_x_mm", "centre_shift_y_mm",
                                                    "size_error_x_mm", "size_error_y_mm")})
-    row["progress_ratio"] = progress_ratio(out / "results.csv", *m["window"])
+    row["length_ratio"] = length_ratio(out / "results.csv", *m["window"])
     return row
 
 
-def progress_ratio(csv: Path, t0: float, t1: float) -> float:
+def length_ratio(csv: Path, t0: float, t1: float) -> float:
     """Actual over desired path length in [t0, t1] from positions decimated to 10 Hz [1]."""
     with open(csv) as fh:
         names = fh.readline().strip().split(",")
@@ -92,7 +93,7 @@ def progress_ratio(csv: Path, t0: float, t1: float) -> float:
 
 def table(rows: list[dict]) -> str:
     out = ["| path | emulator | max dev. [mm] | rms dev. [mm] | max track. err. [mm] | velocity ratio "
-           "(master / progress) | circle centre shift x, y [mm] | circle size error w, h [mm] |",
+           "(master / path length) | circle centre shift x, y [mm] | circle size error w, h [mm] |",
            "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["exit"] != 0:
@@ -104,7 +105,7 @@ def table(rows: list[dict]) -> str:
                     f"{r['size_error_x_mm']:+.1f}, {r['size_error_y_mm']:+.1f}")
         out.append(f"| {r['path']} | {r['variant']} | {r['max_path_deviation_mm']:.2f} | "
                    f"{r['rms_path_deviation_mm']:.2f} | {r['max_tracking_error_mm']:.1f} | "
-                   f"{100 * r['velocity_ratio']:.0f} % / {100 * r['progress_ratio']:.0f} % | {circ[0]} | {circ[1]} |")
+                   f"{100 * r['velocity_ratio']:.0f} % / {100 * r['length_ratio']:.0f} % | {circ[0]} | {circ[1]} |")
     return "\n".join(out)
 
 

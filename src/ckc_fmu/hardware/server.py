@@ -6,8 +6,8 @@ place without locks. Policies (``docs/protocol.md``):
 
 * **Session.** A HELLO opens a session with a fresh random id and the sender's address as
   its peer; it replaces a previous session if that one is closed, tripped, faulted or
-  from the same peer; otherwise the new peer gets ERROR ``busy``. A repeated HELLO (same
-  peer and seq) gets the same WELCOME again: no new session, no reset.
+  from the same peer; otherwise the new peer gets ERROR ``busy``. A repeated HELLO from the
+  peer before its first command gets the same WELCOME again: no new session, no reset.
 * **Acceptance.** Every datagram that fails to decode is *malformed*; a COMMAND or BYE
   from another address or with another session id is *foreign*; a COMMAND for a step
   older than the last one is *stale*; a repeat of the last step is a *duplicate* (lock-
@@ -208,8 +208,9 @@ class RobotServer:
 
     def _hello(self, head: P.Header, hello: P.Hello, addr) -> None:
         s = self.session
-        if s is not None and s.peer == addr and s.hello_seq == head.seq and s.hello_stamp == head.stamp \
-                and not s.started:
+        if s is not None and s.peer == addr and not s.started and not s.closed and s.welcome:
+            # a retransmitted HELLO (its WELCOME was lost or is late): the same WELCOME again, so
+            # that whichever copy arrives names the one session
             self.counters["duplicate"] += 1
             self._send(s.welcome, addr)
             return
