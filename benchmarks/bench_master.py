@@ -1,6 +1,6 @@
 """Benchmark of the co-simulation master (not a test): ``python benchmarks/bench_master.py``.
 
-Measured in one run, each the best of ``--repeat`` runs (the machine is shared):
+Measured in one run, each the best of ``--repeat`` interleaved runs (the machine is shared):
 
 1. co-simulation of ``scenarios/line.toml`` (three pythonfmu FMUs, 1 ms communication
    step, Gauss-Seidel): wall time per simulated second, and the real-time factor;
@@ -23,13 +23,6 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE / "floor"))
-
-
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        times.append(fn())
-    return min(times)
 
 
 def plain_loop(s, stop: float) -> float:
@@ -80,12 +73,18 @@ def main() -> int:
     quiet = master.LogSink(level=5)
     T = args.stop
 
-    t_cosim = best(lambda: master.simulate(line, log=quiet).wall_time, args.repeat)
-    t_jacobi = best(lambda: master.simulate(scenario.with_experiment(line, algorithm="jacobi"),
-                                            log=quiet).wall_time, args.repeat)
-    t_floor = best(lambda: master.simulate(floor, log=quiet).wall_time, args.repeat)
-    t_plain = best(lambda: plain_loop(line, T), args.repeat)
-    t_ref = best(lambda: reference.simulate(line).wall_time, 1)
+    # interleaved, so that a change of the machine's load hits every measurement alike
+    runs = {"cosim": lambda: master.simulate(line, log=quiet).wall_time,
+            "jacobi": lambda: master.simulate(scenario.with_experiment(line, algorithm="jacobi"),
+                                              log=quiet).wall_time,
+            "floor": lambda: master.simulate(floor, log=quiet).wall_time,
+            "plain": lambda: plain_loop(line, T)}
+    walls: dict[str, list[float]] = {k: [] for k in runs}
+    for _ in range(args.repeat):
+        for k, fn in runs.items():
+            walls[k].append(fn())
+    t_cosim, t_jacobi, t_floor, t_plain = (min(walls[k]) for k in ("cosim", "jacobi", "floor", "plain"))
+    t_ref = reference.simulate(line).wall_time
 
     steps = line.experiment.steps
     print(f"line.toml, {T:g} s simulated at a {line.experiment.step * 1e3:g} ms communication step "
