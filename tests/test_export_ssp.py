@@ -200,3 +200,19 @@ def test_unsupported_ssp_features_are_input_errors(exported, tmp_path, what, edi
     bad = _rewrite(exported, tmp_path / "bad.ssp", edit)
     with pytest.raises(InputError, match=what):
         ssp.load_ssp(bad)
+
+
+def test_extraction_cache_refuses_escaping_members_and_stays_bounded(tmp_path):
+    evil = tmp_path / "evil.ssp"
+    with zipfile.ZipFile(evil, "w") as z:
+        z.writestr(ssp.SSD_NAME, "<x/>")
+        z.writestr("../outside.txt", "no")
+    with pytest.raises(InputError, match="outside the archive"):
+        ssp.extract(evil, cache=tmp_path / "cache")
+    assert not (tmp_path / "outside.txt").exists()
+    for i in range(ssp.KEEP_EXTRACTED + 3):
+        a = tmp_path / f"a{i}.ssp"
+        with zipfile.ZipFile(a, "w") as z:
+            z.writestr(ssp.SSD_NAME, f"<x n='{i}'/>")
+        assert (ssp.extract(a, cache=tmp_path / "cache") / ssp.SSD_NAME).is_file()
+    assert len([p for p in (tmp_path / "cache").iterdir() if p.is_dir()]) <= ssp.KEEP_EXTRACTED

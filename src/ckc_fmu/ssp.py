@@ -291,15 +291,18 @@ def export_ssp(scenario, out: Union[str, Path]) -> Path:
 def extract(path: Union[str, Path], cache: Optional[Path] = None) -> Path:
     """Unpack an SSP archive into a cache folder keyed by its content hash; returns the folder.
 
-    Members that would land outside the folder (absolute paths, '..') are refused.
+    The cache (default ``<tmp>/ckc_fmu_ssp``) keeps the KEEP_EXTRACTED most recently used
+    archives. Members that would land outside the folder (absolute paths, '..') are refused.
     """
     path = Path(path)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
     root = Path(cache) if cache else Path(tempfile.gettempdir()) / "ckc_fmu_ssp"
     dest = root / digest
     if (dest / SSD_NAME).is_file():
+        os.utime(dest)  # most recently used
         return dest
     root.mkdir(parents=True, exist_ok=True)
+    _prune(root, keep=KEEP_EXTRACTED - 1)
     tmp = Path(tempfile.mkdtemp(prefix=f".{digest}.", dir=root))
     try:
         with zipfile.ZipFile(path) as z:
@@ -316,6 +319,17 @@ def extract(path: Union[str, Path], cache: Optional[Path] = None) -> Path:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return dest
+
+
+#: how many unpacked archives the cache keeps (least recently used ones are removed)
+KEEP_EXTRACTED = 16
+
+
+def _prune(root: Path, keep: int) -> None:
+    entries = sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
+                     key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in entries[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _parse_xml(data: bytes, where: str):
