@@ -269,3 +269,23 @@ def test_a_retransmitted_hello_names_the_same_session_and_a_later_one_starts_afr
             assert h4.session != h1.session and m4.sample[0] == 0.0  # reset to the initial state
         finally:
             s.close()
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--param", "frobnicate=1"), "frobnicate"),
+    (("--profile", "lab", "--param", "lead=-1"), "lead must be positive"),
+    (("--port", "70000"), "--port 70000"),
+    (("--backend", "nosuchmodule:Driver"), "--backend 'nosuchmodule:Driver'"),
+    (("--drop-rate", "1.5"), "drop rate"),
+])
+def test_robot_server_bad_input_exits_2_naming_it(cli, args, message):
+    r = cli("robot-server", "--port", "0", "--duration", "0.1", *args, timeout=30)
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_robot_server_serves_and_reports_its_counters(cli, tmp_path):
+    r = cli("robot-server", "--port", "0", "--duration", "0.3", "--stats", str(tmp_path / "s.json"), timeout=30)
+    assert r.returncode == 0 and "listening on 127.0.0.1:" in r.stdout
+    import json
+    st = json.loads((tmp_path / "s.json").read_text())
+    assert st["sessions"] == 0 and st["backend"] == "emulator/ideal" and st["address"].startswith("127.0.0.1:")
