@@ -83,12 +83,14 @@ class RobotServer:
     watchdog : default watchdog time [s] (a HELLO may ask for another, > 0);
     modes : timing modes offered (``'lockstep'``, ``'realtime'``);
     drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
-    datagram (seeded by ``seed``); poll : loop period while a real-time session runs [s].
+    datagram (seeded by ``seed``); poll : longest wait of the loop while a real-time session runs [s]
+    (the emulator also catches up with the clock on every read and write, so this only bounds
+    how much physics one catch-up computes).
     """
 
     def __init__(self, driver: RobotDriver, host: str = "127.0.0.1", port: int = 0, watchdog: float = 1.0,
                  modes: tuple[str, ...] = ("lockstep", "realtime"), drop_rate: float = 0.0, seed: int = 0,
-                 poll: float = 5e-4, clock: Callable[[], float] = time.monotonic) -> None:
+                 poll: float = 5e-3, clock: Callable[[], float] = time.monotonic) -> None:
         if not (watchdog > 0.0 and math.isfinite(watchdog)):
             raise ValueError(f"watchdog must be a positive time in s, got {watchdog!r}")
         if not (0.0 <= drop_rate < 1.0):
