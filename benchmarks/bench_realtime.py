@@ -7,8 +7,10 @@ Runs, measured in one invocation, as a user would:
    emulator (ideal profile) runs against the wall clock; prints the deadline-miss rate
    (target below 1 % on a 2-core machine) and the step latency p50 / p99 / max from
    ``metrics.json``;
-2. the same scenario in lock-step without pacing, and ``line.toml`` (CkcPlant in process):
-   the real-time factor of each and their ratio = the cost of the network hop per step.
+2. ``line.toml`` (CkcPlant in process) paced the same way: the baseline miss rate of this
+   machine without the network hop (other load on the machine shows here too);
+3. the hardware scenario in lock-step without pacing, and ``line.toml``: the real-time
+   factor of each and their ratio = the cost of the network hop per step.
 
 Not a test: nothing is asserted. Usage: ``python benchmarks/bench_realtime.py [--stop 10]``.
 """
@@ -45,6 +47,7 @@ def main() -> None:
         tmp = Path(tmp)
         rt = run("line_hardware.toml", tmp / "rt", "--with-server", "--realtime", "--set", "plant.timing=realtime",
                  *common)
+        base = run("line.toml", tmp / "base", "--realtime", *common)
         ls = run("line_hardware.toml", tmp / "ls", "--with-server", *common)
         sim = run("line.toml", tmp / "sim", *common)
     tm = rt["timing"]
@@ -59,6 +62,13 @@ def main() -> None:
     srv = rt.get("robot_server", {})
     print(f"  server              {srv.get('commands')} commands, {srv.get('duplicate')} duplicates, "
           f"{srv.get('watchdog_trips')} watchdog trips")
+    bt = base["timing"]
+    print(f"baseline, line.toml (CkcPlant in process) paced the same way:")
+    print(f"  deadline misses     {bt['deadline_misses']} of {bt['steps']} steps = "
+          f"{100.0 * bt['deadline_misses'] / bt['steps']:.3f} %")
+    print(f"  step latency        p50 {bt['step_latency_p50_s'] * 1e6:.0f} us, p99 {bt['step_latency_p99_s'] * 1e6:.0f} us, "
+          f"max {bt['step_latency_max_s'] * 1e6:.0f} us")
+    print(f"load average (1, 5, 15 min) after the runs: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print("unpaced (as fast as possible):")
     print(f"  HardwarePlant lock-step  {ls['real_time_factor']:.2f}x real time")
     print(f"  CkcPlant in process      {sim['real_time_factor']:.2f}x real time")
