@@ -30,6 +30,8 @@ recorded unconnected input); fmi2GetReal writes into it in place.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass, field
@@ -321,6 +323,11 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
     k = 0
     wall = 0.0
     pacing = None
+    # Ctrl-C is deferred to the next communication point: a KeyboardInterrupt raised inside an
+    # FMU's Python code would turn into an FMI fatal error of that FMU and could crash its
+    # shutdown, so the handler only sets a flag that the loop checks between FMI calls.
+    interrupted = [False]
+    previous_handler = _defer_sigint(interrupted)
     try:
         # instantiate -> setupExperiment -> start values -> enterInitializationMode
         for comp, s in zip(scenario.components, slaves):
@@ -360,6 +367,8 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         next_report = w0 + 0.1
         for k in range(n_steps + 1):
             t = t0 + k * h
+            if interrupted[0]:
+                raise KeyboardInterrupt
             if pace:
                 target = w0 + k * h
                 now = perf()
@@ -414,6 +423,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         raise
     finally:
         _shutdown(started, initialized, log)
+        _restore_sigint(previous_handler)
     result.data = observer.data
     result.steps = n_steps
     result.wall_time = wall
@@ -421,6 +431,22 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         pacing.latencies = pacing.latencies[:n_steps]
         result.timing = pacing.summary(h)
     return result
+
+
+def _defer_sigint(flag: list) -> object:
+    """Route SIGINT to ``flag[0] = True`` while the run lasts (main thread only); returns the old handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        flag[0] = True
+
+    return signal.signal(signal.SIGINT, handler)
+
+
+def _restore_sigint(previous: object) -> None:
+    if previous is not None:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _run_groups(evaluate: Sequence[_Group], before: Sequence[_Group], values: np.ndarray, log: LogSink,
