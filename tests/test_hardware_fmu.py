@@ -16,6 +16,7 @@ from ckc_fmu.hardware.server import RobotServer
 from ckc_fmu.params import REPORT
 from conftest import ROOT, run_cli
 from fmu_driver import FmuFailure, Instance
+from test_fmu_venv import fresh_python  # noqa: F401  (session fixture: a venv with only fmpy and numpy)
 
 SC = ROOT / "scenarios"
 
@@ -91,6 +92,41 @@ def test_fmu_reproduces_the_server_and_fails_on_a_watchdog_trip(built_fmus):
     finally:
         server.stop()
     assert server.srv.counters["watchdog_trips"] == 1
+
+
+FRESH = """
+import json, sys
+from fmpy import simulate_fmu
+absent = []
+for mod in ("ckc_fmu", "scipy"):
+    try:
+        __import__(mod)
+    except ImportError:
+        absent.append(mod)
+r = simulate_fmu(sys.argv[1], stop_time=0.1, step_size=1e-3, output_interval=0.01,
+                 start_values={"F1": -5.0, "F2": -4.0, "port": int(sys.argv[2])}, output=["l1", "l2"])
+print(json.dumps({"absent": absent, "last": list(map(float, r[-1]))}))
+"""
+
+
+def test_fmu_runs_in_a_fresh_environment_under_fmpy_simulate(built_fmus, fresh_python, tmp_path):
+    import subprocess
+    from ckc_fmu.dynamics import make_rhs
+    from ckc_fmu.integrator import advance
+    (tmp_path / "run.py").write_text(FRESH)
+    server = ThreadServer()
+    try:
+        r = subprocess.run([str(fresh_python), str(tmp_path / "run.py"), str(built_fmus["HardwarePlant"]),
+                            str(server.port)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    finally:
+        server.stop()
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["absent"] == ["ckc_fmu", "scipy"]
+    rhs, z = make_rhs(REPORT), (REPORT.home_l1, REPORT.home_l2, 0.0, 0.0)
+    for _ in range(100):
+        z = advance(rhs, z, -5.0, -4.0, 1e-3, 1e-3)
+    assert out["last"][0] == pytest.approx(0.1) and out["last"][1:] == [z[0], z[1]]
 
 
 def test_fmu_without_server_fails_at_initialization_naming_the_address(built_fmus):
