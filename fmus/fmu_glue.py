@@ -63,6 +63,7 @@ class TableSlave(Fmi2Slave):
         self._outputs_from_parameters = type(self).preview_outputs and all(
             v.depends == () for v in table.variables if v.causality == "output")
         self._preview_of = None
+        self._stale = True         # inputs, time or state changed since the last refresh()
         for v in table.variables:
             var = _KIND[v.type](v.name, causality=getattr(Fmi2Causality, v.causality),
                                 variability=getattr(Fmi2Variability, v.variability),
@@ -73,6 +74,10 @@ class TableSlave(Fmi2Slave):
             else:
                 self.values[v.name] = v.start
             self.register_variable(var, nested=False)
+        # value reference -> getter / setter of the Real variables, for the fast paths below
+        self._real_get = {vr: var.getter for vr, var in self.vars.items() if isinstance(var, Real)}
+        self._real_set = {vr: var.setter for vr, var in self.vars.items()
+                          if isinstance(var, Real) and var.setter is not None}
 
     # ------------------------------------------------------------------ variable access
     def _getter(self, v):
@@ -81,12 +86,14 @@ class TableSlave(Fmi2Slave):
             return lambda: self.values[name]
 
         def get():
-            if self.initialized and self.error is None:
-                try:
-                    self.refresh()
-                except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
-                    self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
-                              f"{_describe(exc)}")
+            if self.initialized:
+                if self._stale and self.error is None:
+                    self._stale = False  # one refresh per change of inputs, time or state
+                    try:
+                        self.refresh()
+                    except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
+                        self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
+                                  f"{_describe(exc)}")
             elif self._outputs_from_parameters and self.error is None:
                 self._preview()
             return self.out[name]
@@ -100,7 +107,26 @@ class TableSlave(Fmi2Slave):
                 self.warn(f"parameter {name} is fixed: the change to {value!r} after initialization is ignored")
                 return
             self.values[name] = conv(value)
+            self._stale = True
         return set_
+
+    def get_real(self, vrs):
+        """fmi2GetReal: pythonfmu's generic version type-checks every reference on every call;
+        the master calls this thousands of times a second, so look the getters up directly."""
+        get = self._real_get
+        try:
+            return [get[vr]() for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)  # raises pythonfmu's own error for a non-Real reference
+
+    def set_real(self, vrs, values):
+        """fmi2SetReal, the fast path of :meth:`get_real`'s kind."""
+        put = self._real_set
+        try:
+            for vr, value in zip(vrs, values):
+                put[vr](value)
+        except KeyError:
+            super().set_real(vrs, values)
 
     # ------------------------------------------------------------------ FMI life cycle
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -114,6 +140,7 @@ class TableSlave(Fmi2Slave):
             self.fail(f"{self.instance_name}: invalid parameter: {_describe(exc)}")
             return
         self.initialized = True
+        self._stale = True
 
     def do_step(self, current_time, step_size):
         if self.error is None and not self.initialized:
@@ -129,6 +156,7 @@ class TableSlave(Fmi2Slave):
                       f"failed: {_describe(exc)}")
             return False
         self.time = float(current_time) + float(step_size)
+        self._stale = True
         return True
 
     def _preview(self):
@@ -191,6 +219,7 @@ class TableSlave(Fmi2Slave):
         self.start_time = state["start_time"]
         self.error = state["error"]
         self._warned = set(state["warned"])
+        self._stale = True
         was = state["initialized"]
         if was and not self.initialized:
             try:
