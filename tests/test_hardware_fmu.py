@@ -37,7 +37,7 @@ def read_results(path: Path):
 
 
 class ThreadServer:
-    """An in-process server; ``die_after`` commands it closes its socket without a word (a kill)."""
+    """An in-process server; after answering ``die_after`` steps it closes its socket without a word (a kill)."""
 
     def __init__(self, driver=None, die_after=None, **kw):
         self.driver = driver or make_emulator("ideal")
@@ -51,7 +51,8 @@ class ThreadServer:
     def _loop(self):
         end = time.monotonic() + 60.0
         while not self.done.is_set() and time.monotonic() < end:
-            if self.die_after is not None and self.srv.counters["commands"] >= self.die_after:
+            s = self.srv.session
+            if self.die_after is not None and s is not None and s.last_k + 1 >= self.die_after:
                 self.srv.sock.close()           # gone: no SHUTDOWN message, like a SIGKILL
                 return
             self.srv.tick()
@@ -199,6 +200,7 @@ def test_server_killed_mid_run_exits_1_with_every_step_before_the_fault(tmp_path
     assert r.returncode == 1 and f"127.0.0.1:{server.port}" in r.stderr, r.stderr
     res = read_results(tmp_path / "results.csv")
     t = res["time"]
+    assert len(t) == 1501, r.stderr
     # the server answered steps 0..1499; step 1500 (from t = 1.5 s) failed: rows t = 0 .. 1.5 s, none missing
     assert len(t) == 1501 and np.allclose(t, np.arange(1501) * 1e-3, atol=1e-12)
     assert np.all(np.isfinite(res["plant.x"]))
