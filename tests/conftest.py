@@ -20,8 +20,32 @@ def cli():
 
 
 @pytest.fixture(scope="session")
+def fresh_python(tmp_path_factory):
+    """A virtual environment with only fmpy and numpy from PyPI (created once per session)."""
+    where = tmp_path_factory.mktemp("fresh_venv")
+    subprocess.run([sys.executable, "-m", "venv", "--clear", str(where)], check=True, capture_output=True)
+    py = where / "bin" / "python"
+    r = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", "fmpy", "numpy"],
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        pytest.skip(f"cannot create a fresh fmpy+numpy environment (pip install failed): {r.stderr[-500:]}")
+    return py
+
+
+@pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
     """Build every registered FMU once per test session into a temporary folder; name -> .fmu path."""
     from ckc_fmu.fmubuild import build_all
 
     return build_all(tmp_path_factory.mktemp("fmus"))
+
+
+def free_port() -> int:
+    """A UDP port on 127.0.0.1 that was free a moment ago (for robot servers in tests)."""
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port

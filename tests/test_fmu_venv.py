@@ -39,19 +39,6 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.fixture(scope="session")
-def fresh_python(tmp_path_factory):
-    """A virtual environment with only fmpy and numpy from PyPI (created once per session)."""
-    where = tmp_path_factory.mktemp("fresh_venv")
-    subprocess.run([sys.executable, "-m", "venv", "--clear", str(where)], check=True, capture_output=True)
-    py = where / "bin" / "python"
-    r = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", "fmpy", "numpy"],
-                       capture_output=True, text=True, timeout=600)
-    if r.returncode != 0:
-        pytest.skip(f"cannot create a fresh fmpy+numpy environment (pip install failed): {r.stderr[-500:]}")
-    return py
-
-
 def test_fmus_simulate_in_a_fresh_environment(built_fmus, fresh_python, tmp_path):
     script = tmp_path / "run.py"
     script.write_text(SCRIPT)
@@ -87,6 +74,7 @@ def test_fmu_uses_its_vendored_core_not_the_installed_package(built_fmus):
         assert any(name.endswith(".dynamics") for name in core), "no vendored core module was imported"
         for name, m in core.items():
             f = Path(m.__file__).resolve()
-            # <extracted FMU>/resources/ckc_core_<hash>/<module>.py, never the installed package
+            # <extracted FMU>/resources/ckc_core_<hash>/[<subpackage>/]<module>.py, never the installed package
             assert installed not in f.parents, name
-            assert f.parent.name == name.split(".")[0] and f.parent.parent.name == "resources", f
+            top = next(a for a in f.parents if a.name == name.split(".")[0])
+            assert top.parent.name == "resources", f

@@ -2,7 +2,6 @@
 
 Every wait is bounded (subprocess time-outs, the client's retry policy, the watchdog)."""
 import json
-import socket
 import threading
 import time
 from pathlib import Path
@@ -14,19 +13,12 @@ from ckc_fmu.dynamics import gravity
 from ckc_fmu.hardware.emulator import make_emulator
 from ckc_fmu.hardware.server import RobotServer
 from ckc_fmu.params import REPORT
-from conftest import ROOT, run_cli
+from conftest import ROOT, free_port, run_cli
 from fmu_driver import FmuFailure, Instance
-from test_fmu_venv import fresh_python  # noqa: F401  (session fixture: a venv with only fmpy and numpy)
 
 SC = ROOT / "scenarios"
 
 
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def read_results(path: Path):

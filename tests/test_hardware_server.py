@@ -1,6 +1,5 @@
 """The robot I/O server and the client, driven directly (no FMU): sessions, lock-step and real
 time, watchdog, faults, fault injection and the acceptance rules. Every wait is bounded."""
-import math
 import socket
 import threading
 import time
@@ -9,6 +8,7 @@ from contextlib import contextmanager
 import pytest
 from scipy.integrate import solve_ivp
 
+from conftest import free_port
 from ckc_fmu.dynamics import derivative, gravity
 from ckc_fmu.hardware import protocol as P
 from ckc_fmu.hardware.client import LinkRefused, LinkTimeout, RobotClient, ServerFault
@@ -42,12 +42,6 @@ def run_steps(c, n, h=1e-3, forces=lambda k: (-5.0, -4.0)):
     return out
 
 
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 # ------------------------------------------------------------------------------------------

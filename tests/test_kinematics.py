@@ -71,7 +71,6 @@ def test_jacobian_inverse_is_the_inverse(l):
 def test_printed_eq11_second_row_has_the_opposite_sign():
     # The report's eq. (11) second row, (l1 d^2 + l1 l2^2 - l1^3)/(q d) = l1 B1 / (q d), is -J21.
     l1, l2 = P.home
-    b1 = l2 ** 2 - l1 ** 2 + P.d ** 2
     b2 = l1 ** 2 - l2 ** 2 + P.d ** 2
     q = math.sqrt(4 * P.d ** 2 * l1 ** 2 - b2 ** 2)
     printed_21 = (l1 * P.d ** 2 + l1 * l2 ** 2 - l1 ** 3) / (q * P.d)

@@ -35,7 +35,7 @@ import tempfile
 import warnings
 import zipfile
 from pathlib import Path
-from typing import Iterable, Optional, Union
+from typing import Optional, Union
 
 from .errors import InputError, RunError
 

@@ -18,3 +18,14 @@ def parse_floats(text: str, count: int | None, option: str, expected: str) -> li
     if not all(math.isfinite(v) for v in values):
         raise InputError(f"{option} {text!r}: expected finite numbers ({expected})")
     return values
+
+
+def add_scenario_overrides(ap, step_help: str = "communication step [s] (overrides the file)",
+                           stop_help: str = "stop time [s] (overrides the file)") -> None:
+    """The scenario options shared by run, export-ssp and export-fmu: SCENARIO, --algorithm, --step, --stop, --set."""
+    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML or .ssp), e.g. scenarios/line.toml")
+    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the file)")
+    ap.add_argument("--step", type=float, metavar="H", help=step_help)
+    ap.add_argument("--stop", type=float, metavar="T", help=stop_help)
+    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
+                    help="set a parameter, e.g. --set controller.kp1=2000 (repeatable)")

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .common import add_scenario_overrides
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("export-fmu", help="export a scenario's whole system (e.g. the controlled robot) as one FMU",
@@ -17,13 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "components' parameters with the scenario's values, whose outputs are every "
                                     "component output (<instance>.<variable>), and whose internal step is the "
                                     "scenario's communication step. See docs/export.md.")
-    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/line.toml")
+    add_scenario_overrides(ap, step_help="internal communication step [s] (overrides the file)",
+                           stop_help="default stop time [s] (overrides the file)")
     ap.add_argument("-o", "--output", metavar="FILE.fmu", required=True, type=Path, help="the FMU to write")
-    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="transfer order (overrides the file)")
-    ap.add_argument("--step", type=float, metavar="H", help="internal communication step [s] (overrides the file)")
-    ap.add_argument("--stop", type=float, metavar="T", help="default stop time [s] (overrides the file)")
-    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
-                    help="set a parameter's start value, e.g. --set controller.kp1=2000 (repeatable)")
     ap.add_argument("--name", help="modelName of the FMU (default: <scenario>_system)")
     ap.set_defaults(func=run)
 

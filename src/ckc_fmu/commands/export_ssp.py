@@ -10,19 +10,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .common import add_scenario_overrides
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("export-ssp", help="export a scenario as an SSP archive (system structure + FMUs + parameters)",
                         description="Write the scenario (with the same overrides as 'ckc-fmu run') as an SSP 1.0 "
                                     "archive: SystemStructure.ssd, the built FMUs under resources/ (built first "
                                     "if missing) and a parameter set per component. See docs/export.md.")
-    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/line.toml")
+    add_scenario_overrides(ap)
     ap.add_argument("-o", "--output", metavar="FILE.ssp", required=True, type=Path, help="the archive to write")
-    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the file)")
-    ap.add_argument("--step", type=float, metavar="H", help="communication step [s] (overrides the file)")
-    ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] (overrides the file)")
-    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
-                    help="set a parameter, e.g. --set controller.kp1=2000 (repeatable)")
     ap.set_defaults(func=run)
 
 

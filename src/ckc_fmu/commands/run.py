@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from .common import add_scenario_overrides
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("run", help="run a co-simulation scenario (results.csv, metrics.json, plots)",
@@ -26,13 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file, e.g. scenarios/line.toml")
+    add_scenario_overrides(ap)
     ap.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>/)")
-    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the file)")
-    ap.add_argument("--step", type=float, metavar="H", help="communication step [s] (overrides the file)")
-    ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] (overrides the file)")
-    ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
-                    help="set a parameter, e.g. --set controller.kp1=2000 (repeatable)")
     ap.add_argument("--realtime", action="store_true", default=None,
                     help="pace the steps to the wall clock (records deadline misses and step latency)")
     ap.add_argument("--log-level", choices=("ok", "warning", "discard", "error", "fatal"),

@@ -25,13 +25,12 @@ from __future__ import annotations
 import math
 import random
 import time as _time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from typing import Callable, Optional
 
 from ..dynamics import make_rhs
 from ..errors import CkcError
 from ..integrator import advance
-from ..kinematics import check_lengths
 from ..params import REPORT, RobotParams
 from .driver import DriverFault, Reading, RobotDriver
 

@@ -32,7 +32,7 @@ import random
 import select
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Optional
 
 from ..kinematics import forward
