@@ -30,6 +30,7 @@ recorded unconnected input); fmi2GetReal writes into it in place.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import threading
 import time
@@ -272,6 +273,11 @@ def plan_order(scenario: Scenario) -> list[str]:
 # ---------------------------------------------------------------------------------------------
 # the run
 
+#: real-time pacing: the last part of each wait [s] is spent spinning instead of sleeping
+#: (os-level sleeps overshoot by tens of microseconds and the woken process runs cold)
+PACING_SPIN = float(os.environ.get("CKC_FMU_PACING_SPIN", "3e-4"))
+
+
 @dataclass
 class Pacing:
     """Real-time pacing statistics [s]: a step t_k -> t_k+1 (set inputs, get outputs, doStep) starts
@@ -361,6 +367,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         take = np.take
         if pace:
             pacing = Pacing(np.empty(n_steps + 1))
+            spin = min(PACING_SPIN, 0.5 * h)
         perf = time.perf_counter
         n_errors = log.errors
         w0 = perf()
@@ -372,8 +379,10 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
             if pace:
                 target = w0 + k * h
                 now = perf()
-                if now < target:
-                    time.sleep(target - now)
+                if now < target - spin:  # sleep most of the wait, then spin: a sleeping process
+                    time.sleep(target - spin - now)  # wakes up late and runs cold
+                while perf() < target:
+                    pass
                 ts = perf()
             # set inputs / get outputs at t_k
             for call, vr, n, buf, src, npbuf, g in ev:
