@@ -67,7 +67,15 @@ def pd_force(p: RobotParams, gains: tuple[float, float, float, float],
     x_d, y_d, x, y : float [m]; vx_d, vy_d, vx, vy : float [m/s]; l1, l2 : float [m] (the
     measured configuration, whose J^-1 maps the cartesian errors to joint errors).
     """
-    q = check_lengths(l1, l2, p, stroke=False)
+    return _pd_force(p, gains, x_d, y_d, vx_d, vy_d, x, y, vx, vy, l1, l2,
+                     check_lengths(l1, l2, p, stroke=False), gravity_feedforward)
+
+
+def _pd_force(p: RobotParams, gains: tuple[float, float, float, float],
+              x_d: float, y_d: float, vx_d: float, vy_d: float,
+              x: float, y: float, vx: float, vy: float, l1: float, l2: float, q: float,
+              gravity_feedforward: bool) -> tuple[float, float]:
+    """:func:`pd_force` for a configuration already checked, whose q [m^2] is known."""
     d = p.d
     b1 = l2 * l2 - l1 * l1 + d * d
     b2 = l1 * l1 - l2 * l2 + d * d
@@ -148,7 +156,7 @@ class CartesianPD:
         else:
             vx = vy = 0.0
         gains = self.schedule(l1, l2) if self.schedule is not None else self.gains.astuple()
-        f1, f2 = pd_force(p, gains, x_d, y_d, vx_d, vy_d, x, y, vx, vy, l1, l2, self.gravity_feedforward)
+        f1, f2 = _pd_force(p, gains, x_d, y_d, vx_d, vy_d, x, y, vx, vy, l1, l2, q, self.gravity_feedforward)
         if not (math.isfinite(f1) and math.isfinite(f2)):
             raise NonFiniteError(f"controller force is not finite at t={t:.6g} s: F1={f1!r} N, F2={f2!r} N "
                                  f"(inputs x_d={x_d!r}, y_d={y_d!r}, vx_d={vx_d!r}, vy_d={vy_d!r}, l1={l1!r}, l2={l2!r})")
