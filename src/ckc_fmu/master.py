@@ -43,6 +43,7 @@ import numpy as np
 from .errors import RunError
 from .scenario import Component, Scenario
 from .slave import LEVELS, LogSink, Slave, make_fmu_slaves, status_name
+from .units import MM
 
 
 class AlgebraicLoopError(RunError):
@@ -356,8 +357,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         _run_groups(*exchange, plan.np_values, log, t0)
         if log.errors:
             _fail_logged(log, 0, "initialization")
-        evaluate, before = plan.build(scenario, ex.algorithm)
-        # the loop
+        # the loop (evaluate, before: built above, before anything was instantiated)
         every = observer.every
         values = plan.np_values
         do_steps = [(s.do_step, s.name) for s in slaves]
@@ -533,8 +533,8 @@ def _guard(scenario: Scenario, plan: _Plan) -> Optional[Callable[[float, np.ndar
             e2 = (x - xd) ** 2 + (y - yd) ** 2
             if e2 > lim2:
                 raise DivergenceError(
-                    f"diverged at t = {t:.6g} s: the gripper is {math.sqrt(e2) * 1e3:.1f} mm from the "
-                    f"set-point, beyond guard.max_tracking_error_mm = {limit * 1e3:g} mm "
+                    f"diverged at t = {t:.6g} s: the gripper is {math.sqrt(e2) / MM:.1f} mm from the "
+                    f"set-point, beyond guard.max_tracking_error_mm = {limit / MM:g} mm "
                     f"(gripper at x = {x:.4f} m, y = {y:.4f} m)")
 
     return check

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Optional, Union
 
 from .errors import InputError, RunError
+from .units import MM
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -524,7 +525,7 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[d
         gd = sc.find("ckc:Guard", NS)
         if gd is not None:
             extras["guard_m"] = float(gd.get("maxTrackingError", "0"))
-            data["guard"] = {"max_tracking_error_mm": extras["guard_m"] * 1e3}
+            data["guard"] = {"max_tracking_error_mm": extras["guard_m"] / MM}
     data["experiment"] = experiment
     return data, extras
 
