@@ -19,8 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..fmubuild import REGISTRY, build_one, default_build_dir
     from ..errors import InputError
+    from .common import output_dir
 
-    out = args.out or default_build_dir()
+    out = output_dir(args.out or default_build_dir(), "--out")
     names = args.only or list(REGISTRY)
     unknown = [n for n in names if n not in REGISTRY]
     if unknown:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from ..errors import InputError
 
@@ -18,6 +19,27 @@ def parse_floats(text: str, count: int | None, option: str, expected: str) -> li
     if not all(math.isfinite(v) for v in values):
         raise InputError(f"{option} {text!r}: expected finite numbers ({expected})")
     return values
+
+
+def output_dir(path, option: str, given=None) -> Path:
+    """Create the output folder ``path`` (with its parents); InputError naming ``option`` if it cannot be."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = (f"{path} or one of its parents is a file, not a folder"
+               if isinstance(exc, (FileExistsError, NotADirectoryError)) else f"{exc.strerror or exc}")
+        raise InputError(f"{option} {given or path}: cannot create the output folder ({why})") from None
+    return path
+
+
+def output_file(path, option: str) -> Path:
+    """Check that the file ``path`` can be written (its folder is created); InputError naming ``option`` otherwise."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder; expected a file name")
+    output_dir(path.parent, option, given=path)
+    return path
 
 
 def add_scenario_overrides(ap, step_help: str = "communication step [s] (overrides the file)",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_scenario_overrides
+from .common import add_scenario_overrides, output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         scenario = load_ssp(args.scenario, ov)
     else:
         scenario = load(args.scenario, ov)
-    path = export_container(scenario, args.output, args.name)
+    path = export_container(scenario, output_file(args.output, "-o"), args.name)
     print(f"wrote {path}: {len(scenario.components)} FMUs of {scenario.name!r} in one co-simulation FMU "
           f"(internal step {scenario.experiment.step:g} s, {scenario.experiment.algorithm} transfer order)")
     return 0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_scenario_overrides
+from .common import add_scenario_overrides, output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.scenario}: already an SSP archive; expected a scenario file (TOML)")
     ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, sets=Overrides.parse_sets(args.set))
     scenario = load(args.scenario, ov)
-    path = export_ssp(scenario, args.output)
+    path = export_ssp(scenario, output_file(args.output, "-o"))
     n = len(scenario.components)
     print(f"wrote {path}: system {scenario.name!r}, {n} component{'s' if n != 1 else ''}, "
           f"{len(scenario.connections)} connections, step {scenario.experiment.step:g} s, "

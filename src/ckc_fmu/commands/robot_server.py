@@ -5,10 +5,12 @@ import argparse
 import importlib
 import json
 import logging
+import math
 import signal
 import sys
 
 from ..errors import InputError
+from .common import output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -91,6 +93,10 @@ def run(args: argparse.Namespace) -> int:
                         format="robot-server: %(levelname)s: %(message)s")
     if not (0 <= args.port < 65536):
         raise InputError(f"--port {args.port}: expected 0..65535")
+    if args.duration is not None and not (args.duration > 0.0 and math.isfinite(args.duration)):
+        raise InputError(f"--duration {args.duration}: expected a positive finite time in s")
+    if args.stats:
+        output_file(args.stats, "--stats")
     driver = make_driver(args.backend, args.profile, args.param)
     modes = ("lockstep", "realtime") if args.timing == "any" else (args.timing,)
     try:
@@ -114,8 +120,11 @@ def run(args: argparse.Namespace) -> int:
     finally:
         stats = server.stats()
         if args.stats:
-            with open(args.stats, "w") as fh:
-                json.dump(stats, fh, indent=1)
+            try:
+                with open(args.stats, "w") as fh:
+                    json.dump(stats, fh, indent=1)
+            except OSError as exc:
+                raise InputError(f"--stats {args.stats}: cannot write the counters ({exc.strerror or exc})") from None
         if not args.quiet:
             print("robot-server stopped: " + ", ".join(f"{k} {v}" for k, v in stats.items()
                                                        if isinstance(v, int)), flush=True)

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import add_scenario_overrides
+from .common import add_scenario_overrides, output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -69,7 +69,7 @@ class _Progress:
     """A one-line progress bar on stderr, shown only once a run has taken more than 2 s."""
 
     def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled and True
+        self.enabled = bool(enabled)
         self.w0 = time.perf_counter()
         self.shown = False
 
@@ -98,8 +98,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
     from ..slave import LEVELS, LogSink
 
     ex = scenario.experiment
-    out = Path(args.out) if getattr(args, "out", None) else Path("results") / scenario.name
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out if getattr(args, "out", None) else Path("results") / scenario.name, "--out")
     level = getattr(args, "log_level", None) or ex.log_level
     quiet = bool(getattr(args, "quiet", False))
     log = LogSink(level=max(LEVELS[level], LEVELS["error"]) if quiet else LEVELS[level])
