@@ -32,7 +32,7 @@ from typing import Callable, Optional
 
 from .dynamics import _gravity
 from .errors import NonFiniteError, ParameterError
-from .kinematics import check_lengths
+from .kinematics import check_lengths, forward_checked, jacobian_checked
 from .params import RobotParams
 
 #: gains(l1, l2) -> (kp1, kp2, kd1, kd2): a gain schedule over the measured configuration.
@@ -76,19 +76,15 @@ def _pd_force(p: RobotParams, gains: tuple[float, float, float, float],
               x: float, y: float, vx: float, vy: float, l1: float, l2: float, q: float,
               gravity_feedforward: bool) -> tuple[float, float]:
     """:func:`pd_force` for a configuration already checked, whose q [m^2] is known."""
-    d = p.d
-    b1 = l2 * l2 - l1 * l1 + d * d
-    b2 = l1 * l1 - l2 * l2 + d * d
-    # J = [[l1/d, -l2/d], [-l1 b1/(q d), -l2 b2/(q d)]], det J = -2 l1 l2 / q
-    j11, j12, j21, j22 = l1 / d, -l2 / d, -l1 * b1 / (q * d), -l2 * b2 / (q * d)
-    det = j11 * j22 - j12 * j21
+    j11, j12, j21, j22 = jacobian_checked(l1, l2, q, p.d)
+    det = j11 * j22 - j12 * j21   # = -2 l1 l2 / q
     ex, ey = x_d - x, y_d - y
     evx, evy = vx_d - vx, vy_d - vy
     kp1, kp2, kd1, kd2 = gains
     f1 = kp1 * (j22 * ex - j12 * ey) / det + kd1 * (j22 * evx - j12 * evy) / det
     f2 = kp2 * (-j21 * ex + j11 * ey) / det + kd2 * (-j21 * evx + j11 * evy) / det
     if gravity_feedforward:
-        g1, g2 = _gravity(l1, l2, q, d, p.m1, p.m, p.lm, p.g)
+        g1, g2 = _gravity(l1, l2, q, p.d, p.m1, p.m, p.lm, p.g)
         f1 += g1
         f2 += g2
     return (f1, f2)
@@ -147,9 +143,7 @@ class CartesianPD:
         """Take one sample at time t [s] from the measured l1, l2 [m] and the set-point."""
         p = self.p
         q = check_lengths(l1, l2, p, stroke=False)  # typed error naming the configuration
-        d = p.d
-        x = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)
-        y = -q / (2.0 * d)
+        x, y = forward_checked(l1, l2, q, p.d)
         if self.samples:
             dt = t - self.t_last
             vx, vy = (x - self.x) / dt, (y - self.y) / dt

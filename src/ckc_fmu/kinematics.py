@@ -57,8 +57,12 @@ def check_lengths(l1: float, l2: float, p: RobotParams, stroke: bool = True) -> 
 
 def forward(l1: float, l2: float, p: RobotParams, stroke: bool = True) -> tuple[float, float]:
     """Gripper position (x, y) [m] of link lengths l1, l2 [m] (eqs. 1-2, corrected)."""
-    q = check_lengths(l1, l2, p, stroke)
-    d = p.d
+    return forward_checked(l1, l2, check_lengths(l1, l2, p, stroke), p.d)
+
+
+def forward_checked(l1: float, l2: float, q: float, d: float) -> tuple[float, float]:
+    """:func:`forward` of a configuration already checked: l1, l2 [m], its q [m^2]
+    (:func:`check_lengths`), pin distance d [m] -> (x, y) [m]. No checks (hot paths)."""
     return ((l1 * l1 - l2 * l2 + d * d) / (2.0 * d), -q / (2.0 * d))
 
 
@@ -80,8 +84,12 @@ def jacobian(l1: float, l2: float, p: RobotParams, stroke: bool = True) -> tuple
 
     ``J = [[l1/d, -l2/d], [-l1 B1/(q d), -l2 B2/(q d)]]``, the derivative of :func:`forward`.
     """
-    q = check_lengths(l1, l2, p, stroke)
-    d = p.d
+    return jacobian_checked(l1, l2, check_lengths(l1, l2, p, stroke), p.d)
+
+
+def jacobian_checked(l1: float, l2: float, q: float, d: float) -> tuple[float, float, float, float]:
+    """:func:`jacobian` of a configuration already checked: l1, l2 [m], its q [m^2]
+    (:func:`check_lengths`), pin distance d [m] -> (J11, J12, J21, J22) [1]. No checks (hot paths)."""
     b1 = l2 * l2 - l1 * l1 + d * d
     b2 = l1 * l1 - l2 * l2 + d * d
     qd = q * d
