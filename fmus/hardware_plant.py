@@ -17,6 +17,7 @@ from fmu_glue import TableSlave
 from pythonfmu.enums import Fmi2Status
 
 from ckc_fmu.hardware.client import RobotClient
+from ckc_fmu.hardware.protocol import ROBOT_FIELDS
 from ckc_fmu.interfaces import HARDWARE_PLANT
 
 
@@ -31,8 +32,7 @@ class HardwarePlant(TableSlave):
                              step=1e-3, watchdog=v["watchdog"], reset=v["reset"])
         w = client.connect()
         self.client = client
-        robot = ", ".join(f"{n}={x:g}" for n, x in zip(("d", "m1", "m", "lm", "g", "home_l1", "home_l2", "l_min",
-                                                         "l_max", "min_depth"), w.robot))
+        robot = ", ".join(f"{n}={x:g}" for n, x in zip(ROBOT_FIELDS, w.robot))
         self.log(f"{self.instance_name}: session with robot server {client.address} ({w.backend}, "
                  f"{v['timing']}, sample rate {w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}",
                  Fmi2Status.ok)

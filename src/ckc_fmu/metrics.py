@@ -28,6 +28,7 @@ from typing import Optional
 
 import numpy as np
 
+from .errors import CkcError
 from .units import MM
 
 
@@ -73,7 +74,7 @@ def extended(trajectory):
     spec = trajectory.spec
     try:
         return Trajectory(replace(spec, length=spec.length + EXTENSION), trajectory.params)
-    except Exception:  # the continuation leaves the robot's reach: keep the travelled stretch
+    except CkcError:  # the continuation leaves the robot's reach: keep the travelled stretch
         return trajectory
 
 

@@ -30,7 +30,7 @@ from typing import Callable, Optional
 
 from ..dynamics import make_rhs
 from ..errors import CkcError
-from ..integrator import advance
+from ..integrator import advance, substeps
 from ..params import REPORT, RobotParams
 from .driver import DriverFault, Reading, RobotDriver
 
@@ -48,6 +48,12 @@ class IdealProfile:
     sample_rate: float = 1000.0
     l0: Optional[tuple[float, float]] = None
     v0: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("max_step", "sample_rate"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0.0 and math.isfinite(v)):
+                raise ValueError(f"ideal profile {name} must be a positive finite number, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -259,7 +265,7 @@ class LabModel:
         return out
 
     def _rk4(self, h: float, c1: float, c2: float) -> None:
-        n = max(1, math.ceil(h / self.profile.max_step * (1.0 - 1e-12)))
+        n = substeps(h, self.profile.max_step)
         dt = h / n
         x = self.x
         d = self._deriv

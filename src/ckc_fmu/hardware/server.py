@@ -161,10 +161,7 @@ class RobotServer:
         if s is not None and not s.closed:
             self._send(P.encode_error(s.id, 0, self._robot_time(), s.flags, P.ErrorCode.SHUTDOWN,
                                       "robot server is shutting down"), s.peer, inject=False)
-        try:
-            self.driver.write(0.0, 0.0)
-        except Exception:
-            pass
+        self._zero()
         try:
             self.driver.close()
         finally:
@@ -330,8 +327,8 @@ class RobotServer:
     def _zero(self) -> None:
         try:
             self.driver.write(0.0, 0.0)
-        except Exception:
-            pass
+        except Exception as exc:  # never kills the server, but a failed zero-force write must be seen
+            log.error("cannot set the forces to zero: %s: %s", type(exc).__name__, exc)
 
     def _fault(self, s: Session, exc: Exception) -> None:
         s.fault = f"{type(exc).__name__}: {exc}" if not str(exc).startswith(("emulated", "end stop")) else str(exc)
