@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .gain_schedule import (REPORT_GAINS, GainSchedule, Gains, axis_poles, check_poles, coefficients_of_gains,
-                            decoupled_gains, exact_design, fmt_pole, pair_poles, poly_coefficients, stiffness)
+                            decoupled_gains, exact_design, pair_poles, poly_coefficients, stiffness)
 from .kinematics import check_lengths
 from .linearize import closed_loop, linearize
 from .params import RobotParams

@@ -62,6 +62,36 @@ def potential(l1: float, l2: float, p: RobotParams) -> float:
     return p.g * y * ((a + 0.5 * p.m1 * l1) / l1 + (a + 0.5 * p.m1 * l2) / l2)
 
 
+def gravity_stiffness(l1: float, l2: float, p: RobotParams) -> tuple[float, float, float]:
+    """Gravity stiffness K = dG/dl at (l1, l2) [m] as plain floats (K11, K22, K12) [N/m].
+
+    The Hessian of the gravity potential ``V = g y(l) S(l)`` (``y = -sqrt(Q)/(2d)``,
+    ``Q = q^2``, ``S = m1 + a (1/l1 + 1/l2)``, ``a = (m + m1) lm / 2``), written out in floats
+    (:func:`ckc_fmu.linearize.gravity_jacobian` is the same as a (2, 2) ndarray).
+    """
+    q = check_lengths(l1, l2, p, stroke=False)
+    d, g = p.d, p.g
+    qq = q * q
+    b1 = l2 * l2 - l1 * l1 + d * d
+    b2 = l1 * l1 - l2 * l2 + d * d
+    dq1, dq2 = 4.0 * l1 * b1, 4.0 * l2 * b2                       # dQ/dl
+    h11, h22, h12 = 4.0 * b1 - 8.0 * l1 * l1, 4.0 * b2 - 8.0 * l2 * l2, 8.0 * l1 * l2
+    e1 = 1.0 / (4.0 * d * q)
+    e2 = 1.0 / (8.0 * d * q * qq)
+    y = -q / (2.0 * d)
+    y1, y2 = -dq1 * e1, -dq2 * e1
+    y11 = -(h11 * e1 - dq1 * dq1 * e2)
+    y22 = -(h22 * e1 - dq2 * dq2 * e2)
+    y12 = -(h12 * e1 - dq1 * dq2 * e2)
+    a = 0.5 * (p.m + p.m1) * p.lm
+    s = p.m1 + a * (1.0 / l1 + 1.0 / l2)
+    s1, s2 = -a / (l1 * l1), -a / (l2 * l2)
+    s11, s22 = 2.0 * a / (l1 * l1 * l1), 2.0 * a / (l2 * l2 * l2)
+    return (g * (y11 * s + 2.0 * y1 * s1 + y * s11),
+            g * (y22 * s + 2.0 * y2 * s2 + y * s22),
+            g * (y12 * s + y1 * s2 + y2 * s1))
+
+
 def coriolis(l1: float, l2: float, v1: float, v2: float, p: RobotParams) -> tuple[float, float]:
     """H(l, ldot) [N] as read above: (c l2dot^2, -c l1dot^2), c = m1 lm (l2 - l1) / (3 q)."""
     q = check_lengths(l1, l2, p, stroke=False)

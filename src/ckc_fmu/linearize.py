@@ -6,39 +6,24 @@ About an equilibrium configuration l0 held still by F0 = G(l0):
 
 with ``A = [[0, I], [-(1/m1) dG/dl, 0]]``, ``B = [[0], [I/m1]]``, ``C = [I, 0]``. H is
 quadratic in the velocities and drops out. ``dG/dl`` is the Hessian of the gravity
-potential ``V = g y(l) S(l)`` (see :func:`ckc_fmu.dynamics.potential`), computed here in
-closed form from the derivatives of ``q^2``; the tests check it against finite differences
-of G. The Hessian is symmetric, so A(3,2) = A(4,1): the report's printed A(3,2) = 17.97 is a
+potential ``V = g y(l) S(l)`` (see :func:`ckc_fmu.dynamics.potential`), computed in
+closed form from the derivatives of ``q^2`` (:func:`ckc_fmu.dynamics.gravity_stiffness`);
+the tests check it against finite differences of G. The Hessian is symmetric, so A(3,2) = A(4,1): the report's printed A(3,2) = 17.97 is a
 typo (its own equations give 33.54 at home).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import check_lengths
+from .dynamics import gravity_stiffness
 from .params import RobotParams
 
 
 def gravity_jacobian(l1: float, l2: float, p: RobotParams) -> np.ndarray:
-    """dG/dl [N/m], (2, 2) symmetric ndarray: the Hessian of the gravity potential."""
-    q = check_lengths(l1, l2, p, stroke=False)
-    d, g = p.d, p.g
-    qq = q * q
-    b1 = l2 * l2 - l1 * l1 + d * d
-    b2 = l1 * l1 - l2 * l2 + d * d
-    # Q = q^2 and its derivatives; y = -sqrt(Q) / (2 d)
-    dq = np.array([4.0 * l1 * b1, 4.0 * l2 * b2])
-    ddq = np.array([[4.0 * b1 - 8.0 * l1 * l1, 8.0 * l1 * l2],
-                    [8.0 * l1 * l2, 4.0 * b2 - 8.0 * l2 * l2]])
-    y = -q / (2.0 * d)
-    dy = -dq / (4.0 * d * q)
-    ddy = -(ddq / (4.0 * d * q) - np.outer(dq, dq) / (8.0 * d * q * qq))
-    # S = m1 + a (1/l1 + 1/l2), a = (m + m1) lm / 2
-    a = 0.5 * (p.m + p.m1) * p.lm
-    s = p.m1 + a * (1.0 / l1 + 1.0 / l2)
-    ds = np.array([-a / (l1 * l1), -a / (l2 * l2)])
-    dds = np.diag([2.0 * a / l1 ** 3, 2.0 * a / l2 ** 3])
-    return g * (ddy * s + np.outer(dy, ds) + np.outer(ds, dy) + y * dds)
+    """dG/dl [N/m], (2, 2) symmetric ndarray: the Hessian of the gravity potential
+    (:func:`ckc_fmu.dynamics.gravity_stiffness`, closed form from the derivatives of q^2)."""
+    k11, k22, k12 = gravity_stiffness(l1, l2, p)
+    return np.array([[k11, k12], [k12, k22]])
 
 
 def linearize(l1: float, l2: float, p: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -194,4 +194,4 @@ def table(m: Metrics) -> str:
         rows.append(("circle centre shift", f"x {c['centre_shift_x_mm']:+.3f} mm, y {c['centre_shift_y_mm']:+.3f} mm"))
         rows.append(("circle size error", f"width {c['size_error_x_mm']:+.3f} mm, height {c['size_error_y_mm']:+.3f} mm"))
     w = max(len(a) for a, _ in rows)
-    return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows + [(f"note", n) for n in m.notes])
+    return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows + [("note", n) for n in m.notes])
