@@ -35,6 +35,7 @@ class CkcPlant(TableSlave):
     def step(self, t, h):
         v = self.values
         self.z = advance(self.rhs, self.z, v["F1"], v["F2"], h, v["max_step"])
+        self.time = t + h  # the state is at t + h (named by publish's stroke warning)
         self.publish()
 
     def publish(self):

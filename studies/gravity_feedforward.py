@@ -20,6 +20,7 @@ import numpy as np
 from ckc_fmu import design as D
 from ckc_fmu.dynamics import gravity
 from ckc_fmu.params import REPORT as P
+from ckc_fmu.units import MM
 
 PATHS = ("line", "sinusoid", "circle")
 HOLD = Path(__file__).resolve().parent / "hold_home.toml"
@@ -61,9 +62,9 @@ def main(argv: list[str]) -> int:
         sag = np.array([col["plant.l1"][-1] - P.home_l1, col["plant.l2"][-1] - P.home_l2])
         dx = np.hypot(col["plant.x"][-1] - col["controller.x"][0], col["plant.y"][-1] - col["controller.y"][0])
         traces[ff] = col
-        hold_rows.append(["with FF" if ff else "without FF", sag[0] * 1e3, sag[1] * 1e3, dx * 1e3])
-    hold_rows.append(["prediction P^-1 G(home)", pred_p[0] * 1e3, pred_p[1] * 1e3, ""])
-    hold_rows.append(["prediction (P + K)^-1 G(home)", pred_pk[0] * 1e3, pred_pk[1] * 1e3, ""])
+        hold_rows.append(["with FF" if ff else "without FF", sag[0] / MM, sag[1] / MM, dx / MM])
+    hold_rows.append(["prediction P^-1 G(home)", pred_p[0] / MM, pred_p[1] / MM, ""])
+    hold_rows.append(["prediction (P + K)^-1 G(home)", pred_pk[0] / MM, pred_pk[1] / MM, ""])
     write_tables(out, "static_sag", ["case", "sag l1 [mm]", "sag l2 [mm]", "gripper offset [mm]"], hold_rows,
                  "Hold still at home for 2 s (set-point home, at rest); sag = final link length - home "
                  "(positive: the link extends under gravity).")
@@ -93,7 +94,7 @@ def plot(out, rows, traces) -> None:
     for ff, col in traces.items():
         t = np.array(col["time"])
         for name, home, ls in (("plant.l1", P.home_l1, "-"), ("plant.l2", P.home_l2, "--")):
-            ax.plot(t, (np.array(col[name]) - home) * 1e3, ls, label=f"{name[6:]} {'with' if ff else 'without'} FF")
+            ax.plot(t, (np.array(col[name]) - home) / MM, ls, label=f"{name[6:]} {'with' if ff else 'without'} FF")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("link length - home [mm]")
     ax.set_title("holding still at home", fontsize=9)

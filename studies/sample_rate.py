@@ -1,7 +1,7 @@
 """Study: tracking quality against controller sample rate on the line (the report's conclusion (a)).
 
 The line scenario with the report's gains, the controller's ``sample_period`` set to
-k x 0.5 ms (k = 1 ... 22: 2 kHz down to 90.9 Hz) and the master stepping at 0.5 ms, so that
+k x 0.5 ms (k in ``KS``: 2 kHz down to 50 Hz) and the master stepping at 0.5 ms, so that
 every sample instant is a communication point. For each rate: max and rms path deviation,
 max tracking error, velocity ratio (master runs), and the sampled loop's spectral radius at
 home from ``ckc_fmu.design`` (the linear prediction). The slowest stable rate of the
@@ -11,7 +11,7 @@ the scenario's guard stops the run (exit status 1), reported as "unstable".
 Also runs each rate with gravity feed-forward, to separate the sampling effect from the
 gravity sag that dominates the report-gain deviation.
 
-Run: ``python studies/sample_rate.py [--out DIR]`` (~22 runs, ~2 min).
+Run: ``python studies/sample_rate.py [--out DIR]`` (20 runs, ~2 min).
 """
 from __future__ import annotations
 
