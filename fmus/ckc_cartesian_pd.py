@@ -38,7 +38,9 @@ class CartesianPD(TableSlave):
                       f"instants skipped by t={self.time:.9g} s)", once_key="missed")
 
     def step(self, t, h):
-        self.refresh()  # take the sample due at t even if no output was read
+        if self._stale:  # take the sample due at t even if no output was read since the inputs changed
+            self._stale = False
+            self.refresh()
 
     def core_state(self):
         return list(self.law.get_state())
