@@ -63,7 +63,7 @@ def main() -> None:
     print(f"  server              {srv.get('commands')} commands, {srv.get('duplicate')} duplicates, "
           f"{srv.get('watchdog_trips')} watchdog trips")
     bt = base["timing"]
-    print(f"baseline, line.toml (CkcPlant in process) paced the same way:")
+    print("baseline, line.toml (CkcPlant in process) paced the same way:")
     print(f"  deadline misses     {bt['deadline_misses']} of {bt['steps']} steps = "
           f"{100.0 * bt['deadline_misses'] / bt['steps']:.3f} %")
     print(f"  step latency        p50 {bt['step_latency_p50_s'] * 1e6:.0f} us, p99 {bt['step_latency_p99_s'] * 1e6:.0f} us, "

@@ -334,7 +334,7 @@ def markdown(interface: Interface) -> str:
         return f"`{v.start}`" if isinstance(v.start, str) else f"{v.start:g}" if isinstance(v.start, float) \
             else str(v.start)
 
-    rows = [f"| name | causality | variability | type | unit | start | depends on | description |",
+    rows = ["| name | causality | variability | type | unit | start | depends on | description |",
             "|---|---|---|---|---|---|---|---|"]
     for v in interface.variables:
         deps = "" if v.depends is None else (", ".join(v.depends) if v.depends else "—")

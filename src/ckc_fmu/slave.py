@@ -106,17 +106,16 @@ class Slave:
 class FmuSlave(Slave):
     """An FMI 2.0 co-simulation FMU instance through fmpy (one unzip per instance)."""
 
-    def __init__(self, name: str, fmu: Path, guid: str, model_identifier: Optional[str] = None) -> None:
+    def __init__(self, name: str, fmu: Path, guid: str) -> None:
         self.name = name
         self.fmu = Path(fmu)
         self.guid = guid
-        self.model_identifier = model_identifier
         self._fmu = None
         self._unzipped: Optional[str] = None
         self._instantiated = False
         self._callbacks = None
 
-    def _check(self, what: str, status: int, log: Optional[LogSink] = None) -> None:
+    def _check(self, what: str, status: int) -> None:
         if status > 1:
             raise RunError(f"{self.name}: {what} returned {status_name(status)}")
 

@@ -277,7 +277,7 @@ def export_ssp(scenario, out: Union[str, Path]) -> Path:
                     z.writestr(f"resources/{c.name}.ssv", _ssv(c.name, c.parameters, c.variables))
         problems = validate_ssp(partial)
         if problems:
-            raise RunError(f"the exported SSP does not validate against the SSP 1.0 schema:\n  "
+            raise RunError("the exported SSP does not validate against the SSP 1.0 schema:\n  "
                            + "\n  ".join(problems))
         os.replace(partial, out)
     finally:
