@@ -22,6 +22,7 @@ def test_linearize_table_at_a_given_configuration(cli):
 
 @pytest.mark.parametrize("at, message", [
     ("0.2,0.3", "unreachable"),
+    ("0.30017,0.43711", "near-singular"),       # gripper 1 cm below the platform line: q -> 0
     ("abc,0.8", "expected L1,L2"),
     ("0.8", "expected 2 numbers"),
     ("0.5,1.2", "outside the actuator stroke"),

@@ -91,8 +91,12 @@ def test_zero_delay_inputs_set_before_reading_are_used(built_fmus):
         c.get("F1")
         c.step(1e-3, t=0.0)
         c.set(**dict(zip(INPUTS, TABLE[1])))
-        got = c.get("x", "y")
-        assert got == list(forward(TABLE[1][4], TABLE[1][5], P))
+        got = c.get("F1", "F2", "x", "y")
+    p0, p1 = forward(TABLE[0][4], TABLE[0][5], P), forward(TABLE[1][4], TABLE[1][5], P)
+    assert got[2:] == list(p1)
+    # the sample at t = 1 ms: measurement and set-point of t = 1 ms, velocity over the last 1 ms
+    v = ((p1[0] - p0[0]) / 1e-3, (p1[1] - p0[1]) / 1e-3)
+    np.testing.assert_allclose(got[:2], pd_force(P, GAINS, *TABLE[1][:4], *p1, *v, *TABLE[1][4:]), rtol=1e-9)
 
 
 def test_sample_taken_in_do_step_when_outputs_are_not_read(built_fmus):

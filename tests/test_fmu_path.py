@@ -23,8 +23,9 @@ def on_printed_curve(kind, x, y):
     """Residual [m] of (x, y) [m] against the printed equation in its default printed units."""
     if kind == "line":     # y = -x - 42 (cm)
         return abs(x / CM + y / CM + 42.0) / math.sqrt(2.0) * CM
-    if kind == "sinusoid":  # y = 2.5 sin(2x - 50) - 82.5 (cm, rad): vertical residual, slope <= 5
-        return abs(y / CM - (2.5 * math.sin(2.0 * x / CM - 50.0) - 82.5)) * CM / math.sqrt(1 + 25.0)
+    if kind == "sinusoid":  # y = 2.5 sin(2x - 50) - 82.5 (cm, rad): the vertical residual, an upper
+        # bound of the geometric distance (dividing by sqrt(1 + max slope^2) would give a lower bound)
+        return abs(y / CM - (2.5 * math.sin(2.0 * x / CM - 50.0) - 82.5)) * CM
     # circle (x - 13.5)^2 + (y + 33)^2 = 14 (in)
     return abs(math.hypot(x / INCH - 13.5, y / INCH + 33.0) - math.sqrt(14.0)) * INCH
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 
 from ckc_fmu import dynamics, integrator
+from ckc_fmu.control import pd_force
+from ckc_fmu.kinematics import forward
 from ckc_fmu.params import REPORT as P
 from ckc_fmu.paths import PathSpec, Trajectory
 from fmu_driver import Instance
@@ -60,8 +62,12 @@ def test_fmus_simulate_in_a_fresh_environment(built_fmus, fresh_python, tmp_path
     t_end, *xv = out["path"][0]
     want = Trajectory(PathSpec(kind="sinusoid"), P).evaluate(t_end)
     assert max(abs(a - b) for a, b in zip(xv, want)) < 1e-12
-    # controller: a 6 mm x error at home gives a non-zero force
-    assert abs(out["ctrl"][0][1]) > 1.0
+    # controller: a 6 mm x error at home, first sample (zero velocity estimate): the core law's force
+    t0, f1, f2 = out["ctrl"][0]
+    x0, y0 = forward(*P.home, P)
+    want = pd_force(P, (2400.0, 2600.0, 20.0, 20.0), 0.35, y0, 0.0, 0.0, x0, y0, 0.0, 0.0, *P.home)
+    assert t0 == 0.0 and abs(f1) > 1.0
+    assert [f1, f2] == pytest.approx(list(want), rel=1e-9, abs=1e-12)
 
 
 def test_fmu_uses_its_vendored_core_not_the_installed_package(built_fmus):

@@ -31,6 +31,15 @@ def main_job(tmp_path_factory):
     return ckc_fmu("run", "scenarios/line.toml", cwd=tmp), tmp / "results" / "line"
 
 
+@pytest.fixture(scope="module")
+def line_reference():
+    """The monolithic reference (plain Python/scipy, no FMI) of the whole line scenario."""
+    from ckc_fmu import reference, scenario
+
+    s = scenario.load(SCENARIOS / "line.toml")
+    return s, reference.simulate(s)
+
+
 def test_main_job_writes_results_metrics_and_plots(main_job):
     proc, out = main_job
     assert proc.returncode == 0, proc.stderr
@@ -41,10 +50,8 @@ def test_main_job_writes_results_metrics_and_plots(main_job):
     assert "Traceback" not in proc.stderr
 
 
-def test_results_csv_is_readable_by_fmpy_and_matches_the_reference(main_job):
+def test_results_csv_is_readable_by_fmpy_and_matches_the_reference(main_job, line_reference):
     from fmpy.util import read_csv
-
-    from ckc_fmu import reference, scenario
 
     _, out = main_job
     res = read_csv(out / "results.csv")
@@ -53,24 +60,23 @@ def test_results_csv_is_readable_by_fmpy_and_matches_the_reference(main_job):
     for col in ("path.x_d", "path.y_d", "controller.F1", "controller.F2", "plant.x", "plant.y", "plant.l1"):
         assert col in names
     assert res["time"][-1] == pytest.approx(8.0) and res.size == 8001
-    # against the monolithic reference over the first 2.5 s (independent integration, no FMI)
-    s = scenario.load(SCENARIOS / "line.toml")
-    ref = reference.simulate(s, stop=2.5)
-    n = ref.data.shape[0]
-    dx = np.hypot(res["plant.x"][:n] - ref["plant.x"], res["plant.y"][:n] - ref["plant.y"])
+    # against the monolithic reference over the whole run (independent integration, no FMI)
+    _, ref = line_reference
+    assert ref.data.shape[0] == res.size and ref.time == pytest.approx(res["time"], abs=1e-12)
+    dx = np.hypot(res["plant.x"] - ref["plant.x"], res["plant.y"] - ref["plant.y"])
     assert dx.max() < 0.05e-3
 
 
-def test_metrics_json_matches_metrics_recomputed_from_the_reference(main_job):
-    from ckc_fmu import metrics, reference, scenario
+def test_metrics_json_matches_metrics_recomputed_from_the_reference(main_job, line_reference):
+    from ckc_fmu import metrics
 
     _, out = main_job
     info = json.loads((out / "metrics.json").read_text())
     assert info["completed"] is True and info["algorithm"] == "gauss-seidel" and info["step_s"] == 1e-3
     m = info["metrics"]
     assert m["t_approach"] == 2.0 and m["settling_time"] == 1.0
-    s = scenario.load(SCENARIOS / "line.toml")
-    ref = metrics.from_result(reference.simulate(s), s)
+    s, ref_result = line_reference
+    ref = metrics.from_result(ref_result, s)
     for key in ("max_path_deviation_mm", "rms_path_deviation_mm", "max_tracking_error_mm", "velocity_ratio"):
         assert m[key] == pytest.approx(getattr(ref, key), rel=1e-3, abs=1e-4), key
 
@@ -114,21 +120,28 @@ def test_fmu_warnings_are_surfaced_with_the_instance_name_at_the_chosen_level(tm
 
 
 def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path):
+    import re
+    import select
     import signal
     import time
 
     exe = shutil.which("ckc-fmu")
     cmd = ([exe] if exe else [sys.executable, "-m", "ckc_fmu"]) + [
-        "run", str(SCENARIOS / "circle.toml"), "--out", "out", "--quiet", "--realtime"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    header = proc.stderr.readline()  # printed (with --quiet, to stderr) just before the FMUs load
-    assert header.startswith("ckc-fmu run: circle"), header
-    time.sleep(2.5)   # loading takes under a second, then the run is paced to the wall clock
+        "run", str(SCENARIOS / "circle.toml"), "--out", "out", "--realtime"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # wait (bounded) until the progress bar reports t >= 0.2 s: the FMUs are loaded and the paced
+    # loop is stepping, however long loading took on this machine (no guessed sleep)
+    seen, deadline = b"", time.monotonic() + 120.0
+    while not [t for t in re.findall(rb"t = +([0-9.]+) /", seen) if float(t) >= 0.2]:
+        assert proc.poll() is None and time.monotonic() < deadline, seen.decode(errors="replace")
+        if select.select([proc.stderr], [], [], 0.5)[0]:
+            seen += os.read(proc.stderr.fileno(), 4096)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    _, rest = proc.communicate(timeout=60)
+    err = (seen + rest).decode(errors="replace")
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     info = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert info["completed"] is False and "interrupted" in info["error"]
     data = np.loadtxt(tmp_path / "out" / "results.csv", delimiter=",", skiprows=1)
-    assert 100 < data.shape[0] < 45000 and np.isfinite(data).all()
+    assert 200 <= data.shape[0] < 45000 and np.isfinite(data).all()
