@@ -18,13 +18,24 @@ def test_gravity_at_home_matches_model_md():
     assert g2 == pytest.approx(-4.570, abs=1e-3)
 
 
+def model_md_potential(l1, l2):
+    """MODEL.md's V = g y sum_i [(m + m1) lm / 2 + m1 li / 2] / li [J], y from the closed form
+    y = -sqrt(4 d^2 l1^2 - B2^2) / (2 d), evaluated here (not with ckc_fmu's code)."""
+    b2 = l1 ** 2 - l2 ** 2 + P.d ** 2
+    y = -np.sqrt(4 * P.d ** 2 * l1 ** 2 - b2 ** 2) / (2 * P.d)
+    a = 0.5 * (P.m + P.m1) * P.lm
+    return P.g * y * ((a + 0.5 * P.m1 * l1) / l1 + (a + 0.5 * P.m1 * l2) / l2)
+
+
 @settings(max_examples=100, deadline=None)
 @given(lengths)
 def test_gravity_is_the_gradient_of_the_potential(l):
     h = 1e-6
-    fd = [(D.potential(l[0] + h, l[1], P) - D.potential(l[0] - h, l[1], P)) / (2 * h),
-          (D.potential(l[0], l[1] + h, P) - D.potential(l[0], l[1] - h, P)) / (2 * h)]
+    V = model_md_potential
+    fd = [(V(l[0] + h, l[1]) - V(l[0] - h, l[1])) / (2 * h),
+          (V(l[0], l[1] + h) - V(l[0], l[1] - h)) / (2 * h)]
     np.testing.assert_allclose(D.gravity(l[0], l[1], P), fd, rtol=1e-6, atol=1e-7)
+    assert D.potential(l[0], l[1], P) == pytest.approx(V(l[0], l[1]), rel=1e-12)
 
 
 def test_gravity_compensation_holds_the_arm_still():
