@@ -74,19 +74,27 @@ def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout
             if not ready:
                 break
             line = proc.stdout.readline()
-            if not line:
+            if not line:  # end of output: the server is exiting
+                try:
+                    proc.wait(stop_timeout)
+                except subprocess.TimeoutExpired:
+                    pass
                 break
             m = _READY.search(line)
             if m:
                 srv = ServerProcess(m.group(1), int(m.group(2)), proc, stats_path)
                 break
         if srv is None:
+            status = proc.poll()  # None: still running, but not ready in time
             proc.kill()
             out, _ = proc.communicate(timeout=stop_timeout)
             err_file.seek(0)
             err = err_file.read()
-            raise LaunchError(f"local robot server did not start within {start_timeout:g} s "
-                              f"({' '.join(cmd)}): {(line + out + err).strip()[-800:]}")
+            what = (f"did not start within {start_timeout:g} s" if status is None
+                    else f"exited with status {status} before it was ready")
+            exc = LaunchError(f"local robot server {what} ({' '.join(cmd)}): {(line + out + err).strip()[-800:]}")
+            exc.returncode = status
+            raise exc
         yield srv
     finally:
         if proc.poll() is None:
@@ -137,6 +145,8 @@ def run_with_server(args, load_scenario, execute) -> int:
             cm = local_server(args.with_server, list(getattr(args, "server_arg", []) or []))
             srv = cm.__enter__()
         except LaunchError as exc:
+            if getattr(exc, "returncode", None) == 2:  # the server refused its arguments: bad input
+                raise InputError(f"--with-server / --server-arg: {exc}") from None
             raise RunError(str(exc)) from None
         try:
             args.set = base_sets + [f"{n}.host={srv.host}" for n in targets] + \
