@@ -495,13 +495,20 @@ def _shutdown(started: Sequence[Slave], initialized: Sequence[Slave], log: LogSi
     for s in initialized:
         try:
             s.terminate()
-        except BaseException:
-            pass
+        except BaseException as exc:  # keep shutting the others down, but say so
+            _shutdown_warning(log, s, "fmi2Terminate", exc)
     for s in started:
         try:
             s.free()
-        except BaseException:
-            pass
+        except BaseException as exc:
+            _shutdown_warning(log, s, "fmi2FreeInstance", exc)
+
+
+def _shutdown_warning(log: LogSink, s: Slave, what: str, exc: BaseException) -> None:
+    try:
+        log(s.name, 1, "master", f"{what} failed during shutdown: {exc or type(exc).__name__}")
+    except BaseException:
+        pass
 
 
 def _guard(scenario: Scenario, plan: _Plan) -> Optional[Callable[[float, np.ndarray], None]]:
