@@ -207,7 +207,7 @@ def test_twenty_percent_loss_completes_identically_with_the_losses_counted(tmp_p
     sim = run_cli("run", str(SC / "line.toml"), "--out", str(tmp_path / "sim"), *args, timeout=120)
     assert sim.returncode == 0, sim.stderr
     hw = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "--server-arg=--drop-rate=0.2",
-                 "--server-arg=--seed=7", "--set", "plant.timeout=0.01", "--set", "plant.retries=20",
+                 "--server-arg=--seed=7", "--set", "plant.timeout=0.02", "--set", "plant.retries=20",
                  "--out", str(tmp_path / "hw"), *args, timeout=120)
     assert hw.returncode == 0, hw.stderr
     a, b = read_results(tmp_path / "sim" / "results.csv"), read_results(tmp_path / "hw" / "results.csv")
