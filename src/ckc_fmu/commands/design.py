@@ -114,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
             design = D.place(poles, l1, l2, p)
         except CkcError as exc:
             raise InputError(f"{what}: {exc}") from None
+        except (ValueError, ArithmeticError) as exc:  # e.g. poles so far out that the fit overflows
+            raise InputError(f"{what}: cannot place these poles (numerical failure: {exc})") from None
         gains = design.gains
     elif args.gains is not None:
         gains = tuple(parse_floats(args.gains, 4, "--gains", "KP1,KP2,KD1,KD2 in N/m and N s/m"))
