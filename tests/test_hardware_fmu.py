@@ -219,7 +219,9 @@ def test_twenty_percent_loss_completes_identically_with_the_losses_counted(tmp_p
 
 
 def test_realtime_run_at_1ms_for_10s_reports_latency(tmp_path):
-    r = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "--realtime", "--stop", "10",
+    # the lab emulator: its drive damping keeps the loop stable through scheduling stalls on a
+    # loaded machine (the ideal model's sampled loop is unstable when a step is 10 ms late)
+    r = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "lab", "--realtime", "--stop", "10",
                 "--set", "plant.timing=realtime", "--out", str(tmp_path), "--no-plots", "--quiet", timeout=120)
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "metrics.json").read_text())
