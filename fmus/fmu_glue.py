@@ -29,6 +29,10 @@ from pythonfmu.enums import Fmi2Status
 
 from .errors import CkcError
 
+#: the words that start the message of a parameter value the FMU refuses at initialization
+#: (a master may treat it as bad input rather than a failed run)
+INVALID_PARAMETER = "invalid parameter:"
+
 _KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
@@ -136,8 +140,11 @@ class TableSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         try:
             self.initialize()
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"{self.instance_name}: invalid parameter: {_describe(exc)}")
+        except ValueError as exc:  # ParameterError, ConfigurationError, RobotParams' checks
+            self.fail(f"{self.instance_name}: {INVALID_PARAMETER} {_describe(exc)}")
+            return
+        except Exception as exc:  # noqa: BLE001 - e.g. a hardware link that cannot be opened
+            self.fail(f"{self.instance_name}: initialization failed: {_describe(exc)}")
             return
         self.initialized = True
         self._stale = True

@@ -40,7 +40,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .errors import RunError
+from .errors import InputError, RunError
 from .scenario import Component, Scenario
 from .slave import LEVELS, LogSink, Slave, make_fmu_slaves, status_name
 from .units import MM
@@ -356,6 +356,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         # ones) publish them now: exchange once more, so every input holds its t0 value
         _run_groups(*exchange, plan.np_values, log, t0)
         if log.errors:
+            _refuse_parameters(scenario, log)
             _fail_logged(log, 0, "initialization")
         # the loop (evaluate, before: built above, before anything was instantiated)
         every = observer.every
@@ -475,6 +476,15 @@ def _fail(g: _Group, t: float, log: LogSink):
     msgs = log.last(g.slave.name)
     raise RunError(f"{g.slave.name}: {g.what} failed at t = {t:.6g} s"
                    + (f": {' / '.join(msgs)}" if msgs else ""))
+
+
+def _refuse_parameters(scenario: Scenario, log: LogSink) -> None:
+    """An FMU of this project that refused a parameter value at initialization (its message
+    starts with "invalid parameter:") is bad input, not a failed run: InputError (exit 2)."""
+    for inst, status, _cat, msg in log.messages:
+        if status >= 3 and "invalid parameter:" in msg:
+            text = msg[len(inst) + 2:] if msg.startswith(f"{inst}: ") else msg
+            raise InputError(f"{scenario.file}: components.{inst}.parameters: {text}")
 
 
 def _fail_logged(log: LogSink, since: int, when: str):
