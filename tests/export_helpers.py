@@ -44,3 +44,13 @@ def run_host(host: Path, unzipped: Path, md, binary: str, h: float, n: int, sets
 
 def rows(stdout: str) -> list[list[float]]:
     return [[float(c) for c in line.split(",")] for line in stdout.split()]
+
+
+def scenario_with_built_fmus(scenario: Path, built_fmus: dict, dest: Path) -> Path:
+    """A copy of ``scenario`` in ``dest`` whose components name the session's built FMUs by path."""
+    text = scenario.read_text()
+    for name, path in built_fmus.items():
+        text = text.replace(f'fmu = "{name}"', f'fmu = "{path}"')
+    out = dest / scenario.name
+    out.write_text(text)
+    return out

@@ -15,7 +15,7 @@ from ckc_fmu import scenario as scen
 from ckc_fmu.container import export_container
 from ckc_fmu.master import simulate
 
-from export_helpers import compile_host, extract, rows, run_host
+from export_helpers import compile_host, extract, rows, run_host, scenario_with_built_fmus
 
 LINE = Path(__file__).resolve().parents[1] / "scenarios" / "line.toml"
 STOP = 0.5
@@ -74,11 +74,7 @@ def test_container_parameters_reach_the_nested_fmus(built_fmus, tmp_path):
                     reason="needs Linux and a C compiler for the C importer")
 @pytest.mark.skipif(bool(nativehost.discover_python().problems()), reason="no shared libpython / headers")
 def test_cli_export_fmu_runs_the_closed_loop_in_the_c_host(cli, built_fmus, tmp_path):
-    text = LINE.read_text()
-    for name, path in built_fmus.items():
-        text = text.replace(f'fmu = "{name}"', f'fmu = "{path}"')
-    toml = tmp_path / "line.toml"
-    toml.write_text(text)
+    toml = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
     p = cli("export-fmu", str(toml), "-o", str(tmp_path / "robot.fmu"), "--stop", str(STOP))
     assert p.returncode == 0, p.stderr
     host = compile_host(nativehost.find_compiler(), tmp_path / "fmi2_host")

@@ -13,6 +13,7 @@ from ckc_fmu import scenario as scen
 from ckc_fmu import ssp
 from ckc_fmu.errors import InputError
 from ckc_fmu.master import simulate
+from export_helpers import scenario_with_built_fmus
 
 ROOT = Path(__file__).resolve().parents[1]
 LINE = ROOT / "scenarios" / "line.toml"
@@ -127,11 +128,7 @@ def test_round_trip_reproduces_the_scenario_and_its_run_exactly(exported, line):
 
 
 def test_cli_export_ssp_then_run_ssp_gives_the_scenario_run(cli, built_fmus, tmp_path):
-    text = LINE.read_text()
-    for name, path in built_fmus.items():
-        text = text.replace(f'fmu = "{name}"', f'fmu = "{path}"')
-    toml = tmp_path / "line.toml"
-    toml.write_text(text)
+    toml = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
     archive = tmp_path / "line.ssp"
     p = cli("export-ssp", str(toml), "-o", str(archive), "--stop", "0.2", "--algorithm", "jacobi")
     assert p.returncode == 0, p.stderr
