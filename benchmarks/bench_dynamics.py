@@ -10,8 +10,8 @@ import timeit
 
 import numpy as np
 
-from ckc_fmu.dynamics import make_rhs
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core.dynamics import make_rhs
+from ckc_fmu.core.params import REPORT as P
 
 
 def numpy_rhs(z: np.ndarray, f: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ Measured in one run, each the best of ``--repeat`` interleaved runs (the machine
 1. co-simulation of ``scenarios/line.toml`` (three pythonfmu FMUs, 1 ms communication
    step, Gauss-Seidel): wall time per simulated second, and the real-time factor;
 2. the same closed loop monolithic, without FMI, two ways: the test reference
-   (``ckc_fmu.reference``, scipy DOP853 at rtol 1e-10 between communication points) and a
+   (``ckc_fmu.analysis.reference``, scipy DOP853 at rtol 1e-10 between communication points) and a
    plain loop calling the same core objects the FMUs call (Trajectory, CartesianPD, the
    plant's RK4 ``integrator.advance``): the cost of the models alone;
 3. the FMI floor: three trivial FMUs with the same ports, step and master
@@ -27,11 +27,11 @@ sys.path.insert(0, str(HERE / "floor"))
 
 def plain_loop(s, stop: float) -> float:
     """The closed loop monolithic in plain Python with the FMUs' own core calls; wall time [s]."""
-    from ckc_fmu.control import CartesianPD, PDGains
-    from ckc_fmu.dynamics import make_rhs
-    from ckc_fmu.integrator import advance
-    from ckc_fmu.kinematics import forward
-    from ckc_fmu.reference import robot_of, trajectory_of
+    from ckc_fmu.core.control import CartesianPD, PDGains
+    from ckc_fmu.core.dynamics import make_rhs
+    from ckc_fmu.core.integrator import advance
+    from ckc_fmu.core.kinematics import forward
+    from ckc_fmu.analysis.reference import robot_of, trajectory_of
 
     traj = trajectory_of(s)
     ctl, plant = s.component("controller"), s.component("plant")
@@ -62,8 +62,10 @@ def main() -> int:
 
     from build_floor import build_floor
 
-    from ckc_fmu import master, reference, scenario
-    from ckc_fmu.fmubuild import build_all
+    from ckc_fmu.cosim import master, scenario
+
+    from ckc_fmu.analysis import reference
+    from ckc_fmu.export.fmubuild import build_all
 
     build_all()
     build_floor()

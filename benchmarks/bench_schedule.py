@@ -1,7 +1,7 @@
 """Cost of gain scheduling inside the controller step: on-line exact solve vs a precomputed table.
 
-Measures, in one run, the time per :meth:`ckc_fmu.control.CartesianPD.sample` call with
-fixed gains, with the on-line schedule (:class:`ckc_fmu.gain_schedule.GainSchedule`: K(l)
+Measures, in one run, the time per :meth:`ckc_fmu.core.control.CartesianPD.sample` call with
+fixed gains, with the on-line schedule (:class:`ckc_fmu.core.gain_schedule.GainSchedule`: K(l)
 plus a Newton solve of the cubic) and with a bilinear table over (l1, l2) built from the
 same schedule, and the table's worst pole error on the three paths. The machine is shared
 and noisy: only the ratios are meaningful. Run: ``python benchmarks/bench_schedule.py``.
@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import timeit
 
-from ckc_fmu import design as D
-from ckc_fmu.control import CartesianPD, PDGains
-from ckc_fmu.gain_schedule import GainSchedule
-from ckc_fmu.kinematics import forward
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.analysis import design as D
+from ckc_fmu.core.control import CartesianPD, PDGains
+from ckc_fmu.core.gain_schedule import GainSchedule
+from ckc_fmu.core.kinematics import forward
+from ckc_fmu.core.params import REPORT as P
 
 
 class TableSchedule:

@@ -1,4 +1,4 @@
-"""CartesianPD FMU: the report's Fig. 2 controller (thin adapter over ckc_fmu.control.CartesianPD).
+"""CartesianPD FMU: the report's Fig. 2 controller (thin adapter over ckc_fmu.core.control.CartesianPD).
 
 Outputs are direct feedthrough: reading an output (or calling fmi2DoStep) at a
 communication point t at or after a due sample instant makes the law sample *then*, with
@@ -7,10 +7,10 @@ docs/fmus.md for the exact timing semantics.
 """
 from fmu_glue import TableSlave
 
-from ckc_fmu import control
-from ckc_fmu.gain_schedule import schedule_from_parameters
-from ckc_fmu.interfaces import CARTESIAN_PD
-from ckc_fmu.params import NAMES, RobotParams
+from ckc_fmu.core import control
+from ckc_fmu.core.gain_schedule import schedule_from_parameters
+from ckc_fmu.core.interfaces import CARTESIAN_PD
+from ckc_fmu.core.params import NAMES, RobotParams
 
 
 class CartesianPD(TableSlave):

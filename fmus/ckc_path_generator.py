@@ -1,13 +1,13 @@
-"""PathGenerator FMU: desired position and velocity (thin adapter over ckc_fmu.paths.Trajectory).
+"""PathGenerator FMU: desired position and velocity (thin adapter over ckc_fmu.core.paths.Trajectory).
 
 The outputs at communication point t are Trajectory.evaluate(t - t_start); they depend on
 no input. Optional parameters (start point, path start) use NaN for "default".
 """
 from fmu_glue import TableSlave
 
-from ckc_fmu.interfaces import PATH_GENERATOR
-from ckc_fmu.params import NAMES, RobotParams
-from ckc_fmu.paths import PathSpec, Trajectory
+from ckc_fmu.core.interfaces import PATH_GENERATOR
+from ckc_fmu.core.params import NAMES, RobotParams
+from ckc_fmu.core.paths import PathSpec, Trajectory
 
 _SPEC_FIELDS = ("kind", "speed", "direction", "length", "laps", "line_unit", "sinusoid_unit",
                 "sinusoid_angle_unit", "circle_unit", "start_x", "start_y", "approach_time",

@@ -1,4 +1,4 @@
-"""CkcPlant FMU: the manipulator's nonlinear dynamics (thin adapter over ckc_fmu.dynamics/integrator).
+"""CkcPlant FMU: the manipulator's nonlinear dynamics (thin adapter over ckc_fmu.core.dynamics/integrator).
 
 Forces F1, F2 [N] in (held over each communication step), link lengths, rates and the
 gripper position out. Each communication step h is integrated by RK4 in
@@ -7,12 +7,12 @@ integrator keeps nothing else, so a saved and restored FMU state repeats a step 
 """
 from fmu_glue import TableSlave
 
-from ckc_fmu.dynamics import make_rhs
-from ckc_fmu.errors import ConfigurationError, ParameterError
-from ckc_fmu.integrator import advance, substeps
-from ckc_fmu.interfaces import CKC_PLANT
-from ckc_fmu.kinematics import check_lengths, forward
-from ckc_fmu.params import NAMES, RobotParams
+from ckc_fmu.core.dynamics import make_rhs
+from ckc_fmu.core.errors import ConfigurationError, ParameterError
+from ckc_fmu.core.integrator import advance, substeps
+from ckc_fmu.core.interfaces import CKC_PLANT
+from ckc_fmu.core.kinematics import check_lengths, forward
+from ckc_fmu.core.params import NAMES, RobotParams
 
 
 class CkcPlant(TableSlave):

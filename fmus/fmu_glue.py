@@ -1,6 +1,6 @@
 """Shared FMI glue of the ckc-fmu adapters: a pythonfmu slave driven by an interface table.
 
-This file is not imported from the source tree. The build (``ckc_fmu.fmubuild``) copies it
+This file is not imported from the source tree. The build (``ckc_fmu.export.fmubuild``) copies it
 into each FMU's vendored core package (``ckc_core_<hash>/fmu_glue.py``) next to the core
 modules, which it imports relatively; the FMU scripts import it as ``fmu_glue`` and the
 build rewrites that import to the vendored package.
@@ -27,7 +27,7 @@ import math
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .errors import CkcError
+from .core.errors import CkcError
 
 #: the words that start the message of a parameter value the FMU refuses at initialization
 #: (a master may treat it as bad input rather than a failed run)
@@ -44,7 +44,7 @@ class TableSlave(Fmi2Slave):
     ``self.out`` before outputs are read) and ``core_state()`` / ``set_core_state(s)``.
     """
 
-    interface = None  # the ckc_fmu.interfaces.Interface of the FMU
+    interface = None  # the ckc_fmu.core.interfaces.Interface of the FMU
     #: answer output reads in Initialization Mode by a trial initialize() (see _preview);
     #: only for adapters whose initialize() has no side effects
     preview_outputs = False

@@ -18,7 +18,7 @@ from pythonfmu.enums import Fmi2Status
 
 from ckc_fmu.hardware.client import RobotClient
 from ckc_fmu.hardware.protocol import ROBOT_FIELDS
-from ckc_fmu.interfaces import HARDWARE_PLANT
+from ckc_fmu.core.interfaces import HARDWARE_PLANT
 
 
 class HardwarePlant(TableSlave):

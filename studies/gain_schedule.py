@@ -10,7 +10,7 @@ Two designs, each run with fixed gains and with the CartesianPD FMU's ``gain_sch
   against P, so the fixed gains' poles drift by several per cent along the paths.
 
 Also tabulates, from the linearization, how far the fixed gains' poles drift over the paths
-(``ckc_fmu.design.workspace_modes``): the reason the schedule can or cannot help.
+(``ckc_fmu.analysis.design.workspace_modes``): the reason the schedule can or cannot help.
 
 Run: ``python studies/gain_schedule.py [--out DIR]`` (about 12 runs, ~1 min).
 """
@@ -20,8 +20,8 @@ import sys
 
 from _common import SCENARIOS, out_dir, run, write_tables
 
-from ckc_fmu import design as D
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.analysis import design as D
+from ckc_fmu.core.params import REPORT as P
 
 PATHS = ("line", "sinusoid", "circle")
 
@@ -69,7 +69,7 @@ def main(argv: list[str]) -> int:
               "rms dev fixed [mm]", "rms dev scheduled [mm]", "rms: sched - fixed [mm]"]
     write_tables(out, "gain_schedule", header, rows,
                  "Path deviation = geometric distance from the gripper to the desired curve over the tracking "
-                 "window (ckc_fmu.metrics). Controller at 1 kHz, CkcPlant, master step 1 ms.")
+                 "window (ckc_fmu.analysis.metrics). Controller at 1 kHz, CkcPlant, master step 1 ms.")
     write_tables(out, "pole_drift", ["design", "mode", "wn home [rad/s]", "wn min", "wn max", "zeta home",
                                      "zeta min", "zeta max"], drift_rows,
                  "Closed-loop modes of the FIXED gains over 180 configurations on the three paths "

@@ -17,10 +17,10 @@ from _common import SCENARIOS, out_dir, read_csv, run, write_tables
 
 import numpy as np
 
-from ckc_fmu import design as D
-from ckc_fmu.dynamics import gravity
-from ckc_fmu.params import REPORT as P
-from ckc_fmu.units import MM
+from ckc_fmu.analysis import design as D
+from ckc_fmu.core.dynamics import gravity
+from ckc_fmu.core.params import REPORT as P
+from ckc_fmu.core.units import MM
 
 PATHS = ("line", "sinusoid", "circle")
 HOLD = Path(__file__).resolve().parent / "hold_home.toml"

@@ -4,7 +4,7 @@ The line scenario with the report's gains, the controller's ``sample_period`` se
 k x 0.5 ms (k in ``KS``: 2 kHz down to 50 Hz) and the master stepping at 0.5 ms, so that
 every sample instant is a communication point. For each rate: max and rms path deviation,
 max tracking error, velocity ratio (master runs), and the sampled loop's spectral radius at
-home from ``ckc_fmu.design`` (the linear prediction). The slowest stable rate of the
+home from ``ckc_fmu.analysis.design`` (the linear prediction). The slowest stable rate of the
 linearized sampled loop is 93.9 Hz (``ckc-fmu design --rates``); rates below it diverge and
 the scenario's guard stops the run (exit status 1), reported as "unstable".
 
@@ -19,8 +19,8 @@ import sys
 
 from _common import SCENARIOS, out_dir, run, write_tables
 
-from ckc_fmu import design as D
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.analysis import design as D
+from ckc_fmu.core.params import REPORT as P
 
 STEP = 0.5e-3
 KS = (1, 2, 4, 5, 10, 16, 20, 21, 22, 40)

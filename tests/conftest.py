@@ -35,7 +35,7 @@ def fresh_python(tmp_path_factory):
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
     """Build every registered FMU once per test session into a temporary folder; name -> .fmu path."""
-    from ckc_fmu.fmubuild import build_all
+    from ckc_fmu.export.fmubuild import build_all
 
     return build_all(tmp_path_factory.mktemp("fmus"))
 

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from ckc_fmu import dynamics as D, kinematics as K
-from ckc_fmu.control import CartesianPD, PDGains, pd_force
-from ckc_fmu.errors import NonFiniteError, ParameterError, SingularConfigurationError
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core import dynamics as D, kinematics as K
+from ckc_fmu.core.control import CartesianPD, PDGains, pd_force
+from ckc_fmu.core.errors import NonFiniteError, ParameterError, SingularConfigurationError
+from ckc_fmu.core.params import REPORT as P
 
 
 def reference_force(gains, pd_, vd, p_meas, v_meas, l, gff=False):

@@ -15,12 +15,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from ckc_fmu import design as D
-from ckc_fmu import dynamics, kinematics
-from ckc_fmu.control import CartesianPD, PDGains
-from ckc_fmu.integrator import advance
-from ckc_fmu.linearize import linearize
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.analysis import design as D
+from ckc_fmu.core import dynamics, kinematics
+from ckc_fmu.core.control import CartesianPD, PDGains
+from ckc_fmu.core.integrator import advance
+from ckc_fmu.analysis.linearize import linearize
+from ckc_fmu.core.params import REPORT as P
 
 REPORT_GAINS = (2400.0, 2600.0, 20.0, 20.0)          # the report's published gains
 MODEL_POLES = [-16.95 + 61.83j, -16.95 - 61.83j, -16.95 + 64.58j, -16.95 - 64.58j]  # MODEL.md
@@ -71,7 +71,7 @@ def test_stiffness_matches_finite_differences_of_G():
 @pytest.mark.parametrize("roots", [(1.0, 2.0, 3.0), (-4373.2, 5051.18, 5055.49), (5.0, 5.0 + 1e-4, -2.0),
                                    (0.5, 7.0, 7.0)])
 def test_cubic_real_roots_against_numpy(roots):
-    from ckc_fmu.gain_schedule import cubic_real_roots
+    from ckc_fmu.core.gain_schedule import cubic_real_roots
     coeffs = -0.59 * np.poly(roots)
     got = sorted(cubic_real_roots(*coeffs))
     want = sorted(r.real for r in np.roots(coeffs) if abs(r.imag) < 1e-6 * abs(r))
@@ -293,9 +293,9 @@ def test_scheduled_poles_stay_at_design_poles_over_the_paths(poles):
 
 
 def test_schedule_runs_without_scipy_or_numpy():
-    """The FMU vendors ckc_fmu.gain_schedule: it must work with scipy and numpy unavailable."""
+    """The FMU vendors ckc_fmu.core.gain_schedule: it must work with scipy and numpy unavailable."""
     code = ("import sys; sys.modules['scipy'] = None; sys.modules['numpy'] = None\n"
-            "from ckc_fmu.gain_schedule import GainSchedule, axis_poles\nfrom ckc_fmu.params import REPORT as P\n"
+            "from ckc_fmu.core.gain_schedule import GainSchedule, axis_poles\nfrom ckc_fmu.core.params import REPORT as P\n"
             "s = GainSchedule(axis_poles([64.11, 66.77], [0.2644, 0.2538]), P)\n"
             "print(repr(s(0.95, 0.9)))\nimport numpy\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -306,7 +306,7 @@ def test_schedule_runs_without_scipy_or_numpy():
 
 
 def test_schedule_from_gains_and_from_fmu_parameters():
-    from ckc_fmu.gain_schedule import schedule_from_parameters
+    from ckc_fmu.core.gain_schedule import schedule_from_parameters
 
     s = D.GainSchedule.from_gains(REPORT_GAINS, P)
     assert s(*P.home) == pytest.approx(REPORT_GAINS, rel=1e-9)

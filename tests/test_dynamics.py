@@ -4,9 +4,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
-from ckc_fmu import dynamics as D
-from ckc_fmu.integrator import advance, substeps
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core import dynamics as D
+from ckc_fmu.core.integrator import advance, substeps
+from ckc_fmu.core.params import REPORT as P
 
 lengths = st.tuples(st.floats(P.l_min, P.l_max), st.floats(P.l_min, P.l_max)).filter(
     lambda l: abs(l[0] - l[1]) < 0.6)

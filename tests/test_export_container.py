@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ckc_fmu import nativehost
-from ckc_fmu import scenario as scen
-from ckc_fmu.container import export_container
-from ckc_fmu.master import simulate
+from ckc_fmu.export import nativehost
+from ckc_fmu.cosim import scenario as scen
+from ckc_fmu.export.container import export_container
+from ckc_fmu.cosim.master import simulate
 
 from export_helpers import compile_host, extract, rows, run_host, scenario_with_built_fmus
 

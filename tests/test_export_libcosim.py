@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ckc_fmu import scenario as scen
-from ckc_fmu import ssp
-from ckc_fmu.master import simulate
+from ckc_fmu.cosim import scenario as scen
+from ckc_fmu.export import ssp
+from ckc_fmu.cosim.master import simulate
 
 libcosim = pytest.importorskip("libcosimpy.CosimExecution", reason="libcosimpy (test extra) is not installed")
 

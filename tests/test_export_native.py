@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from ckc_fmu import nativehost
-from ckc_fmu.dynamics import gravity, make_rhs
-from ckc_fmu.integrator import advance
-from ckc_fmu.kinematics import forward
-from ckc_fmu.params import REPORT
+from ckc_fmu.export import nativehost
+from ckc_fmu.core.dynamics import gravity, make_rhs
+from ckc_fmu.core.integrator import advance
+from ckc_fmu.core.kinematics import forward
+from ckc_fmu.core.params import REPORT
 
 from export_helpers import compile_host, extract, run_host
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from ckc_fmu import scenario as scen
-from ckc_fmu import ssp
-from ckc_fmu.errors import InputError
-from ckc_fmu.master import simulate
+from ckc_fmu.cosim import scenario as scen
+from ckc_fmu.export import ssp
+from ckc_fmu.core.errors import InputError
+from ckc_fmu.cosim.master import simulate
 from export_helpers import scenario_with_built_fmus
 
 ROOT = Path(__file__).resolve().parents[1]

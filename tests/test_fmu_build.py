@@ -8,8 +8,10 @@ import pytest
 from fmpy import read_model_description
 from lxml import etree
 
-from ckc_fmu import fmubuild, interfaces
-from ckc_fmu.errors import RunError
+from ckc_fmu.export import fmubuild
+
+from ckc_fmu.core import interfaces
+from ckc_fmu.core.errors import RunError
 
 
 def test_built_fmus_validate_with_zero_problems(built_fmus):
@@ -97,7 +99,7 @@ def test_fmus_are_self_contained_with_unique_module_names(built_fmus):
             assert zf.read("resources/slavemodule.txt").decode().strip() == info["script_module"]
             ours = [f for f in zf.namelist() if f.startswith("resources/") and f.endswith(".py")
                     and not f.startswith("resources/pythonfmu/")]
-            assert f"resources/{info['core_package']}/dynamics.py" in ours or name != "CkcPlant"
+            assert f"resources/{info['core_package']}/core/dynamics.py" in ours or name != "CkcPlant"
             for f in ours:
                 for node in ast.walk(ast.parse(zf.read(f))):
                     mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
@@ -142,7 +144,7 @@ def test_build_refuses_vendored_imports_outside_stdlib_and_numpy(tmp_path):
 
 
 def test_interface_tables_are_consistent():
-    from ckc_fmu.paths import PathSpec
+    from ckc_fmu.core.paths import PathSpec
 
     spec = PathSpec()
     pg = interfaces.PATH_GENERATOR
@@ -164,6 +166,6 @@ def test_interface_tables_are_consistent():
 
 def test_docs_port_tables_are_generated_from_the_interface_tables():
     text = fmubuild.DOCS.read_text()
-    assert fmubuild.render_docs(text) == text, "run: python -c 'from ckc_fmu.fmubuild import update_docs; update_docs()'"
+    assert fmubuild.render_docs(text) == text, "run: python -c 'from ckc_fmu.export.fmubuild import update_docs; update_docs()'"
     for name in ("CkcPlant", "CartesianPD", "PathGenerator"):
         assert interfaces.markdown(interfaces.get(name)) in text

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from ckc_fmu.control import CartesianPD, PDGains, pd_force
-from ckc_fmu.kinematics import forward
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core.control import CartesianPD, PDGains, pd_force
+from ckc_fmu.core.kinematics import forward
+from ckc_fmu.core.params import REPORT as P
 from fmu_driver import FmuFailure, Instance
 
 GAINS = (2400.0, 2600.0, 20.0, 20.0)

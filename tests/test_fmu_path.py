@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from ckc_fmu.kinematics import forward
-from ckc_fmu.params import REPORT as P
-from ckc_fmu.paths import PathSpec, Trajectory
+from ckc_fmu.core.kinematics import forward
+from ckc_fmu.core.params import REPORT as P
+from ckc_fmu.core.paths import PathSpec, Trajectory
 from fmu_driver import FmuFailure, Instance
 
 V = 0.017

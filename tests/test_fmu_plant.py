@@ -1,6 +1,6 @@
 """CkcPlant FMU through fmpy: against the core integrator, a tight solve_ivp, FMU-state rollback, errors.
 
-References: the core integrator (``ckc_fmu.integrator.advance``, same arithmetic: agreement
+References: the core integrator (``ckc_fmu.core.integrator.advance``, same arithmetic: agreement
 to 1e-12 m, here exact) and scipy's DOP853 at rtol 1e-10 on the core's state derivative
 (an independent integration method: agreement to 1e-7 m over 5 s), for three
 communication steps.
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ckc_fmu import dynamics, integrator
-from ckc_fmu.kinematics import forward
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core import dynamics, integrator
+from ckc_fmu.core.kinematics import forward
+from ckc_fmu.core.params import REPORT as P
 from fmu_driver import FmuFailure, Instance
 
 G_HOME = dynamics.gravity(P.home_l1, P.home_l2, P)

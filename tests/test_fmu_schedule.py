@@ -1,15 +1,15 @@
 """The CartesianPD FMU's gain_schedule parameters, through fmpy, against the core law.
 
-References: the core :class:`ckc_fmu.control.CartesianPD` with the core schedule (itself
+References: the core :class:`ckc_fmu.core.control.CartesianPD` with the core schedule (itself
 tested against independent eigenvalues in test_design.py), and the fixed-gain law.
 """
 import math
 
 import pytest
 
-from ckc_fmu.control import CartesianPD, PDGains
-from ckc_fmu.gain_schedule import GainSchedule, axis_poles
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core.control import CartesianPD, PDGains
+from ckc_fmu.core.gain_schedule import GainSchedule, axis_poles
+from ckc_fmu.core.params import REPORT as P
 from fmu_driver import FmuFailure, Instance
 
 INPUTS = ("x_d", "y_d", "vx_d", "vy_d", "l1", "l2")
@@ -22,8 +22,8 @@ ROWS = [  # (x_d, y_d, vx_d, vy_d, l1, l2): home and configurations away from it
 
 @pytest.fixture(scope="module")
 def pd_fmu(tmp_path_factory):
-    from ckc_fmu.fmubuild import build_one
-    from ckc_fmu.interfaces import CARTESIAN_PD
+    from ckc_fmu.export.fmubuild import build_one
+    from ckc_fmu.core.interfaces import CARTESIAN_PD
 
     path, _ = build_one(CARTESIAN_PD, tmp_path_factory.mktemp("fmu_schedule"))
     return path

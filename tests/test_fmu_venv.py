@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from ckc_fmu import dynamics, integrator
-from ckc_fmu.control import pd_force
-from ckc_fmu.kinematics import forward
-from ckc_fmu.params import REPORT as P
-from ckc_fmu.paths import PathSpec, Trajectory
+from ckc_fmu.core import dynamics, integrator
+from ckc_fmu.core.control import pd_force
+from ckc_fmu.core.kinematics import forward
+from ckc_fmu.core.params import REPORT as P
+from ckc_fmu.core.paths import PathSpec, Trajectory
 from fmu_driver import Instance
 
 SCRIPT = textwrap.dedent("""

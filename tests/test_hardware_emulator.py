@@ -5,10 +5,10 @@ import statistics
 
 import pytest
 
-from ckc_fmu.dynamics import gravity
+from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.hardware.driver import DriverFault
 from ckc_fmu.hardware.emulator import LabModel, LabProfile, make_emulator, make_profile
-from ckc_fmu.params import REPORT
+from ckc_fmu.core.params import REPORT
 
 QUIET = dict(lvdt_noise=0.0, adc_bits=40, backlash=0.0)   # exact sensors for the physics checks
 

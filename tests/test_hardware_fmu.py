@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ckc_fmu.dynamics import gravity
+from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.hardware.emulator import make_emulator
 from ckc_fmu.hardware.server import RobotServer
-from ckc_fmu.params import REPORT
+from ckc_fmu.core.params import REPORT
 from conftest import ROOT, free_port, run_cli
 from fmu_driver import FmuFailure, Instance
 
@@ -104,8 +104,8 @@ print(json.dumps({"absent": absent, "last": list(map(float, r[-1]))}))
 
 def test_fmu_runs_in_a_fresh_environment_under_fmpy_simulate(built_fmus, fresh_python, tmp_path):
     import subprocess
-    from ckc_fmu.dynamics import make_rhs
-    from ckc_fmu.integrator import advance
+    from ckc_fmu.core.dynamics import make_rhs
+    from ckc_fmu.core.integrator import advance
     (tmp_path / "run.py").write_text(FRESH)
     server = ThreadServer()
     try:

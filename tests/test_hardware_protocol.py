@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from ckc_fmu.hardware import protocol as P
-from ckc_fmu.params import REPORT
+from ckc_fmu.core.params import REPORT
 
 
 def test_header_layout_matches_the_documented_offsets():

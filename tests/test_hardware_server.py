@@ -9,12 +9,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import free_port
-from ckc_fmu.dynamics import derivative, gravity
+from ckc_fmu.core.dynamics import derivative, gravity
 from ckc_fmu.hardware import protocol as P
 from ckc_fmu.hardware.client import LinkRefused, LinkTimeout, RobotClient, ServerFault
 from ckc_fmu.hardware.emulator import make_emulator
 from ckc_fmu.hardware.server import RobotServer
-from ckc_fmu.params import REPORT
+from ckc_fmu.core.params import REPORT
 
 
 @contextmanager

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from ckc_fmu import kinematics as K
-from ckc_fmu.errors import SingularConfigurationError, StrokeLimitError, UnreachableError
-from ckc_fmu.params import REPORT as P, RobotParams
+from ckc_fmu.core import kinematics as K
+from ckc_fmu.core.errors import SingularConfigurationError, StrokeLimitError, UnreachableError
+from ckc_fmu.core.params import REPORT as P, RobotParams
 
 
 def test_home_matches_model_md():

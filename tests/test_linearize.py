@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from ckc_fmu import dynamics as D
-from ckc_fmu.linearize import closed_loop_eigenvalues, gravity_jacobian, linearize
-from ckc_fmu.params import REPORT as P
+from ckc_fmu.core import dynamics as D
+from ckc_fmu.analysis.linearize import closed_loop_eigenvalues, gravity_jacobian, linearize
+from ckc_fmu.core.params import REPORT as P
 
 
 def test_a_at_home_matches_the_report():

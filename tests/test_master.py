@@ -1,5 +1,5 @@
 """The master algorithm: against plain-Python stand-in components (no FMU) with closed-form
-answers, and the real FMUs against the monolithic scipy reference (ckc_fmu.reference)."""
+answers, and the real FMUs against the monolithic scipy reference (ckc_fmu.analysis.reference)."""
 from __future__ import annotations
 
 import math
@@ -9,10 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ckc_fmu import master, reference, scenario
-from ckc_fmu.errors import RunError
-from ckc_fmu.master import AlgebraicLoopError
-from ckc_fmu.scenario import Overrides, VariableInfo
+from ckc_fmu.cosim import master, scenario
+
+from ckc_fmu.analysis import reference
+from ckc_fmu.core.errors import RunError
+from ckc_fmu.cosim.master import AlgebraicLoopError
+from ckc_fmu.cosim.scenario import Overrides, VariableInfo
 
 ROOT = Path(__file__).resolve().parents[1]
 LINE = ROOT / "scenarios" / "line.toml"
@@ -225,7 +227,7 @@ def test_jacobi_is_the_reference_with_one_step_of_delay(line4):
 
 
 def test_halving_the_communication_step_changes_the_deviation_by_less_than_2_percent():
-    from ckc_fmu.metrics import from_result
+    from ckc_fmu.analysis.metrics import from_result
 
     s1 = scenario.load(LINE, Overrides(stop=5.0))
     s2 = scenario.load(LINE, Overrides(stop=5.0, step=5e-4))

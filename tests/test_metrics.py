@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from ckc_fmu.metrics import compute, fit_ellipse
-from ckc_fmu.params import REPORT
-from ckc_fmu.paths import PathSpec, Trajectory
+from ckc_fmu.analysis.metrics import compute, fit_ellipse
+from ckc_fmu.core.params import REPORT
+from ckc_fmu.core.paths import PathSpec, Trajectory
 
 MM = 1e-3
 

@@ -1,6 +1,6 @@
 """Trajectory generator against the printed path equations, scipy quadrature and finite differences.
 
-References are independent of ckc_fmu.paths: the curves are re-evaluated here from the
+References are independent of ckc_fmu.core.paths: the curves are re-evaluated here from the
 report's printed equations in their printed units (cm / in), arc lengths come from
 scipy.integrate.quad, velocities and accelerations from finite differences of positions.
 """
@@ -13,10 +13,10 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
-from ckc_fmu import kinematics
-from ckc_fmu.errors import ConfigurationError, ParameterError, StrokeLimitError
-from ckc_fmu.params import REPORT as P
-from ckc_fmu.paths import PathSpec, Trajectory
+from ckc_fmu.core import kinematics
+from ckc_fmu.core.errors import ConfigurationError, ParameterError, StrokeLimitError
+from ckc_fmu.core.params import REPORT as P
+from ckc_fmu.core.paths import PathSpec, Trajectory
 
 V = 0.017                                   # the report's 1.7 cm/s
 HOME = kinematics.forward(P.home_l1, P.home_l2, P)
@@ -426,7 +426,7 @@ def test_nan_means_default():
 
 def test_paths_and_units_import_only_stdlib_numpy_and_relative():
     allowed = {"math", "bisect", "dataclasses", "__future__", "numpy"}
-    src = Path(__file__).resolve().parents[1] / "src" / "ckc_fmu"
+    src = Path(__file__).resolve().parents[1] / "src" / "ckc_fmu" / "core"
     for name in ("paths.py", "units.py"):
         tree = ast.parse((src / name).read_text())
         for node in ast.walk(tree):
@@ -440,7 +440,7 @@ def test_vendored_copy_runs_without_scipy_or_the_installed_package(tmp_path):
     import subprocess
     import sys
     import textwrap
-    src = Path(__file__).resolve().parents[1] / "src" / "ckc_fmu"
+    src = Path(__file__).resolve().parents[1] / "src" / "ckc_fmu" / "core"
     pkg = tmp_path / "vendored_paths_pkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
@@ -461,7 +461,7 @@ def test_vendored_copy_runs_without_scipy_or_the_installed_package(tmp_path):
 
 
 def test_units_module_conversions_and_errors():
-    from ckc_fmu import units
+    from ckc_fmu.core import units
     assert units.length_to_si(14.0 ** 0.5, "in") == pytest.approx(0.0950381, abs=1e-7)   # circle radius
     assert units.length_to_si(-42.0, "cm") == pytest.approx(-0.42, abs=1e-15)
     assert units.length_from_si(0.0254, "in") == pytest.approx(1.0, abs=1e-15)

@@ -34,7 +34,8 @@ def main_job(tmp_path_factory):
 @pytest.fixture(scope="module")
 def line_reference():
     """The monolithic reference (plain Python/scipy, no FMI) of the whole line scenario."""
-    from ckc_fmu import reference, scenario
+    from ckc_fmu.analysis import reference
+    from ckc_fmu.cosim import scenario
 
     s = scenario.load(SCENARIOS / "line.toml")
     return s, reference.simulate(s)
@@ -68,7 +69,7 @@ def test_results_csv_is_readable_by_fmpy_and_matches_the_reference(main_job, lin
 
 
 def test_metrics_json_matches_metrics_recomputed_from_the_reference(main_job, line_reference):
-    from ckc_fmu import metrics
+    from ckc_fmu.analysis import metrics
 
     _, out = main_job
     info = json.loads((out / "metrics.json").read_text())

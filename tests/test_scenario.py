@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from ckc_fmu import scenario
-from ckc_fmu.errors import InputError
-from ckc_fmu.scenario import Overrides, parse_value
+from ckc_fmu.cosim import scenario
+from ckc_fmu.core.errors import InputError
+from ckc_fmu.cosim.scenario import Overrides, parse_value
 
 ROOT = Path(__file__).resolve().parents[1]
 LINE = ROOT / "scenarios" / "line.toml"
@@ -54,7 +54,7 @@ def test_set_values_are_toml_scalars(text, value):
 
 def test_replacing_a_component_fmu_is_one_line(tmp_path):
     """A path to an .fmu (relative to the scenario file) instead of a model name."""
-    from ckc_fmu.fmubuild import build_all
+    from ckc_fmu.export.fmubuild import build_all
 
     fmu = build_all(names=["CkcPlant"])["CkcPlant"]
     (tmp_path / "fmus").mkdir()

@@ -54,7 +54,7 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
     """Run every malformed file once (two at a time: each is a separate interpreter)."""
-    from ckc_fmu.fmubuild import build_all
+    from ckc_fmu.export.fmubuild import build_all
 
     build_all()  # bring the default build folder up to date once, before parallel runs
     tmp = tmp_path_factory.mktemp("bad")

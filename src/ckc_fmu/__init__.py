@@ -1,13 +1,13 @@
 """ckc-fmu: FMI co-simulation of a two-DOF closed-kinematic-chain manipulator.
 
-The pure core (no pythonfmu or fmpy import), laid out as the report's Fig. 2 block diagram:
+Layers, imports running one way (each only imports those above it in this list):
 
-* :mod:`ckc_fmu.paths`       trajectory generator: desired position and velocity
-* :mod:`ckc_fmu.control`     cartesian errors -> J^-1 -> PD -> forces, sampled
-* :mod:`ckc_fmu.dynamics`    the manipulator: forces -> link accelerations
-* :mod:`ckc_fmu.kinematics`  forward kinematics (LVDT lengths -> x, y) and the Jacobian
-
-with :mod:`ckc_fmu.params` (the robot constants), :mod:`ckc_fmu.integrator` and
-:mod:`ckc_fmu.linearize` (eqs. 12-18) beside them.
+* :mod:`ckc_fmu.core`      the pure core, vendored into every FMU (model, control law,
+                           paths, interface tables, roles) -- the report's Fig. 2 blocks
+* :mod:`ckc_fmu.hardware`  the robot I/O link (protocol, client, server, emulator)
+* :mod:`ckc_fmu.cosim`     scenarios, FMU slaves, the master algorithm
+* :mod:`ckc_fmu.analysis`  linearization, design, metrics, plots, reference simulation
+* :mod:`ckc_fmu.export`    FMU build, native shim, SSP, container FMU
+* :mod:`ckc_fmu.commands`  the ``ckc-fmu`` verbs (:mod:`ckc_fmu.cli` dispatches)
 """
 __version__ = "0.1.0"

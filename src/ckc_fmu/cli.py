@@ -11,7 +11,7 @@ import sys
 
 from . import __version__
 from .commands import VERB_MODULES
-from .errors import ConfigurationError, InputError, ParameterError, RunError
+from .core.errors import ConfigurationError, InputError, ParameterError, RunError
 
 
 class _Parser(argparse.ArgumentParser):

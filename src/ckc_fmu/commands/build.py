@@ -17,8 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..fmubuild import REGISTRY, build_one, default_build_dir
-    from ..errors import InputError
+    from ..export.fmubuild import REGISTRY, build_one, default_build_dir
+    from ..core.errors import InputError
     from .common import output_dir
 
     out = output_dir(args.out or default_build_dir(), "--out")

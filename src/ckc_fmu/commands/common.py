@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 
 def parse_floats(text: str, count: int | None, option: str, expected: str) -> list[float]:

@@ -16,7 +16,7 @@ import argparse
 import json
 import math
 
-from ..errors import CkcError, InputError
+from ..core.errors import CkcError, InputError
 from .common import parse_floats
 
 #: rates [Hz] tabulated by ``--rates`` without a list
@@ -77,9 +77,9 @@ def _fmt(v: complex) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import design as D
-    from ..kinematics import check_lengths, forward
-    from ..params import REPORT
+    from ..analysis import design as D
+    from ..core.kinematics import check_lengths, forward
+    from ..core.params import REPORT
 
     p = REPORT
     l1, l2 = parse_floats(args.at, 2, "--at", "L1,L2 in metres") if args.at else p.home

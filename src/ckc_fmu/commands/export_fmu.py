@@ -2,7 +2,7 @@
 
 The scenario's FMUs go into fmpy's container FMU (one FMI 2.0 co-simulation FMU that runs
 the nested FMUs along the scenario's connections), for tools that take a single FMU. See
-ckc_fmu.container and docs/export.md for its interface and timing semantics.
+ckc_fmu.export.container and docs/export.md for its interface and timing semantics.
 """
 from __future__ import annotations
 
@@ -27,15 +27,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..container import export_container
-    from ..errors import InputError
-    from ..scenario import Overrides, load
+    from ..export.container import export_container
+    from ..core.errors import InputError
+    from ..cosim.scenario import Overrides, load
 
     if not str(args.output).lower().endswith(".fmu"):
         raise InputError(f"-o {args.output}: expected a file name ending in .fmu")
     ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, sets=Overrides.parse_sets(args.set))
     if str(args.scenario).lower().endswith(".ssp"):
-        from ..ssp import load_ssp
+        from ..export.ssp import load_ssp
 
         scenario = load_ssp(args.scenario, ov)
     else:

@@ -24,9 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-    from ..scenario import Overrides, load
-    from ..ssp import export_ssp, is_ssp
+    from ..core.errors import InputError
+    from ..cosim.scenario import Overrides, load
+    from ..export.ssp import export_ssp, is_ssp
 
     if not is_ssp(args.output):
         raise InputError(f"-o {args.output}: expected a file name ending in .ssp")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .common import parse_floats
 
 
@@ -25,9 +25,9 @@ def format_matrix(name: str, m) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..kinematics import forward
-    from ..linearize import linearize
-    from ..params import REPORT
+    from ..core.kinematics import forward
+    from ..analysis.linearize import linearize
+    from ..core.params import REPORT
 
     p = REPORT
     l1, l2 = parse_floats(args.at, 2, "--at", "L1,L2 in metres") if args.at else p.home

@@ -9,7 +9,7 @@ import math
 import signal
 import sys
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .common import output_file
 
 

@@ -46,12 +46,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 def load_scenario(args: argparse.Namespace):
     """The validated scenario with the command line's overrides (InputError on bad input)."""
-    from ..scenario import Overrides, load
+    from ..cosim.scenario import Overrides, load
 
     ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, realtime=args.realtime,
                    sets=Overrides.parse_sets(args.set))
-    if str(args.scenario).lower().endswith(".ssp"):  # an SSP archive (ckc_fmu.ssp)
-        from ..ssp import load_ssp
+    if str(args.scenario).lower().endswith(".ssp"):  # an SSP archive (ckc_fmu.export.ssp)
+        from ..export.ssp import load_ssp
 
         return load_ssp(args.scenario, ov)
     return load(args.scenario, ov)
@@ -93,9 +93,9 @@ class _Progress:
 
 def execute(scenario, args: argparse.Namespace) -> int:
     """Run a validated scenario and write its outputs; RunError (exit 1) if the run fails."""
-    from ..errors import RunError
-    from ..master import simulate
-    from ..slave import LEVELS, LogSink
+    from ..core.errors import RunError
+    from ..cosim.master import simulate
+    from ..cosim.slave import LEVELS, LogSink
 
     ex = scenario.experiment
     out = output_dir(args.out if getattr(args, "out", None) else Path("results") / scenario.name, "--out")
@@ -133,14 +133,14 @@ def execute(scenario, args: argparse.Namespace) -> int:
     m = None
     r = scenario.metrics
     if None not in (r.path, r.plant, r.controller):
-        from ..metrics import from_result
+        from ..analysis.metrics import from_result
 
         m = from_result(result, scenario)
         info["metrics"] = m.as_dict()
     (out / "metrics.json").write_text(json.dumps(info, indent=2) + "\n")
     written = []
     if not getattr(args, "no_plots", False):
-        from ..plots import plot_all
+        from ..analysis.plots import plot_all
 
         written = plot_all(result, scenario, out, m)
     print(f"  {ex.stop - ex.start:g} s simulated in {result.wall_time:.2f} s wall "
@@ -151,7 +151,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
               f"{tm['step_latency_p50_s'] * 1e6:.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:.0f} us, "
               f"max {tm['step_latency_max_s'] * 1e6:.0f} us")
     if m is not None:
-        from ..metrics import table
+        from ..analysis.metrics import table
 
         print(table(m))
     print(f"  wrote {out / 'results.csv'}, {out / 'metrics.json'}"

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..fmubuild import validate_dir
+    from ..export.fmubuild import validate_dir
 
     results = validate_dir(args.dir)
     bad = 0

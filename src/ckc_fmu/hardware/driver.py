@@ -32,7 +32,7 @@ commands in that session. Raise :class:`DriverFault` with a clear message for fa
 detect yourself (end stop, amplifier fault, sensor out of range).
 
 Attributes the server sends in the handshake: ``name`` (str), ``params`` (a
-:class:`~ckc_fmu.params.RobotParams`: the robot's constants), ``sample_rate`` [Hz] (the
+:class:`~ckc_fmu.core.params.RobotParams`: the robot's constants), ``sample_rate`` [Hz] (the
 data-acquisition rate), ``max_step`` [s] (the physics sub-step of a simulator, 0 for
 hardware) and ``lockstep`` (bool).
 """
@@ -40,7 +40,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..params import REPORT, RobotParams
+from ..core.params import REPORT, RobotParams
 
 
 class DriverFault(RuntimeError):

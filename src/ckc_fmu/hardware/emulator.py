@@ -3,8 +3,8 @@
 Two profiles (``docs/hardware.md`` documents and justifies every value):
 
 ``ideal``
-    exactly the CkcPlant model: :func:`ckc_fmu.dynamics.make_rhs` integrated by
-    :func:`ckc_fmu.integrator.advance` with the same ``max_step`` semantics (a step h is cut
+    exactly the CkcPlant model: :func:`ckc_fmu.core.dynamics.make_rhs` integrated by
+    :func:`ckc_fmu.core.integrator.advance` with the same ``max_step`` semantics (a step h is cut
     into ``ceil(h / max_step)`` RK4 sub-steps, force held). In lock-step it reproduces
     CkcPlant bit for bit; the reading is the exact state.
 ``lab``
@@ -28,10 +28,10 @@ import time as _time
 from dataclasses import dataclass, fields, replace
 from typing import Callable, Optional
 
-from ..dynamics import make_rhs
-from ..errors import CkcError
-from ..integrator import advance, substeps
-from ..params import REPORT, RobotParams
+from ..core.dynamics import make_rhs
+from ..core.errors import CkcError
+from ..core.integrator import advance, substeps
+from ..core.params import REPORT, RobotParams
 from .driver import DriverFault, Reading, RobotDriver
 
 

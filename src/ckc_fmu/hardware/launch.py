@@ -130,7 +130,7 @@ def run_with_server(args, load_scenario, execute) -> int:
     watchdog trips, ...) are added to ``metrics.json`` under ``robot_server``, also when the
     run fails.
     """
-    from ..errors import InputError, RunError
+    from ..core.errors import InputError, RunError
 
     scenario = load_scenario(args)
     targets = [c.name for c in scenario.components if c.model == "HardwarePlant"]

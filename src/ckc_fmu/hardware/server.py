@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from ..kinematics import forward
+from ..core.kinematics import forward
 from . import protocol as P
 from .driver import Reading, RobotDriver
 

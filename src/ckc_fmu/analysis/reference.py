@@ -1,15 +1,15 @@
 """The independent reference: the same closed loop as one monolithic Python/scipy simulation.
 
-No FMI and no co-simulation master: the path (:class:`~ckc_fmu.paths.Trajectory`) and
-the sampled controller (:class:`~ckc_fmu.control.CartesianPD`) are called directly at
+No FMI and no co-simulation master: the path (:class:`~ckc_fmu.core.paths.Trajectory`) and
+the sampled controller (:class:`~ckc_fmu.core.control.CartesianPD`) are called directly at
 every communication point t_k = t0 + k h, and the plant's equations of motion
-(:func:`~ckc_fmu.dynamics.make_rhs`) are integrated from t_k to t_{k+1} with the force
+(:func:`~ckc_fmu.core.dynamics.make_rhs`) are integrated from t_k to t_{k+1} with the force
 held, by ``scipy.integrate.solve_ivp`` (DOP853) at a tight tolerance instead of the
 plant FMU's fixed-step RK4. Zero delay: the controller samples the plant state and the
 set-point of time t_k, as the Gauss-Seidel master arranges it.
 
 :func:`simulate` reads the same scenario (parameters of the path, controller and plant
-instances named in its ``[metrics]`` roles) and returns a :class:`~ckc_fmu.master.Result`
+instances named in its ``[metrics]`` roles) and returns a :class:`~ckc_fmu.cosim.master.Result`
 with the co-simulation's column names, so the two can be compared column by column.
 """
 from __future__ import annotations
@@ -20,13 +20,13 @@ from typing import Optional
 
 import numpy as np
 
-from .control import CartesianPD, PDGains
-from .dynamics import make_rhs
-from .errors import InputError
-from .kinematics import forward
-from .params import NAMES, RobotParams
-from .paths import PathSpec, Trajectory
-from .scenario import Component, Scenario
+from ..core.control import CartesianPD, PDGains
+from ..core.dynamics import make_rhs
+from ..core.errors import InputError
+from ..core.kinematics import forward
+from ..core.params import NAMES, RobotParams
+from ..core.paths import PathSpec, Trajectory
+from ..cosim.scenario import Component, Scenario
 
 _NAN_FIELDS = ("start_x", "start_y", "path_start_x", "circle_start_angle")
 
@@ -70,7 +70,7 @@ def simulate(scenario: Scenario, rtol: float = 1e-10, atol: float = 1e-13,
     """
     from scipy.integrate import solve_ivp
 
-    from .master import Result
+    from ..cosim.master import Result
 
     r = scenario.metrics
     if None in (r.path, r.controller, r.plant):

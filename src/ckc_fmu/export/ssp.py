@@ -1,5 +1,5 @@
 """SSP 1.0 archives: a scenario exported as a System Structure Package, and an SSP read back
-into a :class:`~ckc_fmu.scenario.Scenario` that this project's master runs.
+into a :class:`~ckc_fmu.cosim.scenario.Scenario` that this project's master runs.
 
 Archive layout written by :func:`export_ssp`::
 
@@ -18,7 +18,7 @@ run exactly. Tools that do not know the annotations ignore them (SSP 1.0, sectio
 system of FMU components, connections between component connectors without
 transformations, parameter bindings given inline or as ``.ssv`` files (also at the system
 level with hierarchical ``instance.parameter`` names). Anything else is an
-:class:`~ckc_fmu.errors.InputError` naming the archive and the element. Parameter names an
+:class:`~ckc_fmu.core.errors.InputError` naming the archive and the element. Parameter names an
 FMU does not have are ignored with an :class:`SspWarning`, as SSP 1.0 prescribes.
 
 Numbers are written with Python's shortest round-trip repr, so every value reads back bit
@@ -37,8 +37,8 @@ import zipfile
 from pathlib import Path
 from typing import Optional, Union
 
-from .errors import InputError, RunError
-from .units import MM
+from ..core.errors import InputError, RunError
+from ..core.units import MM
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -405,7 +405,7 @@ def _bindings(element, archive: Path, folder: Path, where: str) -> list[tuple[st
 
 def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[dict, dict]:
     """An SSP archive as (data, extras): data in the scenario file's format (see
-    :func:`ckc_fmu.scenario.from_dict`, FMU paths absolute, in the extraction folder), and
+    :func:`ckc_fmu.cosim.scenario.from_dict`, FMU paths absolute, in the extraction folder), and
     extras the settings the scenario format cannot spell (metrics roles set to none, the
     guard in metres)."""
     archive = Path(path)
@@ -469,7 +469,7 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[d
         connections[key] = f"{se}.{sc}"
 
     # the FMUs' own variables decide which parameters apply (unknown names: ignored, as SSP says)
-    from .scenario import describe_fmu
+    from ..cosim.scenario import describe_fmu
 
     data_components = {}
     for name, comp in components.items():
@@ -531,9 +531,9 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[d
 
 
 def load_ssp(path: Union[str, Path], overrides=None):
-    """A validated :class:`~ckc_fmu.scenario.Scenario` from an SSP archive (InputError otherwise);
+    """A validated :class:`~ckc_fmu.cosim.scenario.Scenario` from an SSP archive (InputError otherwise);
     the command line's overrides apply as for a scenario file."""
-    from .scenario import Guard, Overrides, from_dict
+    from ..cosim.scenario import Guard, Overrides, from_dict
 
     archive = Path(path)
     data, extras = read_scenario_data(archive)

@@ -6,8 +6,8 @@ About an equilibrium configuration l0 held still by F0 = G(l0):
 
 with ``A = [[0, I], [-(1/m1) dG/dl, 0]]``, ``B = [[0], [I/m1]]``, ``C = [I, 0]``. H is
 quadratic in the velocities and drops out. ``dG/dl`` is the Hessian of the gravity
-potential ``V = g y(l) S(l)`` (see :func:`ckc_fmu.dynamics.potential`), computed in
-closed form from the derivatives of ``q^2`` (:func:`ckc_fmu.dynamics.gravity_stiffness`);
+potential ``V = g y(l) S(l)`` (see :func:`ckc_fmu.core.dynamics.potential`), computed in
+closed form from the derivatives of ``q^2`` (:func:`ckc_fmu.core.dynamics.gravity_stiffness`);
 the tests check it against finite differences of G. The Hessian is symmetric, so A(3,2) = A(4,1): the report's printed A(3,2) = 17.97 is a
 typo (its own equations give 33.54 at home).
 """
@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import gravity_stiffness
-from .params import RobotParams
+from ..core.dynamics import gravity_stiffness
+from ..core.params import RobotParams
 
 
 def gravity_jacobian(l1: float, l2: float, p: RobotParams) -> np.ndarray:
     """dG/dl [N/m], (2, 2) symmetric ndarray: the Hessian of the gravity potential
-    (:func:`ckc_fmu.dynamics.gravity_stiffness`, closed form from the derivatives of q^2)."""
+    (:func:`ckc_fmu.core.dynamics.gravity_stiffness`, closed form from the derivatives of q^2)."""
     k11, k22, k12 = gravity_stiffness(l1, l2, p)
     return np.array([[k11, k12], [k12, k22]])
 

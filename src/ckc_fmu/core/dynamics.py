@@ -67,7 +67,7 @@ def gravity_stiffness(l1: float, l2: float, p: RobotParams) -> tuple[float, floa
 
     The Hessian of the gravity potential ``V = g y(l) S(l)`` (``y = -sqrt(Q)/(2d)``,
     ``Q = q^2``, ``S = m1 + a (1/l1 + 1/l2)``, ``a = (m + m1) lm / 2``), written out in floats
-    (:func:`ckc_fmu.linearize.gravity_jacobian` is the same as a (2, 2) ndarray).
+    (:func:`ckc_fmu.analysis.linearize.gravity_jacobian` is the same as a (2, 2) ndarray).
     """
     q = check_lengths(l1, l2, p, stroke=False)
     d, g = p.d, p.g
@@ -103,7 +103,7 @@ def make_rhs(p: RobotParams, coriolis: bool = True) -> Rhs:
     """The state derivative ``zdot = f(z, F)`` as a closure over the constants of ``p``.
 
     ``rhs(l1, l2, l1dot, l2dot, F1, F2) -> (l1dot, l2dot, l1ddot, l2ddot)``. Raises the
-    typed :class:`~ckc_fmu.errors.ConfigurationError` when the state leaves the region where
+    typed :class:`~ckc_fmu.core.errors.ConfigurationError` when the state leaves the region where
     the model is defined (links that cannot meet, q -> 0).
     """
     d, m1, m, lm, g = p.d, p.m1, p.m, p.lm, p.g

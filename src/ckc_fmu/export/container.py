@@ -37,7 +37,7 @@ import zipfile
 from pathlib import Path
 from typing import Optional, Union
 
-from .errors import RunError
+from ..core.errors import RunError
 
 _CONTAINER_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
@@ -65,7 +65,7 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
                                         Unknown)
     from fmpy.validation import validate_fmu
 
-    from .master import plan_order
+    from ..cosim.master import plan_order
 
     out = Path(out)
     ex = scenario.experiment

@@ -2,18 +2,18 @@
 
 * Pole placement (:func:`place`): the exact solution of the characteristic-polynomial
   equations for the four diagonal gains via a cubic resolvent (derived and implemented in
-  :mod:`ckc_fmu.gain_schedule`, which is pure Python so that the FMU can vendor it); when
+  :mod:`ckc_fmu.core.gain_schedule`, which is pure Python so that the FMU can vendor it); when
   no exact non-negative gains exist, a least-squares fit of the gains to the polynomial
   coefficients, reporting the poles actually achieved.
 * Eigen-analysis (:func:`eigenvalues`, :func:`modes`, :func:`workspace_modes`) at a
   configuration and over the configurations the three paths cover.
 * The sampled loop (:func:`sampled_loop_matrix`, :func:`spectral_radius`,
-  :func:`slowest_stable_rate`): the law of :class:`ckc_fmu.control.CartesianPD` (force held
+  :func:`slowest_stable_rate`): the law of :class:`ckc_fmu.core.control.CartesianPD` (force held
   over a sample, velocity the backward difference over one sample), linearized. At the
   linearization point J^-1 maps cartesian differences to joint differences to first order,
   so the loop is ``u_k = -P dl_k - D (dl_k - dl_(k-1)) / T`` on the exact zero-order-hold
   discretization of the plant.
-* The gain schedule :class:`GainSchedule` (re-exported from :mod:`ckc_fmu.gain_schedule`).
+* The gain schedule :class:`GainSchedule` (re-exported from :mod:`ckc_fmu.core.gain_schedule`).
 
 Units: lengths [m], kp [N/m], kd [N s/m], poles [1/s], rates [Hz], periods [s].
 """
@@ -25,12 +25,12 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import ParameterError
-from .gain_schedule import (REPORT_GAINS, GainSchedule, Gains, axis_poles, check_poles, coefficients_of_gains,
+from ..core.errors import ParameterError
+from ..core.gain_schedule import (REPORT_GAINS, GainSchedule, Gains, axis_poles, check_poles, coefficients_of_gains,
                             decoupled_gains, exact_design, pair_poles, poly_coefficients, stiffness)
-from .kinematics import check_lengths
+from ..core.kinematics import check_lengths
 from .linearize import closed_loop, linearize
-from .params import RobotParams
+from ..core.params import RobotParams
 
 __all__ = ["REPORT_GAINS", "GainSchedule", "Design", "axis_poles", "check_poles", "pair_poles", "poly_coefficients",
            "stiffness", "decoupled_gains", "modes", "eigenvalues", "place", "workspace_configurations",
@@ -140,8 +140,8 @@ def _least_squares(m1: float, k: tuple[float, float, float], c: Sequence[float],
 
 def workspace_configurations(p: RobotParams, n: int = 60) -> dict[str, list[tuple[float, float]]]:
     """Configurations (l1, l2) [m] along each of the three paths (default path parameters), n points each."""
-    from .kinematics import inverse
-    from .paths import PathSpec, Trajectory
+    from ..core.kinematics import inverse
+    from ..core.paths import PathSpec, Trajectory
 
     out = {}
     for kind in ("line", "sinusoid", "circle"):

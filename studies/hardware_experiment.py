@@ -1,7 +1,7 @@
 """The report's experiment, emulated: the unchanged controller at 3 samples/s against the
 ``lab`` emulator on the three paths, beside the report's experimental figures.
 
-    python -m ckc_fmu.hardware.experiment [--out DIR] [--paths line circle sinusoid] [--variants]
+    python studies/hardware_experiment.py [--out DIR] [--paths line circle sinusoid] [--variants]
 
 Each run is ``ckc-fmu run scenarios/<path>_hardware.toml --with-server lab --set
 controller.sample_period=1/3`` (the scenario's controller, gains and path unchanged), so this
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_PERIOD = "0.3333333333333333"    # the report's 3 samples/s
 
 #: variant name -> (emulator profile, robot-server --param overrides)

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-from .errors import RunError
+from ..core.errors import RunError
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LEVELS = {"ok": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}

@@ -1,7 +1,7 @@
 """Desired cartesian trajectories: the report's line, sinusoid and circle at constant path speed.
 
 A :class:`PathSpec` (plain data) describes the path; a :class:`Trajectory` validates it
-against a robot (:class:`~ckc_fmu.params.RobotParams`), precomputes everything and then
+against a robot (:class:`~ckc_fmu.core.params.RobotParams`), precomputes everything and then
 answers :meth:`Trajectory.evaluate` (desired position and velocity at time t) with
 pure-float maths, cheap enough to run every 1 ms communication step inside an FMU.
 

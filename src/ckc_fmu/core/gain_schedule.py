@@ -2,7 +2,7 @@
 
 This module holds the part of the controller design that must run inside the CartesianPD
 FMU, where neither scipy nor (by convention) numpy is imported: plain floats and the
-standard library only. :mod:`ckc_fmu.design` builds the analysis tools (eigenvalues over
+standard library only. :mod:`ckc_fmu.analysis.design` builds the analysis tools (eigenvalues over
 the workspace, the sampled loop, least-squares fits, plots) on top of it.
 
 The loop of eq. (18) linearized about l0, with ``F = G(l0) - P dl - D dl'``, is

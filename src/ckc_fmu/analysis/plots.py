@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from .units import MM
+from ..core.units import MM
 
 
 def _plt():

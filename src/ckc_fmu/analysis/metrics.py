@@ -28,8 +28,8 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import CkcError
-from .units import MM
+from ..core.errors import CkcError
+from ..core.units import MM
 
 
 @dataclass
@@ -67,7 +67,7 @@ def extended(trajectory):
     """
     from dataclasses import replace
 
-    from .paths import Trajectory
+    from ..core.paths import Trajectory
 
     if trajectory.kind == "circle":
         return trajectory
@@ -105,7 +105,7 @@ def fit_ellipse(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, floa
 def compute(t: np.ndarray, x: np.ndarray, y: np.ndarray, x_d: np.ndarray, y_d: np.ndarray,
             vx: np.ndarray, vy: np.ndarray, vx_d: np.ndarray, vy_d: np.ndarray,
             f1: np.ndarray, f2: np.ndarray, trajectory, settling_time: float) -> Metrics:
-    """Metrics from arrays over time [SI] and the desired :class:`~ckc_fmu.paths.Trajectory`.
+    """Metrics from arrays over time [SI] and the desired :class:`~ckc_fmu.core.paths.Trajectory`.
 
     t [s]; x, y, x_d, y_d [m]; vx, vy, vx_d, vy_d [m/s]; f1, f2 [N]; settling_time [s] after
     the approach. The window is clipped to the recorded time span.
@@ -155,7 +155,7 @@ def circle_fit(x: np.ndarray, y: np.ndarray, trajectory) -> dict:
 
 
 def from_result(result, scenario) -> Metrics:
-    """Metrics of a recorded run (master or reference :class:`~ckc_fmu.master.Result`)."""
+    """Metrics of a recorded run (master or reference :class:`~ckc_fmu.cosim.master.Result`)."""
     from .reference import trajectory_of
 
     r = scenario.metrics
@@ -169,7 +169,7 @@ def from_result(result, scenario) -> Metrics:
 
 def cartesian_velocity(result, scenario) -> tuple[np.ndarray, np.ndarray]:
     """Actual gripper velocity (vx, vy) [m/s] = J(l) l_dot from the recorded plant outputs."""
-    from .kinematics import jacobian
+    from ..core.kinematics import jacobian
     from .reference import robot_of
 
     r = scenario.metrics

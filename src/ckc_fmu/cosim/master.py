@@ -40,10 +40,10 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .errors import InputError, RunError
+from ..core.errors import InputError, RunError
 from .scenario import Component, Scenario
 from .slave import LEVELS, LogSink, Slave, make_fmu_slaves, status_name
-from .units import MM
+from ..core.units import MM
 
 
 class AlgebraicLoopError(RunError):
@@ -303,7 +303,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
              realtime: Optional[bool] = None) -> Result:
     """Run a validated scenario; return what was recorded.
 
-    slaves : one :class:`~ckc_fmu.slave.Slave` per component (default: the scenario's FMUs);
+    slaves : one :class:`~ckc_fmu.cosim.slave.Slave` per component (default: the scenario's FMUs);
     log : where FMU messages go (default: stderr at the scenario's log level);
     progress : called as progress(t, stop) about ten times per second of wall time;
     realtime : pace the steps to the wall clock (default: the scenario's setting).

@@ -2,7 +2,7 @@
 start value and description, in one place (the role of Reference-FMUs' ``config.h``).
 
 The FMU adapters under ``fmus/`` declare their variables from these tables, the build
-(:mod:`ckc_fmu.fmubuild`) writes units, descriptions and the model structure into each
+(:mod:`ckc_fmu.export.fmubuild`) writes units, descriptions and the model structure into each
 ``modelDescription.xml`` from them, and the docs (``docs/fmus.md``) list them.
 
 This module is plain data: it imports only the pure core (it is vendored into every FMU).
@@ -177,7 +177,7 @@ _ROBOT_DOC = {
 
 
 def robot_parameters() -> tuple[Variable, ...]:
-    """One fixed Real parameter per :class:`~ckc_fmu.params.RobotParams` field, start = REPORT."""
+    """One fixed Real parameter per :class:`~ckc_fmu.core.params.RobotParams` field, start = REPORT."""
     out = []
     for name in NAMES:
         unit, text = _ROBOT_DOC[name]
@@ -210,7 +210,7 @@ CKC_PLANT = make_interface(
     "Nonlinear dynamics of the two-DOF closed-kinematic-chain manipulator (m1 l'' = F - H - G), "
     "RK4 with internal sub-steps of at most max_step over each communication step",
     "ckc_plant.py",
-    ("dynamics", "integrator", "kinematics", "params", "errors"),
+    ("core.dynamics", "core.integrator", "core.kinematics", "core.params", "core.errors"),
     plant_ports() + robot_parameters() + (
         _p("coriolis", None, True, "include the centrifugal/Coriolis term H (tiny; MODEL.md reading)", "Boolean"),
         _p("max_step", "s", 1e-3, "longest internal RK4 sub-step [s]; a communication step h is cut "
@@ -230,7 +230,7 @@ CARTESIAN_PD = make_interface(
     "Sampled cartesian PD controller of the report's Fig. 2: forward kinematics of the measured "
     "lengths, backward-difference velocity, J^-1 to joint errors, F = P e + D e', zero-order hold",
     "ckc_cartesian_pd.py",
-    ("control", "kinematics", "params", "errors", "gain_schedule"),
+    ("core.control", "core.kinematics", "core.params", "core.errors", "core.gain_schedule"),
     (
         Variable("x_d", "input", "continuous", "Real", "m", HOME_X, "desired gripper x position [m]"),
         Variable("y_d", "input", "continuous", "Real", "m", HOME_Y, "desired gripper y position [m]"),
@@ -255,7 +255,7 @@ CARTESIAN_PD = make_interface(
         _p("gravity_feedforward", None, False, "add G(l) of the measured configuration (off in the report)",
            "Boolean"),
         _p("gain_schedule", None, False, "schedule the gains on the measured configuration so that the "
-           "linearized loop keeps the design poles (ckc_fmu.gain_schedule; off in the report)", "Boolean"),
+           "linearized loop keeps the design poles (ckc_fmu.core.gain_schedule; off in the report)", "Boolean"),
         _p("schedule_wn1", "rad/s", float("nan"), "gain schedule: design natural frequency of axis 1 [rad/s]; "
            "all four schedule_* NaN: the poles of kp1..kd2 at home"),
         _p("schedule_wn2", "rad/s", float("nan"), "gain schedule: design natural frequency of axis 2 [rad/s]; "
@@ -275,7 +275,7 @@ PATH_GENERATOR = make_interface(
     "Desired cartesian position and velocity along the report's line, sinusoid or circle at constant "
     "path speed (arc-length parametrisation), after a smooth approach from the start point",
     "ckc_path_generator.py",
-    ("paths", "units", "kinematics", "params", "errors"),
+    ("core.paths", "core.units", "core.kinematics", "core.params", "core.errors"),
     (
         Variable("x_d", "output", "continuous", "Real", "m", None, "desired gripper x position [m]", ()),
         Variable("y_d", "output", "continuous", "Real", "m", None, "desired gripper y position [m]", ()),

@@ -44,7 +44,7 @@ def length_factor(unit: str, field: str | None = None) -> float:
     """Metres per ``unit`` (one of :data:`LENGTH_UNITS`).
 
     field : str, optional, the name of the parameter being converted; it is named in the
-    :class:`~ckc_fmu.errors.ParameterError` raised for an unknown unit.
+    :class:`~ckc_fmu.core.errors.ParameterError` raised for an unknown unit.
     """
     return _factor(LENGTH_UNITS, "length", unit, field)
 

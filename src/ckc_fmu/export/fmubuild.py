@@ -1,6 +1,6 @@
 """Build the FMUs with pythonfmu and complete their model descriptions from the interface tables.
 
-One FMU per entry of :data:`ckc_fmu.interfaces.REGISTRY`. For each:
+One FMU per entry of :data:`ckc_fmu.core.interfaces.REGISTRY`. For each:
 
 1. **Hash the inputs**: the adapter script, the shared glue (``fmus/fmu_glue.py``), the
    vendored core modules, the interface table, this module and the pythonfmu version. If
@@ -38,11 +38,11 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, Optional
 
-from . import __version__
-from .errors import InputError, RunError
-from .interfaces import REGISTRY, UNITS, Interface
+from .. import __version__
+from ..core.errors import InputError, RunError
+from ..core.interfaces import REGISTRY, UNITS, Interface
 
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/ckc_fmu
 ROOT = PACKAGE_DIR.parents[1]
 FMU_SOURCES = ROOT / "fmus"
 GLUE = "fmu_glue.py"
@@ -81,7 +81,7 @@ def _is_package(name: str) -> bool:
 def core_closure(modules: Iterable[str]) -> list[str]:
     """The package modules reachable from ``modules`` (and :mod:`interfaces`) through
     relative imports, with the ``__init__`` of every subpackage on the way (sorted)."""
-    todo, seen = list(modules) + ["interfaces"], set()
+    todo, seen = list(modules) + ["core.interfaces"], set()
     while todo:
         name = todo.pop()
         if name in seen:
@@ -147,7 +147,7 @@ def build_hash(interface: Interface) -> str:
     parts["table"] = repr(interface)
     parts["builder"] = Path(__file__).read_text()
     parts["pythonfmu"] = pythonfmu.__version__
-    from .nativehost import fingerprint  # the native-host shim step (ckc_fmu.nativehost)
+    from .nativehost import fingerprint  # the native-host shim step (ckc_fmu.export.nativehost)
 
     parts["nativehost"] = fingerprint()
     for key in sorted(parts):
@@ -446,7 +446,7 @@ _BLOCK_RE = re.compile(r"(<!-- ports:(\w+) -->\n)(.*?)(<!-- /ports -->)", re.S)
 def render_docs(text: str) -> str:
     """``text`` with every ``<!-- ports:NAME -->...<!-- /ports -->`` block replaced by the
     Markdown table of interface NAME (``interfaces.markdown``)."""
-    from .interfaces import markdown
+    from ..core.interfaces import markdown
 
     def sub(m: re.Match) -> str:
         if m.group(2) not in REGISTRY:

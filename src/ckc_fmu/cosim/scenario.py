@@ -5,7 +5,7 @@ A scenario (TOML, format documented in ``scenarios/README.md``) names the experi
 name -> FMU and parameter values), the connections (input <- output), what to record,
 the metrics' roles and a divergence guard. :func:`load` turns a file plus command-line
 overrides into a frozen :class:`Scenario`; every problem is an
-:class:`~ckc_fmu.errors.InputError` whose message names the file, the key and what was
+:class:`~ckc_fmu.core.errors.InputError` whose message names the file, the key and what was
 expected. Variables are checked against each FMU's ``modelDescription.xml``
 (``fmpy.read_model_description`` reads the XML only; no FMU binary is loaded).
 
@@ -19,8 +19,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
-from .errors import InputError
-from .units import MM
+from ..core.errors import InputError
+from ..core.units import MM
 
 Value = Union[float, int, bool, str]
 
@@ -197,12 +197,12 @@ def parse_start(var: VariableInfo) -> Value:
 
 def _resolve_model(name: str, where: str) -> Path:
     """Path of a built model name (built on demand into the default build directory)."""
-    from . import interfaces
+    from ..core import interfaces
 
     if name not in interfaces.REGISTRY:
         raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
                          f"({', '.join(sorted(interfaces.REGISTRY))}) or a path ending in .fmu")
-    from .errors import CkcError, RunError
+    from ..core.errors import CkcError, RunError
 
     fmubuild = _fmubuild()
     try:  # builds a missing or out-of-date FMU; an up-to-date one is kept (a few ms)
@@ -224,9 +224,9 @@ def _resolve_model(name: str, where: str) -> Path:
 
 def _fmubuild():
     try:
-        from . import fmubuild
+        from ..export import fmubuild
     except ImportError:  # pragma: no cover - the build module's other spelling
-        from . import build as fmubuild
+        from .. import build as fmubuild
     return fmubuild
 
 

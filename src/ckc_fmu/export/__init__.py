@@ -1,0 +1,8 @@
+"""Everything that makes files for other tools: FMU builds, the native-host shim, SSP
+archives and the closed-loop container FMU.
+
+* :mod:`.fmubuild`    builds and validates the FMUs from the interface tables
+* :mod:`.nativehost`  makes pythonfmu binaries loadable by non-Python FMI hosts
+* :mod:`.ssp`         SSP export and import of a scenario
+* :mod:`.container`   the closed loop as one FMU
+"""
