@@ -33,7 +33,7 @@ from typing import Callable, Optional
 from .dynamics import _gravity
 from .errors import NonFiniteError, ParameterError
 from .kinematics import check_lengths, forward_checked, jacobian_checked
-from .params import RobotParams
+from .params import REPORT_GAINS, RobotParams
 
 #: gains(l1, l2) -> (kp1, kp2, kd1, kd2): a gain schedule over the measured configuration.
 GainSchedule = Callable[[float, float], tuple[float, float, float, float]]
@@ -43,10 +43,10 @@ GainSchedule = Callable[[float, float], tuple[float, float, float, float]]
 class PDGains:
     """Diagonal PD gains: kp1, kp2 [N/m], kd1, kd2 [N s/m]. Defaults: the report's."""
 
-    kp1: float = 2400.0
-    kp2: float = 2600.0
-    kd1: float = 20.0
-    kd2: float = 20.0
+    kp1: float = REPORT_GAINS[0]
+    kp2: float = REPORT_GAINS[1]
+    kd1: float = REPORT_GAINS[2]
+    kd2: float = REPORT_GAINS[3]
 
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "kd1", "kd2"):

@@ -36,12 +36,10 @@ from typing import Iterable, Optional, Sequence
 
 from .dynamics import gravity_stiffness as stiffness  # K = dG/dl as floats (K11, K22, K12) [N/m]
 from .errors import ParameterError
-from .params import RobotParams
+from .params import REPORT_GAINS, RobotParams
 
 Gains = tuple[float, float, float, float]
 
-#: The report's gains kp1, kp2 [N/m], kd1, kd2 [N s/m].
-REPORT_GAINS: Gains = (2400.0, 2600.0, 20.0, 20.0)
 
 
 # ---------------------------------------------------------------------------------------

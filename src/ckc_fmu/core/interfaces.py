@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Optional, Union
 
 from .kinematics import forward
-from .params import REPORT, NAMES
+from .params import NAMES, REPORT, REPORT_GAINS
 
 Start = Union[float, int, bool, str, None]
 
@@ -246,10 +246,10 @@ CARTESIAN_PD = make_interface(
                  "measured gripper x at the latest sample (forward kinematics of l1, l2) [m]", ("l1", "l2")),
         Variable("y", "output", "discrete", "Real", "m", None,
                  "measured gripper y at the latest sample (forward kinematics of l1, l2) [m]", ("l1", "l2")),
-        _p("kp1", "N/m", 2400.0, "proportional gain of joint 1 [N/m] (report: 2400)"),
-        _p("kp2", "N/m", 2600.0, "proportional gain of joint 2 [N/m] (report: 2600)"),
-        _p("kd1", "N.s/m", 20.0, "derivative gain of joint 1 [N s/m] (report: 20)"),
-        _p("kd2", "N.s/m", 20.0, "derivative gain of joint 2 [N s/m] (report: 20)"),
+        _p("kp1", "N/m", REPORT_GAINS[0], "proportional gain of joint 1 [N/m] (report: 2400)"),
+        _p("kp2", "N/m", REPORT_GAINS[1], "proportional gain of joint 2 [N/m] (report: 2600)"),
+        _p("kd1", "N.s/m", REPORT_GAINS[2], "derivative gain of joint 1 [N s/m] (report: 20)"),
+        _p("kd2", "N.s/m", REPORT_GAINS[3], "derivative gain of joint 2 [N s/m] (report: 20)"),
         _p("sample_period", "s", 1e-3, "controller sample period T [s]; samples at t0 + k T"),
         _p("force_limit", "N", 0.0, "clip each |Fi| to this value [N]; 0 = no limit"),
         _p("gravity_feedforward", None, False, "add G(l) of the measured configuration (off in the report)",

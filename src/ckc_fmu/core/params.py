@@ -85,3 +85,6 @@ REPORT = RobotParams()
 
 #: Names of the constants, in declaration order (FMU parameters use these names).
 NAMES: tuple[str, ...] = tuple(f.name for f in fields(RobotParams))
+
+#: The report's PD gains (kp1, kp2 [N/m], kd1, kd2 [N s/m]): section 3, from the pole placement.
+REPORT_GAINS: tuple[float, float, float, float] = (2400.0, 2600.0, 20.0, 20.0)

@@ -1,0 +1,34 @@
+"""Where the files shipped with ckc-fmu are: the FMU adapter scripts and the scenarios.
+
+Installed from a wheel, they are package data under ``ckc_fmu/_bundled/fmus`` and
+``ckc_fmu/_bundled/scenarios`` (pyproject maps the repository's top-level ``fmus/`` and
+``scenarios/`` there). In a clone (an editable install) they are those top-level folders
+themselves. Standard library only: every layer may import this module.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+_WHEEL = PACKAGE_DIR / "_bundled"
+_CLONE = PACKAGE_DIR.parents[1]
+
+
+def _find(name: str) -> Path:
+    inside = _WHEEL / name
+    return inside if inside.is_dir() else _CLONE / name
+
+
+def adapters_dir() -> Path:
+    """The folder of the FMU adapter scripts and their shared glue (``fmu_glue.py``)."""
+    return _find("fmus")
+
+
+def scenarios_dir() -> Path:
+    """The folder of the bundled scenario files (``*.toml``)."""
+    return _find("scenarios")
+
+
+def in_clone() -> bool:
+    """True when running from a clone of the repository (the adapters are not package data)."""
+    return not (_WHEEL / "fmus").is_dir()
