@@ -65,13 +65,14 @@ def main() -> int:
     from ckc_fmu.cosim import master, scenario
 
     from ckc_fmu.analysis import reference
+    from ckc_fmu.commands.resolve import resolve_model
     from ckc_fmu.export.fmubuild import build_all
 
     build_all()
     build_floor()
     ov = scenario.Overrides(stop=args.stop)
-    line = scenario.load(ROOT / "scenarios" / "line.toml", ov)
-    floor = scenario.load(HERE / "floor" / "floor.toml", ov)
+    line = scenario.load(ROOT / "scenarios" / "line.toml", ov, resolve_model=resolve_model)
+    floor = scenario.load(HERE / "floor" / "floor.toml", ov, resolve_model=resolve_model)
     quiet = master.LogSink(level=5)
     T = args.stop
 

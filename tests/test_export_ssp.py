@@ -127,6 +127,23 @@ def test_round_trip_reproduces_the_scenario_and_its_run_exactly(exported, line):
     assert np.ptp(a["plant.x"]) > 1e-6
 
 
+def test_ssp_import_goes_through_the_scenario_constructor(exported, built_fmus):
+    """The archive reads as a typed ScenarioSpec; the one constructor (with the same overrides)
+    makes of it the scenario the TOML file gives: experiment, components, parameters, connections."""
+    spec = ssp.read_scenario_data(exported)
+    assert isinstance(spec, scen.ScenarioSpec)
+    assert all(isinstance(c.source, Path) for c in spec.components)
+    sets = scen.Overrides.parse_sets(["controller.kp1=2000", "path.speed=0.02"])
+    back = scen.build_scenario(spec, scen.Overrides(stop=0.3, algorithm="jacobi", sets=sets))
+    toml = _load(built_fmus, stop=0.3, algorithm="jacobi", sets=sets)
+    assert back.experiment == toml.experiment
+    assert [(c.name, c.model, c.guid, c.parameters) for c in back.components] == \
+           [(c.name, c.model, c.guid, c.parameters) for c in toml.components]
+    assert back.component("controller").parameter("kp1") == 2000.0
+    assert back.connections == toml.connections
+    assert (back.record, back.metrics, back.guard) == (toml.record, toml.metrics, toml.guard)
+
+
 def test_cli_export_ssp_then_run_ssp_gives_the_scenario_run(cli, built_fmus, tmp_path):
     toml = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
     archive = tmp_path / "line.ssp"

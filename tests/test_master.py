@@ -12,6 +12,7 @@ import pytest
 from ckc_fmu.cosim import master, scenario
 
 from ckc_fmu.analysis import reference
+from ckc_fmu.commands.resolve import resolve_model
 from ckc_fmu.core.errors import RunError
 from ckc_fmu.cosim.master import AlgebraicLoopError
 from ckc_fmu.cosim.scenario import Overrides, VariableInfo
@@ -197,7 +198,7 @@ def _dist(a, b):
 @pytest.fixture(scope="module")
 def line4():
     """The line scenario to t = 4 s (approach and 2 s of tracking)."""
-    s = scenario.load(LINE, Overrides(stop=4.0))
+    s = scenario.load(LINE, Overrides(stop=4.0), resolve_model=resolve_model)
     return s, master.simulate(s), reference.simulate(s)
 
 
@@ -229,8 +230,8 @@ def test_jacobi_is_the_reference_with_one_step_of_delay(line4):
 def test_halving_the_communication_step_changes_the_deviation_by_less_than_2_percent():
     from ckc_fmu.analysis.metrics import from_result
 
-    s1 = scenario.load(LINE, Overrides(stop=5.0))
-    s2 = scenario.load(LINE, Overrides(stop=5.0, step=5e-4))
+    s1 = scenario.load(LINE, Overrides(stop=5.0), resolve_model=resolve_model)
+    s2 = scenario.load(LINE, Overrides(stop=5.0, step=5e-4), resolve_model=resolve_model)
     assert s2.component("controller").parameter("sample_period") == 1e-3  # controller period fixed
     m1, m2 = from_result(master.simulate(s1), s1), from_result(master.simulate(s2), s2)
     assert m1.window == m2.window == (3.0, 5.0)
@@ -239,7 +240,7 @@ def test_halving_the_communication_step_changes_the_deviation_by_less_than_2_per
 
 def test_plant_fmu_error_mid_run_stops_with_the_fmu_message():
     s = scenario.load(LINE, Overrides(stop=3.0, sets=Overrides.parse_sets(
-        ["plant.min_depth=0.755", "path.direction=-1"])))
+        ["plant.min_depth=0.755", "path.direction=-1"])), resolve_model=resolve_model)
     with pytest.raises(RunError, match=r"plant: fmi2DoStep from t = .* near-singular") as info:
         master.simulate(s, log=master.LogSink(level=5))
     rows = info.value.result.data

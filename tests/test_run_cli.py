@@ -35,9 +35,10 @@ def main_job(tmp_path_factory):
 def line_reference():
     """The monolithic reference (plain Python/scipy, no FMI) of the whole line scenario."""
     from ckc_fmu.analysis import reference
+    from ckc_fmu.commands.resolve import resolve_model
     from ckc_fmu.cosim import scenario
 
-    s = scenario.load(SCENARIOS / "line.toml")
+    s = scenario.load(SCENARIOS / "line.toml", resolve_model=resolve_model)
     return s, reference.simulate(s)
 
 

@@ -1,10 +1,11 @@
-"""Argument helpers shared by the verbs."""
+"""Argument helpers shared by the verbs, and the one way they load a scenario."""
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
 from ..core.errors import InputError
+from ..cosim.scenario import ALGORITHMS, Overrides, Scenario
 
 
 def parse_floats(text: str, count: int | None, option: str, expected: str) -> list[float]:
@@ -45,9 +46,30 @@ def output_file(path, option: str) -> Path:
 def add_scenario_overrides(ap, step_help: str = "communication step [s] (overrides the file)",
                            stop_help: str = "stop time [s] (overrides the file)") -> None:
     """The scenario options shared by run, export-ssp and export-fmu: SCENARIO, --algorithm, --step, --stop, --set."""
-    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML or .ssp), e.g. scenarios/line.toml")
-    ap.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the file)")
+    ap.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML or .ssp), or the name of a bundled scenario "
+                    "(ckc-fmu scenarios), e.g. scenarios/line.toml or line")
+    ap.add_argument("--algorithm", choices=ALGORITHMS, help="master algorithm (overrides the file)")
     ap.add_argument("--step", type=float, metavar="H", help=step_help)
     ap.add_argument("--stop", type=float, metavar="T", help=stop_help)
     ap.add_argument("--set", action="append", default=[], metavar="INST.PARAM=VALUE",
                     help="set a parameter, e.g. --set controller.kp1=2000 (repeatable)")
+
+
+def scenario_overrides(args, extra_sets: tuple = ()) -> Overrides:
+    """The overrides of :func:`add_scenario_overrides`' options (and ``--realtime`` where the verb
+    has it); ``extra_sets`` ((inst, param, value), ...) come after the ``--set`` items."""
+    return Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm,
+                     realtime=getattr(args, "realtime", None),
+                     sets=Overrides.parse_sets(args.set) + tuple(extra_sets))
+
+
+def load_scenario(text: str, overrides: Overrides = Overrides()) -> Scenario:
+    """The validated scenario a SCENARIO argument names: a TOML file, an SSP archive (.ssp) or
+    a bundled scenario's name (``line``); model names are built on demand. InputError on bad input."""
+    from ..cosim.scenario import find_scenario, load
+    from ..export.ssp import is_ssp, load_ssp
+    from .resolve import resolve_model
+
+    if is_ssp(text):
+        return load_ssp(text, overrides)
+    return load(find_scenario(text), overrides, resolve_model=resolve_model)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_scenario_overrides, output_file
+from .common import add_scenario_overrides, load_scenario, output_file, scenario_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,17 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..export.container import export_container
     from ..core.errors import InputError
-    from ..cosim.scenario import Overrides, load
 
     if not str(args.output).lower().endswith(".fmu"):
         raise InputError(f"-o {args.output}: expected a file name ending in .fmu")
-    ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, sets=Overrides.parse_sets(args.set))
-    if str(args.scenario).lower().endswith(".ssp"):
-        from ..export.ssp import load_ssp
-
-        scenario = load_ssp(args.scenario, ov)
-    else:
-        scenario = load(args.scenario, ov)
+    scenario = load_scenario(args.scenario, scenario_overrides(args))
     path = export_container(scenario, output_file(args.output, "-o"), args.name)
     print(f"wrote {path}: {len(scenario.components)} FMUs of {scenario.name!r} in one co-simulation FMU "
           f"(internal step {scenario.experiment.step:g} s, {scenario.experiment.algorithm} transfer order)")

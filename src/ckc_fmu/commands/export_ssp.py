@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_scenario_overrides, output_file
+from .common import add_scenario_overrides, load_scenario, output_file, scenario_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,15 +25,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..core.errors import InputError
-    from ..cosim.scenario import Overrides, load
     from ..export.ssp import export_ssp, is_ssp
 
     if not is_ssp(args.output):
         raise InputError(f"-o {args.output}: expected a file name ending in .ssp")
     if is_ssp(args.scenario):
         raise InputError(f"{args.scenario}: already an SSP archive; expected a scenario file (TOML)")
-    ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, sets=Overrides.parse_sets(args.set))
-    scenario = load(args.scenario, ov)
+    scenario = load_scenario(args.scenario, scenario_overrides(args))
     path = export_ssp(scenario, output_file(args.output, "-o"))
     n = len(scenario.components)
     print(f"wrote {path}: system {scenario.name!r}, {n} component{'s' if n != 1 else ''}, "

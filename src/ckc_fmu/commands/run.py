@@ -14,7 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-from .common import add_scenario_overrides, output_dir
+from ..cosim.scenario import LOG_LEVELS
+from .common import add_scenario_overrides, load_scenario, output_dir, scenario_overrides
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +33,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>/)")
     ap.add_argument("--realtime", action="store_true", default=None,
                     help="pace the steps to the wall clock (records deadline misses and step latency)")
-    ap.add_argument("--log-level", choices=("ok", "warning", "discard", "error", "fatal"),
+    ap.add_argument("--log-level", choices=LOG_LEVELS,
                     help="lowest FMU log status printed (default: the file's, else warning)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
@@ -44,25 +45,21 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                          "--server-arg=--drop-rate=0.2 (repeatable)")
 
 
-def load_scenario(args: argparse.Namespace):
-    """The validated scenario with the command line's overrides (InputError on bad input)."""
-    from ..cosim.scenario import Overrides, load
-
-    ov = Overrides(step=args.step, stop=args.stop, algorithm=args.algorithm, realtime=args.realtime,
-                   sets=Overrides.parse_sets(args.set))
-    if str(args.scenario).lower().endswith(".ssp"):  # an SSP archive (ckc_fmu.export.ssp)
-        from ..export.ssp import load_ssp
-
-        return load_ssp(args.scenario, ov)
-    return load(args.scenario, ov)
-
-
 def run(args: argparse.Namespace) -> int:
     if getattr(args, "with_server", None):
-        from ..hardware.launch import run_with_server
+        from ..hardware.launch import ServerRun, run_with_server
 
-        return run_with_server(args, load_scenario, execute)
-    return execute(load_scenario(args), args)
+        return run_with_server(ServerRun(
+            profile=args.with_server, server_args=tuple(args.server_arg or ()),
+            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets)),
+            execute=lambda scenario: execute(scenario, args),
+            out_dir=lambda scenario: out_dir(args, scenario)))
+    return execute(load_scenario(args.scenario, scenario_overrides(args)), args)
+
+
+def out_dir(args: argparse.Namespace, scenario) -> Path:
+    """--out, else results/<scenario name>/ (not created here)."""
+    return Path(args.out) if getattr(args, "out", None) else Path("results") / scenario.name
 
 
 class _Progress:
@@ -98,7 +95,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
     from ..cosim.slave import LEVELS, LogSink
 
     ex = scenario.experiment
-    out = output_dir(args.out if getattr(args, "out", None) else Path("results") / scenario.name, "--out")
+    out = output_dir(out_dir(args, scenario), "--out")
     level = getattr(args, "log_level", None) or ex.log_level
     quiet = bool(getattr(args, "quiet", False))
     log = LogSink(level=max(LEVELS[level], LEVELS["error"]) if quiet else LEVELS[level])
@@ -143,6 +140,12 @@ def execute(scenario, args: argparse.Namespace) -> int:
         from ..analysis.plots import plot_all
 
         written = plot_all(result, scenario, out, m)
+    _summary(ex, result, info, m, out, written)
+    return 0
+
+
+def _summary(ex, result, info: dict, m, out: Path, written) -> None:
+    """The lines printed after a completed run: speed, real-time timing, metrics, files."""
     print(f"  {ex.stop - ex.start:g} s simulated in {result.wall_time:.2f} s wall "
           f"({info['real_time_factor']:.1f}x real time)")
     if result.timing:
@@ -156,7 +159,6 @@ def execute(scenario, args: argparse.Namespace) -> int:
         print(table(m))
     print(f"  wrote {out / 'results.csv'}, {out / 'metrics.json'}"
           + (", " + ", ".join(p.name for p in written) if written else ""))
-    return 0
 
 
 def write_csv(path: Path, columns, data) -> None:

@@ -3,36 +3,61 @@
 A scenario (TOML, format documented in ``scenarios/README.md``) names the experiment
 (start, stop, communication step, algorithm, output interval), the components (instance
 name -> FMU and parameter values), the connections (input <- output), what to record,
-the metrics' roles and a divergence guard. :func:`load` turns a file plus command-line
-overrides into a frozen :class:`Scenario`; every problem is an
-:class:`~ckc_fmu.core.errors.InputError` whose message names the file, the key and what was
-expected. Variables are checked against each FMU's ``modelDescription.xml``
-(``fmpy.read_model_description`` reads the XML only; no FMU binary is loaded).
+the metrics' roles and a divergence guard. It becomes a frozen :class:`Scenario` in two
+steps, whichever format it was written in:
+
+1. a format's parser turns the file into a :class:`ScenarioSpec`, each value of its type
+   but not yet checked against anything: :func:`parse_tables` for TOML (one parser per
+   table: :func:`parse_experiment`, :func:`parse_components`, :func:`parse_connections`,
+   :func:`parse_record`, :func:`parse_metrics`, :func:`parse_guard`), and
+   ``ckc_fmu.export.ssp.read_scenario_data`` for SSP archives;
+2. :func:`build_scenario`, the one constructor, applies the command line's
+   :class:`Overrides` (:func:`apply_overrides`, the one place they apply), checks the
+   values, resolves each component's FMU and checks every reference and parameter value
+   against the model descriptions.
+
+Every problem is an :class:`~ckc_fmu.core.errors.InputError` whose message names the file,
+the key and what was expected. Variables are checked against each FMU's
+``modelDescription.xml`` (``fmpy.read_model_description`` reads the XML only; no FMU binary
+is loaded). A component given by model name (``fmu = "CkcPlant"``) needs a
+``resolve_model(name, where) -> Path`` from the caller (the commands pass one that builds
+missing FMUs); this layer builds nothing.
 
 Times are in seconds, lengths in the guard in millimetres (converted to metres here, once).
 """
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser as the tomli package
+    import tomli as tomllib
+
+from ..bundled import scenarios_dir
 from ..core.errors import InputError
+from ..core.roles import GRIPPER, ROLES, SETPOINT
 from ..core.units import MM
 
 Value = Union[float, int, bool, str]
+Describe = Callable[[Path], "tuple[str, str, dict[str, VariableInfo]]"]
+ResolveModel = Callable[[str, str], Path]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
-LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")  # fmi2Status order: messages at or above the level are shown
+# fmi2Status order: messages at or above the level are shown (cosim/slave.py maps them to statuses)
+LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")
 
 _TOP_KEYS = {"name", "description", "experiment", "components", "connections", "record", "metrics", "guard"}
 _EXPERIMENT_KEYS = {"start", "stop", "step", "algorithm", "output_interval", "realtime", "log_level"}
 _COMPONENT_KEYS = {"fmu", "parameters"}
 _RECORD_KEYS = {"variables"}
-_METRICS_KEYS = {"path", "controller", "plant", "settling_time"}
+_METRICS_KEYS = {*ROLES, "settling_time"}
 _GUARD_KEYS = {"max_tracking_error_mm"}
+_FMU_EXPECTED = "a built model name (e.g. \"CkcPlant\") or a path to an .fmu"
+_CONNECTION_EXPECTED = "\"<instance>.<input>\" = \"<instance>.<output>\""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -40,8 +65,9 @@ _GUARD_KEYS = {"max_tracking_error_mm"}
 
 @dataclass(frozen=True)
 class Experiment:
-    """start, stop, step, output_interval : float [s]; algorithm : 'gauss-seidel' | 'jacobi';
-    realtime : pace steps to the wall clock; log_level : lowest FMU log status shown."""
+    """start, stop, step, output_interval : float [s]; algorithm : one of ALGORITHMS;
+    realtime : pace steps to the wall clock; log_level : one of LOG_LEVELS, the lowest FMU
+    log status shown. The defaults here are the scenario format's defaults (the one place)."""
 
     start: float = 0.0
     stop: float = 1.0
@@ -162,6 +188,49 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------------------------
+# a scenario as written: the parsers' output, the constructor's input
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """A component as written: name (the instance name); source, a Path (an .fmu file) or a
+    str (a model name, for the caller's resolve_model); parameters ((name, value), ... as
+    written, in order); sets ((name, value), ... from ``--set``, applied after the
+    parameters; filled in by :func:`apply_overrides` only)."""
+
+    name: str
+    source: Union[Path, str]
+    parameters: tuple[tuple[str, Any], ...] = ()
+    sets: tuple[tuple[str, Any], ...] = ()
+
+
+@dataclass(frozen=True)
+class RolesSpec:
+    """The metrics roles as written: named ((role, instance or None), ...) for the roles the
+    file names (None: no instance plays it); a role not named defaults to the instance of
+    the role's name if that instance has the role's outputs. settling_time [s]."""
+
+    named: tuple[tuple[str, Optional[str]], ...] = ()
+    settling_time: float = MetricsRoles().settling_time
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A scenario as written, every value of its type, nothing yet checked against a model
+    description or a range (the experiment may still say step = -1): :func:`build_scenario`
+    does that. record None: every Real output. file: the scenario file or archive."""
+
+    name: str
+    file: Optional[Path]
+    description: str
+    experiment: Experiment
+    components: tuple[ComponentSpec, ...]
+    connections: tuple[Connection, ...] = ()
+    record: Optional[tuple[tuple[str, str], ...]] = None
+    roles: RolesSpec = RolesSpec()
+    guard: Guard = Guard()
+
+
+# ---------------------------------------------------------------------------------------------
 # model descriptions
 
 def describe_fmu(path: Path) -> tuple[str, str, dict[str, VariableInfo]]:
@@ -195,47 +264,20 @@ def parse_start(var: VariableInfo) -> Value:
     return s
 
 
-def _resolve_model(name: str, where: str) -> Path:
-    """Path of a built model name (built on demand into the default build directory)."""
-    from ..core import interfaces
-
-    if name not in interfaces.REGISTRY:
-        raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
-                         f"({', '.join(sorted(interfaces.REGISTRY))}) or a path ending in .fmu")
-    from ..core.errors import CkcError, RunError
-
-    fmubuild = _fmubuild()
-    try:  # builds a missing or out-of-date FMU; an up-to-date one is kept (a few ms)
-        build_dir = Path(fmubuild.default_build_dir())
-        build_dir.mkdir(parents=True, exist_ok=True)
-        with open(build_dir / ".build.lock", "w") as lock:  # runs in parallel must not race a build
-            try:
-                import fcntl
-
-                fcntl.flock(lock, fcntl.LOCK_EX)
-            except ImportError:  # pragma: no cover - not POSIX
-                pass
-            return Path(fmubuild.build_all(names=[name])[name])
-    except CkcError:
-        raise
-    except Exception as exc:
-        raise RunError(f"{where}: building FMU {name} failed: {exc}") from None
-
-
-def _fmubuild():
-    try:
-        from ..export import fmubuild
-    except ImportError:  # pragma: no cover - the build module's other spelling
-        from .. import build as fmubuild
-    return fmubuild
-
-
 # ---------------------------------------------------------------------------------------------
 # parsing helpers
 
 def _type_name(v: Any) -> str:
     return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
             list: "an array", dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def split_ref(text: Any) -> Optional[tuple[str, str]]:
+    """'instance.variable' as (instance, variable); None if text is not such a reference."""
+    if not isinstance(text, str) or "." not in text or text.startswith(".") or text.endswith("."):
+        return None
+    inst, var = text.split(".", 1)
+    return inst, var
 
 
 class _Checker:
@@ -261,39 +303,45 @@ class _Checker:
                 where = f"{key}.{k}" if key else k
                 raise self.fail(where, "unknown key", f"one of {', '.join(sorted(allowed))}")
 
-    def number(self, data: dict, name: str, key: str, default: float, positive: bool = False,
-               non_negative: bool = False) -> float:
+    def number(self, data: dict, name: str, key: str, default: float) -> float:
+        """data[name] as a float (its range is checked later, by :meth:`in_range`)."""
         if name not in data:
             return default
         v = data[name]
-        full = f"{key}.{name}"
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.fail(full, f"is {_type_name(v)} ({v!r})", "a number in SI units")
-        if not math.isfinite(v):
-            raise self.fail(full, f"is {v!r}", "a finite number")
-        if positive and v <= 0:
-            raise self.fail(full, f"is {v!r}", "a positive number")
-        if non_negative and v < 0:
-            raise self.fail(full, f"is {v!r}", "a non-negative number")
+            raise self.fail(f"{key}.{name}", f"is {_type_name(v)} ({v!r})", "a number in SI units")
         return float(v)
 
-    def string(self, data: dict, name: str, key: str, default: Optional[str],
-               choices: Optional[Sequence[str]] = None) -> Optional[str]:
+    def string(self, data: dict, name: str, key: str, default: Optional[str]) -> Optional[str]:
         if name not in data:
             return default
         v = data[name]
-        full = f"{key}.{name}"
         if not isinstance(v, str):
-            raise self.fail(full, f"is {_type_name(v)} ({v!r})", "a string")
-        if choices is not None and v not in choices:
-            raise self.fail(full, f"is {v!r}", "one of " + ", ".join(repr(c) for c in choices))
+            raise self.fail(f"{key}.{name}" if key else name, f"is {_type_name(v)} ({v!r})", "a string")
         return v
 
     def ref(self, text: Any, key: str) -> tuple[str, str]:
-        if not isinstance(text, str) or text.count(".") < 1 or text.startswith(".") or text.endswith("."):
+        ref = split_ref(text)
+        if ref is None:
             raise self.fail(key, f"{text!r} is not a variable reference", "'instance.variable'")
-        inst, var = text.split(".", 1)
-        return inst, var
+        return ref
+
+    def in_range(self, key: str, v: float, positive: bool = False, non_negative: bool = False,
+                 shown: Optional[float] = None) -> float:
+        """v if finite (and positive / non-negative as asked); ``shown`` is v in the file's unit."""
+        text = repr(v if shown is None else shown)
+        if not math.isfinite(v):
+            raise self.fail(key, f"is {text}", "a finite number")
+        if positive and v <= 0:
+            raise self.fail(key, f"is {text}", "a positive number")
+        if non_negative and v < 0:
+            raise self.fail(key, f"is {text}", "a non-negative number")
+        return v
+
+    def choice(self, key: str, v: str, choices: Sequence[str]) -> str:
+        if v not in choices:
+            raise self.fail(key, f"is {v!r}", "one of " + ", ".join(repr(c) for c in choices))
+        return v
 
 
 def parse_value(text: str) -> Value:
@@ -308,7 +356,102 @@ def parse_value(text: str) -> Value:
 
 
 # ---------------------------------------------------------------------------------------------
-# loading
+# the TOML parsers: one per table, types and shapes only
+
+def parse_tables(data: Mapping, file: Optional[Path]) -> ScenarioSpec:
+    """A parsed TOML document as a ScenarioSpec; FMU paths are relative to ``file``'s folder."""
+    ck = _Checker(file)
+    ck.keys(data, _TOP_KEYS, "")
+    return ScenarioSpec(
+        name=ck.string(data, "name", "", file.stem if file else "scenario"),
+        file=file,
+        description=ck.string(data, "description", "", ""),
+        experiment=parse_experiment(ck, data.get("experiment", {})),
+        components=parse_components(ck, data.get("components"), file.parent if file else Path.cwd()),
+        connections=parse_connections(ck, data.get("connections", {})),
+        record=parse_record(ck, data.get("record", {})),
+        roles=parse_metrics(ck, data.get("metrics", {})),
+        guard=parse_guard(ck, data.get("guard", {})))
+
+
+def parse_experiment(ck: _Checker, table: Any) -> Experiment:
+    """[experiment]: absent keys take the Experiment defaults; ranges are checked later."""
+    ex = ck.table(table, "experiment")
+    ck.keys(ex, _EXPERIMENT_KEYS, "experiment")
+    d = Experiment()
+    realtime = ex.get("realtime", d.realtime)
+    if not isinstance(realtime, bool):
+        raise ck.fail("experiment.realtime", f"is {_type_name(realtime)} ({realtime!r})", "true or false")
+    return Experiment(start=ck.number(ex, "start", "experiment", d.start),
+                      stop=ck.number(ex, "stop", "experiment", d.stop),
+                      step=ck.number(ex, "step", "experiment", d.step),
+                      algorithm=ck.string(ex, "algorithm", "experiment", d.algorithm),
+                      output_interval=ck.number(ex, "output_interval", "experiment", d.output_interval),
+                      realtime=realtime,
+                      log_level=ck.string(ex, "log_level", "experiment", d.log_level))
+
+
+def parse_components(ck: _Checker, table: Any, base: Path) -> tuple[ComponentSpec, ...]:
+    """[components.<instance>]: fmu (a model name, or a path to an .fmu relative to base) and
+    [components.<instance>.parameters]."""
+    comps = None if table is None else ck.table(table, "components")
+    if not comps:
+        raise ck.fail("components", "no components", "at least one [components.<instance>] table")
+    out = []
+    for inst, comp in comps.items():
+        key = f"components.{inst}"
+        comp = ck.table(comp, key)
+        ck.keys(comp, _COMPONENT_KEYS, key)
+        if "fmu" not in comp:
+            raise ck.fail(f"{key}.fmu", "missing", _FMU_EXPECTED)
+        fmu = comp["fmu"]
+        if not isinstance(fmu, str) or not fmu:
+            raise ck.fail(f"{key}.fmu", f"is {_type_name(fmu)} ({fmu!r})", _FMU_EXPECTED)
+        is_path = fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu
+        params = ck.table(comp.get("parameters", {}), f"{key}.parameters")
+        out.append(ComponentSpec(inst, (base / fmu).resolve() if is_path else fmu, tuple(params.items())))
+    return tuple(out)
+
+
+def parse_connections(ck: _Checker, table: Any) -> tuple[Connection, ...]:
+    """[connections]: ``"<instance>.<input>" = "<instance>.<output>"``, in file order."""
+    out = []
+    for tgt, src in ck.table(table, "connections").items():
+        key = f"connections.\"{tgt}\""
+        target = ck.ref(tgt, key)
+        out.append(Connection(ck.ref(src, key), target))
+    return tuple(out)
+
+
+def parse_record(ck: _Checker, table: Any) -> Optional[tuple[tuple[str, str], ...]]:
+    """[record] variables = ["inst.var", ...]; None when absent (every Real output)."""
+    rec = ck.table(table, "record")
+    ck.keys(rec, _RECORD_KEYS, "record")
+    if "variables" not in rec:
+        return None
+    rv = rec["variables"]
+    if not isinstance(rv, list) or not rv:
+        raise ck.fail("record.variables", f"is {_type_name(rv)}", "a non-empty array of \"instance.variable\"")
+    return tuple(ck.ref(text, f"record.variables[{i}]") for i, text in enumerate(rv))
+
+
+def parse_metrics(ck: _Checker, table: Any) -> RolesSpec:
+    """[metrics]: path, controller, plant (instance names) and settling_time [s]."""
+    met = ck.table(table, "metrics")
+    ck.keys(met, _METRICS_KEYS, "metrics")
+    named = tuple((role, ck.string(met, role, "metrics", None)) for role in ROLES if role in met)
+    return RolesSpec(named, ck.number(met, "settling_time", "metrics", RolesSpec().settling_time))
+
+
+def parse_guard(ck: _Checker, table: Any) -> Guard:
+    """[guard] max_tracking_error_mm [mm], converted to metres."""
+    gd = ck.table(table, "guard")
+    ck.keys(gd, _GUARD_KEYS, "guard")
+    return Guard(ck.number(gd, "max_tracking_error_mm", "guard", Guard().max_tracking_error / MM) * MM)
+
+
+# ---------------------------------------------------------------------------------------------
+# command-line overrides
 
 @dataclass(frozen=True)
 class Overrides:
@@ -334,148 +477,142 @@ class Overrides:
         return tuple(out)
 
 
-def load(path: Union[str, Path], overrides: Overrides = Overrides(),
-         describe: Callable[[Path], tuple[str, str, dict[str, VariableInfo]]] = describe_fmu,
-         resolve_model: Callable[[str, str], Path] = _resolve_model) -> Scenario:
-    """Read, override and validate a scenario file; InputError naming file and key otherwise."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: scenario file not found")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text: {exc}") from None
-    return from_dict(data, path, overrides, describe, resolve_model)
+def apply_overrides(spec: ScenarioSpec, ov: Overrides) -> ScenarioSpec:
+    """The one place the command line's overrides apply: --step, --stop, --algorithm and
+    --realtime replace experiment fields; each ``--set inst.param=value`` is appended to that
+    component's ``sets``. Each override is checked on its own here (InputError naming the
+    option); the resulting experiment and values are checked by :func:`build_scenario`."""
+    changes: dict[str, Any] = {}
+    if ov.step is not None:
+        if not (ov.step > 0 and math.isfinite(ov.step)):
+            raise InputError(f"--step {ov.step!r}: expected a positive time in s")
+        changes["step"] = float(ov.step)
+    if ov.stop is not None:
+        if not math.isfinite(ov.stop):
+            raise InputError(f"--stop {ov.stop!r}: expected a finite time in s")
+        changes["stop"] = float(ov.stop)
+    if ov.algorithm is not None:
+        if ov.algorithm not in ALGORITHMS:
+            raise InputError(f"--algorithm {ov.algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
+        changes["algorithm"] = ov.algorithm
+    if ov.realtime is not None:
+        changes["realtime"] = bool(ov.realtime)
+    names = [c.name for c in spec.components]
+    for inst, pname, _ in ov.sets:
+        if inst not in names:
+            raise InputError(f"--set {inst}.{pname}: unknown instance {inst!r}; expected one of "
+                             f"{', '.join(names)}")
+    components = tuple(replace(c, sets=c.sets + tuple((n, v) for i, n, v in ov.sets if i == c.name))
+                       for c in spec.components)
+    return replace(spec, experiment=replace(spec.experiment, **changes), components=components)
 
 
-def from_dict(data: dict, file: Optional[Path], overrides: Overrides = Overrides(),
-              describe: Callable[[Path], tuple[str, str, dict[str, VariableInfo]]] = describe_fmu,
-              resolve_model: Callable[[str, str], Path] = _resolve_model) -> Scenario:
-    """Validate a parsed scenario (see :func:`load`); FMU paths are relative to ``file``."""
-    ck = _Checker(file)
-    base = file.parent if file else Path.cwd()
-    ck.keys(data, _TOP_KEYS, "")
-    name = ck.string(data, "name", "", file.stem if file else "scenario")
-    description = ck.string(data, "description", "", "")
+# ---------------------------------------------------------------------------------------------
+# the constructor: a ScenarioSpec checked against the model descriptions
 
-    # experiment ------------------------------------------------------------------------
-    ex = ck.table(data.get("experiment", {}), "experiment")
-    ck.keys(ex, _EXPERIMENT_KEYS, "experiment")
-    start = ck.number(ex, "start", "experiment", 0.0)
-    stop = ck.number(ex, "stop", "experiment", 1.0)
-    step = ck.number(ex, "step", "experiment", 1e-3, positive=True)
-    out_int = ck.number(ex, "output_interval", "experiment", 0.0, non_negative=True)
-    algorithm = ck.string(ex, "algorithm", "experiment", "gauss-seidel", ALGORITHMS)
-    log_level = ck.string(ex, "log_level", "experiment", "warning", LOG_LEVELS)
-    realtime = ex.get("realtime", False)
-    if not isinstance(realtime, bool):
-        raise ck.fail("experiment.realtime", f"is {_type_name(realtime)} ({realtime!r})", "true or false")
-    if overrides.step is not None:
-        if not (overrides.step > 0 and math.isfinite(overrides.step)):
-            raise InputError(f"--step {overrides.step!r}: expected a positive time in s")
-        step = float(overrides.step)
-    if overrides.stop is not None:
-        if not math.isfinite(overrides.stop):
-            raise InputError(f"--stop {overrides.stop!r}: expected a finite time in s")
-        stop = float(overrides.stop)
-    if overrides.algorithm is not None:
-        if overrides.algorithm not in ALGORITHMS:
-            raise InputError(f"--algorithm {overrides.algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
-        algorithm = overrides.algorithm
-    if overrides.realtime is not None:
-        realtime = overrides.realtime
-    src = "--stop" if overrides.stop is not None else "experiment.stop"
-    if stop <= start:
-        raise ck.fail(src, f"stop time {stop!r} s is not after the start time {start!r} s",
+def build_scenario(spec: ScenarioSpec, overrides: Overrides = Overrides(), describe: Describe = describe_fmu,
+                   resolve_model: Optional[ResolveModel] = None) -> Scenario:
+    """The one constructor of a :class:`Scenario`, for every scenario format.
+
+    In this order: :func:`apply_overrides`; the experiment's ranges; each component's FMU
+    (a path as given, a model name through ``resolve_model(name, where) -> Path``; without
+    one a model name is an InputError) read by ``describe`` and its parameter values checked
+    against the model description; then the connections, the inputs left unfed, the record,
+    the roles and the guard, which all need every component described first.
+    """
+    ck = _Checker(spec.file)
+    spec = apply_overrides(spec, overrides)
+    stop_key = "--stop" if overrides.stop is not None else "experiment.stop"
+    experiment = check_experiment(ck, spec.experiment, stop_key)
+    components = tuple(_component(ck, c, describe, resolve_model) for c in spec.components)
+    by_name = {c.name: c for c in components}
+    for c in spec.connections:
+        _check_connection(ck, c, by_name)
+    _check_inputs_fed(ck, spec.connections, components)
+    metrics = _check_roles(ck, spec.roles, by_name)
+    return Scenario(spec.name, spec.file, spec.description, experiment, components, tuple(spec.connections),
+                    _check_record(ck, spec.record, by_name), metrics, _check_guard(ck, spec.guard, metrics))
+
+
+def check_experiment(ck: _Checker, ex: Experiment, stop_key: str = "experiment.stop") -> Experiment:
+    """The experiment's ranges: times finite, step positive, stop after start and a whole number
+    of steps, output interval a multiple of the step. ``stop_key`` names where stop came from."""
+    ck.in_range("experiment.start", ex.start)
+    ck.in_range(stop_key, ex.stop)
+    step = ck.in_range("experiment.step", ex.step, positive=True)
+    out_int = ck.in_range("experiment.output_interval", ex.output_interval, non_negative=True)
+    ck.choice("experiment.algorithm", ex.algorithm, ALGORITHMS)
+    ck.choice("experiment.log_level", ex.log_level, LOG_LEVELS)
+    if ex.stop <= ex.start:
+        raise ck.fail(stop_key, f"stop time {ex.stop!r} s is not after the start time {ex.start!r} s",
                       "experiment.stop > experiment.start")
-    n = (stop - start) / step
+    n = (ex.stop - ex.start) / step
     if abs(n - round(n)) > 1e-6 * max(1.0, n):
-        raise ck.fail(src, f"stop - start = {stop - start!r} s is not a whole number of steps of {step!r} s",
-                      "a duration that is a multiple of experiment.step")
+        raise ck.fail(stop_key, f"stop - start = {ex.stop - ex.start!r} s is not a whole number of steps of "
+                      f"{step!r} s", "a duration that is a multiple of experiment.step")
     if out_int:
         m = out_int / step
         if abs(m - round(m)) > 1e-6 * max(1.0, m) or round(m) < 1:
             raise ck.fail("experiment.output_interval", f"{out_int!r} s is not a whole multiple of the "
                           f"step {step!r} s", "a multiple of experiment.step (or 0 for every step)")
-    experiment = Experiment(start, stop, step, algorithm, out_int, realtime, log_level)
+    return ex
 
-    # components ------------------------------------------------------------------------
-    comps_raw = ck.table(data.get("components"), "components") if "components" in data else None
-    if not comps_raw:
-        raise ck.fail("components", "no components", "at least one [components.<instance>] table")
-    sets_by_inst: dict[str, list[tuple[str, Value]]] = {}
-    for inst, pname, value in overrides.sets:
-        if inst not in comps_raw:
-            raise InputError(f"--set {inst}.{pname}: unknown instance {inst!r}; expected one of "
-                             f"{', '.join(comps_raw)}")
-        sets_by_inst.setdefault(inst, []).append((pname, value))
 
-    described: dict[str, tuple[Path, str, str, dict[str, VariableInfo], dict]] = {}
-    for inst, comp in comps_raw.items():
-        key = f"components.{inst}"
-        if not inst.isidentifier():
-            raise ck.fail(key, f"instance name {inst!r} is not an identifier", "letters, digits and '_'")
-        comp = ck.table(comp, key)
-        ck.keys(comp, _COMPONENT_KEYS, key)
-        if "fmu" not in comp:
-            raise ck.fail(f"{key}.fmu", "missing", "a built model name (e.g. \"CkcPlant\") or a path to an .fmu")
-        fmu = comp["fmu"]
-        if not isinstance(fmu, str) or not fmu:
-            raise ck.fail(f"{key}.fmu", f"is {_type_name(fmu)} ({fmu!r})",
-                          "a built model name (e.g. \"CkcPlant\") or a path to an .fmu")
-        if fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu:
-            fmu_path = (base / fmu).resolve()
-            if not fmu_path.is_file():
-                raise ck.fail(f"{key}.fmu", f"file {fmu_path} not found", "an existing .fmu file")
-        else:
-            fmu_path = resolve_model(fmu, f"{ck.file}: {key}.fmu")
-        try:
-            model, guid, variables = describe(fmu_path)
-        except InputError:
-            raise
-        except Exception as exc:  # a broken archive or XML: still bad input, no traceback
-            raise ck.fail(f"{key}.fmu", f"cannot read the model description of {fmu_path}: {exc}",
-                          "an FMI 2.0 co-simulation FMU") from None
-        params = ck.table(comp.get("parameters", {}), f"{key}.parameters")
-        described[inst] = (fmu_path, model, guid, variables, dict(params))
+def _fmu_path(ck: _Checker, spec: ComponentSpec, resolve_model: Optional[ResolveModel]) -> Path:
+    key = f"components.{spec.name}.fmu"
+    if isinstance(spec.source, Path):
+        if not spec.source.is_file():
+            raise ck.fail(key, f"file {spec.source} not found", "an existing .fmu file")
+        return spec.source
+    if resolve_model is None:
+        raise ck.fail(key, f"model name {spec.source!r}, and no model resolver was given to build it",
+                      "a path to an .fmu (model names resolve when loaded through the ckc-fmu commands)")
+    return resolve_model(spec.source, f"{ck.file}: {key}")
 
-    components = []
-    for inst, (fmu_path, model, guid, variables, params) in described.items():
-        values: dict[str, Value] = {}
-        for pname, value in params.items():
-            values[pname] = _check_value(f"{ck.file}: components.{inst}.parameters.{pname}", model, variables,
-                                         pname, value)
-        for pname, value in sets_by_inst.get(inst, []):
-            values[pname] = _check_value(f"--set {inst}.{pname}", model, variables, pname, value)
-        components.append(Component(inst, fmu_path, model, guid, tuple(values.items()), variables))
-    by_name = {c.name: c for c in components}
 
-    # connections -----------------------------------------------------------------------
-    conns_raw = ck.table(data.get("connections", {}), "connections")
-    connections = []
-    for tgt, src in conns_raw.items():
-        key = f"connections.\"{tgt}\""
-        t_inst, t_var = ck.ref(tgt, key)
-        s_inst, s_var = ck.ref(src, key)
-        t = _check_ref(ck, key, by_name, t_inst, t_var)
-        s = _check_ref(ck, key, by_name, s_inst, s_var)
-        if t.causality != "input":
-            raise ck.fail(key, f"{tgt} is {t.causality!r}, a connection's key must be an input",
-                          "\"<instance>.<input>\" = \"<instance>.<output>\"")
-        if s.causality != "output":
-            raise ck.fail(key, f"{src} is {s.causality!r}, a connection's value must be an output",
-                          "\"<instance>.<input>\" = \"<instance>.<output>\"")
-        if t.type != s.type:
-            raise ck.fail(key, f"{src} is {s.type} but {tgt} is {t.type}", "variables of the same type")
-        if s.type != "Real":
-            raise ck.fail(key, f"{src} is {s.type}", "Real variables (the master exchanges Reals only)")
-        if any(n == t_var for n, _ in by_name[t_inst].parameters):
-            raise ck.fail(key, f"input {tgt} is connected and also given a value in "
-                          f"components.{t_inst}.parameters", "one or the other")
-        connections.append(Connection((s_inst, s_var), (t_inst, t_var)))
+def _component(ck: _Checker, spec: ComponentSpec, describe: Describe,
+               resolve_model: Optional[ResolveModel]) -> Component:
+    """A described component with its parameter values (file's, then --set) checked."""
+    key = f"components.{spec.name}"
+    if not spec.name.isidentifier():
+        raise ck.fail(key, f"instance name {spec.name!r} is not an identifier", "letters, digits and '_'")
+    path = _fmu_path(ck, spec, resolve_model)
+    try:
+        model, guid, variables = describe(path)
+    except InputError:
+        raise
+    except Exception as exc:  # a broken archive or XML: still bad input, no traceback
+        raise ck.fail(f"{key}.fmu", f"cannot read the model description of {path}: {exc}",
+                      "an FMI 2.0 co-simulation FMU") from None
+    values: dict[str, Value] = {}
+    for pname, value in spec.parameters:
+        values[pname] = _check_value(f"{ck.file}: {key}.parameters.{pname}", model, variables, pname, value)
+    for pname, value in spec.sets:
+        values[pname] = _check_value(f"--set {spec.name}.{pname}", model, variables, pname, value)
+    return Component(spec.name, path, model, guid, tuple(values.items()), variables)
 
+
+def _check_connection(ck: _Checker, c: Connection, by_name: Mapping[str, Component]) -> None:
+    tgt, src = ".".join(c.target), ".".join(c.source)
+    key = f"connections.\"{tgt}\""
+    t = _check_ref(ck, key, by_name, *c.target)
+    s = _check_ref(ck, key, by_name, *c.source)
+    if t.causality != "input":
+        raise ck.fail(key, f"{tgt} is {t.causality!r}, a connection's key must be an input", _CONNECTION_EXPECTED)
+    if s.causality != "output":
+        raise ck.fail(key, f"{src} is {s.causality!r}, a connection's value must be an output",
+                      _CONNECTION_EXPECTED)
+    if t.type != s.type:
+        raise ck.fail(key, f"{src} is {s.type} but {tgt} is {t.type}", "variables of the same type")
+    if s.type != "Real":
+        raise ck.fail(key, f"{src} is {s.type}", "Real variables (the master exchanges Reals only)")
+    if any(n == c.target[1] for n, _ in by_name[c.target[0]].parameters):
+        raise ck.fail(key, f"input {tgt} is connected and also given a value in "
+                      f"components.{c.target[0]}.parameters", "one or the other")
+
+
+def _check_inputs_fed(ck: _Checker, connections: Sequence[Connection], components: Sequence[Component]) -> None:
+    """Every input is connected or given a value."""
     connected = {c.target for c in connections}
     for c in components:
         for v in c.inputs:
@@ -484,67 +621,62 @@ def from_dict(data: dict, file: Optional[Path], overrides: Overrides = Overrides
                               "no value", f"a connection \"{c.name}.{v.name}\" = \"<instance>.<output>\" or "
                               f"components.{c.name}.parameters.{v.name}")
 
-    # record ----------------------------------------------------------------------------
-    rec_raw = ck.table(data.get("record", {}), "record")
-    ck.keys(rec_raw, _RECORD_KEYS, "record")
-    if "variables" in rec_raw:
-        rv = rec_raw["variables"]
-        if not isinstance(rv, list) or not rv:
-            raise ck.fail("record.variables", f"is {_type_name(rv)}", "a non-empty array of \"instance.variable\"")
-        record = []
-        for i, text in enumerate(rv):
-            key = f"record.variables[{i}]"
-            inst, var = ck.ref(text, key)
-            info = _check_ref(ck, key, by_name, inst, var)
-            if info.type != "Real":
-                raise ck.fail(key, f"{text} is {info.type}", "a Real variable")
-            if info.causality not in ("output", "input"):
-                raise ck.fail(key, f"{text} is a {info.causality}", "an output or input")
-            if (inst, var) in record:
-                raise ck.fail(key, f"{text} is listed twice", "each variable once")
-            record.append((inst, var))
-    else:
-        record = [(c.name, v.name) for c in components for v in c.outputs if v.type == "Real"]
 
-    # metrics and guard -----------------------------------------------------------------
-    met = ck.table(data.get("metrics", {}), "metrics")
-    ck.keys(met, _METRICS_KEYS, "metrics")
-    roles = {}
-    for role in ("path", "controller", "plant"):
-        if role in met:  # named in the file: must exist and have the role's outputs
-            r = ck.string(met, role, "metrics", None)
-            if r not in by_name:
-                raise ck.fail(f"metrics.{role}", f"unknown instance {r!r}", f"one of {', '.join(by_name)}")
-            _check_role(ck, role, r, by_name)
-        else:  # default: the instance of that name, if it has the role's outputs
-            r = role if role in by_name and not _missing(role, by_name[role]) else None
-        roles[role] = r
-    settling = ck.number(met, "settling_time", "metrics", 0.5, non_negative=True)
-    metrics = MetricsRoles(roles["path"], roles["controller"], roles["plant"], settling)
-
-    gd = ck.table(data.get("guard", {}), "guard")
-    ck.keys(gd, _GUARD_KEYS, "guard")
-    max_err = ck.number(gd, "max_tracking_error_mm", "guard", 0.0, non_negative=True) * MM
-    if max_err and (metrics.path is None or metrics.plant is None):
-        raise ck.fail("guard.max_tracking_error_mm", "needs a path and a plant instance",
-                      "metrics.path and metrics.plant naming instances with x_d, y_d and x, y")
-    return Scenario(name, file, description, experiment, tuple(components), tuple(connections),
-                    tuple(record), metrics, Guard(max_err))
+def _check_record(ck: _Checker, record: Optional[Sequence[tuple[str, str]]],
+                  by_name: Mapping[str, Component]) -> tuple[tuple[str, str], ...]:
+    """The recorded variables (Real outputs or inputs, each once); None: every Real output."""
+    if record is None:
+        return tuple((c.name, v.name) for c in by_name.values() for v in c.outputs if v.type == "Real")
+    for i, (inst, var) in enumerate(record):
+        key, text = f"record.variables[{i}]", f"{inst}.{var}"
+        info = _check_ref(ck, key, by_name, inst, var)
+        if info.type != "Real":
+            raise ck.fail(key, f"{text} is {info.type}", "a Real variable")
+        if info.causality not in ("output", "input"):
+            raise ck.fail(key, f"{text} is a {info.causality}", "an output or input")
+        if (inst, var) in record[:i]:
+            raise ck.fail(key, f"{text} is listed twice", "each variable once")
+    return tuple(record)
 
 
-_ROLE_VARS = {"path": ("x_d", "y_d", "vx_d", "vy_d"), "controller": ("F1", "F2"),
-              "plant": ("x", "y", "l1", "l2", "l1_dot", "l2_dot")}
-
-
-def _missing(role: str, comp: Component) -> list[str]:
-    return [n for n in _ROLE_VARS[role] if n not in comp.variables or comp.variables[n].causality != "output"]
+def _check_roles(ck: _Checker, spec: RolesSpec, by_name: Mapping[str, Component]) -> MetricsRoles:
+    """Named roles must exist and have the role's outputs; others default (see RolesSpec)."""
+    named = dict(spec.named)
+    roles: dict[str, Optional[str]] = {}
+    for role in ROLES:
+        if role in named:
+            roles[role] = named[role]
+            if named[role] is not None:
+                _check_role(ck, role, named[role], by_name)
+        else:
+            roles[role] = role if role in by_name and not _missing(role, by_name[role]) else None
+    settling = ck.in_range("metrics.settling_time", spec.settling_time, non_negative=True)
+    return MetricsRoles(**roles, settling_time=settling)
 
 
 def _check_role(ck: _Checker, role: str, inst: str, by_name: Mapping[str, Component]) -> None:
+    if inst not in by_name:
+        raise ck.fail(f"metrics.{role}", f"unknown instance {inst!r}", f"one of {', '.join(by_name)}")
     missing = _missing(role, by_name[inst])
     if missing:
         raise ck.fail(f"metrics.{role}", f"instance {inst!r} ({by_name[inst].model}) has no output "
-                      f"{', '.join(missing)}", f"an instance with outputs {', '.join(_ROLE_VARS[role])}")
+                      f"{', '.join(missing)}", f"an instance with outputs {', '.join(ROLES[role].outputs)}")
+
+
+def _missing(role: str, comp: Component) -> list[str]:
+    """The outputs of the role (core.roles) that the component lacks."""
+    return [n for n in ROLES[role].outputs
+            if n not in comp.variables or comp.variables[n].causality != "output"]
+
+
+def _check_guard(ck: _Checker, guard: Guard, metrics: MetricsRoles) -> Guard:
+    key = "guard.max_tracking_error_mm"
+    ck.in_range(key, guard.max_tracking_error, non_negative=True, shown=guard.max_tracking_error / MM)
+    if guard.max_tracking_error and (metrics.path is None or metrics.plant is None):
+        raise ck.fail(key, "needs a path and a plant instance",
+                      f"metrics.path and metrics.plant naming instances with {', '.join(SETPOINT)} "
+                      f"and {', '.join(GRIPPER)}")
+    return guard
 
 
 def _check_ref(ck: _Checker, key: str, by_name: Mapping[str, Component], inst: str, var: str) -> VariableInfo:
@@ -591,3 +723,48 @@ def _check_value(key: str, model: str, variables: Mapping[str, VariableInfo], na
 def with_experiment(s: Scenario, **changes: Any) -> Scenario:
     """A copy of a validated scenario with experiment fields changed (used by tests and benchmarks)."""
     return replace(s, experiment=replace(s.experiment, **changes))
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+def load(path: Union[str, Path], overrides: Overrides = Overrides(), describe: Describe = describe_fmu,
+         resolve_model: Optional[ResolveModel] = None) -> Scenario:
+    """Read, override and validate a TOML scenario file (see :func:`build_scenario`);
+    InputError naming file and key otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: scenario file not found")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text: {exc}") from None
+    return from_dict(data, path, overrides, describe, resolve_model)
+
+
+def from_dict(data: Mapping, file: Optional[Path], overrides: Overrides = Overrides(),
+              describe: Describe = describe_fmu, resolve_model: Optional[ResolveModel] = None) -> Scenario:
+    """A parsed TOML document validated as :func:`load` does; FMU paths are relative to ``file``."""
+    return build_scenario(parse_tables(data, file), overrides, describe, resolve_model)
+
+
+def bundled_names() -> list[str]:
+    """The names of the scenarios bundled with the package (``ckc-fmu run NAME``)."""
+    return sorted(p.stem for p in scenarios_dir().glob("*.toml"))
+
+
+def find_scenario(text: Union[str, Path]) -> Path:
+    """The scenario a command-line argument names: an existing file as given; else, for a bare
+    name (no folder, no suffix, e.g. ``line``), the bundled ``<name>.toml``
+    (:func:`ckc_fmu.bundled.scenarios_dir`), an InputError listing the bundled names if there
+    is none; anything else as given (the loader then reports it missing)."""
+    path = Path(text)
+    if path.exists() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
+        return path
+    bundled = scenarios_dir() / f"{path.name}.toml"
+    if bundled.is_file():
+        return bundled
+    raise InputError(f"{text}: no such scenario file, and no bundled scenario of that name; expected a "
+                     f"file, or one of the bundled scenarios: {', '.join(bundled_names()) or '(none)'}")

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Optional, Union
 
 from ..core.errors import InputError, RunError
-from ..core.units import MM
+from ..core.roles import ROLES
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -403,12 +403,35 @@ def _bindings(element, archive: Path, folder: Path, where: str) -> list[tuple[st
     return out
 
 
-def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[dict, dict]:
-    """An SSP archive as (data, extras): data in the scenario file's format (see
-    :func:`ckc_fmu.cosim.scenario.from_dict`, FMU paths absolute, in the extraction folder), and
-    extras the settings the scenario format cannot spell (metrics roles set to none, the
-    guard in metres)."""
+def read_scenario_data(path: Union[str, Path], validate: bool = True, describe=None):
+    """An SSP archive as a :class:`~ckc_fmu.cosim.scenario.ScenarioSpec` (FMU paths in the
+    extraction folder), for :func:`~ckc_fmu.cosim.scenario.build_scenario`. Settings the
+    archive does not carry take the scenario format's defaults. ``describe`` (default
+    :func:`~ckc_fmu.cosim.scenario.describe_fmu`) reads the FMUs' variables, which decide the
+    parameters that apply."""
+    from ..cosim.scenario import ScenarioSpec, describe_fmu
+
     archive = Path(path)
+    folder, root, system = _open_system(archive, validate)
+    where = f"ssd:System {system.get('name')!r}"
+    found = _components(archive, folder, system)
+    for full, value in _bindings(system, archive, folder, where):  # hierarchical 'instance.parameter'
+        inst, _, pname = full.partition(".")
+        if inst not in found or not pname:
+            warnings.warn(f"{archive}: system parameter {full!r} names no component parameter; ignored",
+                          SspWarning, stacklevel=3)
+            continue
+        found[inst][1].append((pname, value))
+    connections = _connections(archive, system)
+    components = _component_specs(archive, found, connections, describe or describe_fmu)
+    spec = ScenarioSpec(root.get("name") or archive.stem, archive, system.get("description") or "",
+                        _default_experiment(root, archive), components, connections)
+    sc = root.find(f"ssd:Annotations/ssc:Annotation[@type='{CKC_ANNOTATION}']/ckc:Scenario", NS)
+    return spec if sc is None else _with_annotation(spec, sc, archive)
+
+
+def _open_system(archive: Path, validate: bool):
+    """(extraction folder, SSD root, its one ssd:System) after the checks of what the master runs."""
     if not archive.is_file():
         raise InputError(f"{archive}: SSP archive not found")
     if not zipfile.is_zipfile(archive):
@@ -423,13 +446,17 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[d
     where = f"ssd:System {system.get('name')!r}"
     if system.find("ssd:Connectors/ssd:Connector", NS) is not None:
         warnings.warn(f"{archive}: the system's own connectors are ignored (the master runs a closed system)",
-                      SspWarning, stacklevel=3)
+                      SspWarning, stacklevel=4)
     if system.find("ssd:Elements/ssd:System", NS) is not None:
         raise InputError(f"{archive}: {where}: nested systems are not supported; expected FMU components only")
     if system.find("ssd:Elements/ssd:SignalDictionaryReference", NS) is not None:
         raise InputError(f"{archive}: {where}: signal dictionaries are not supported")
+    return folder, root, system
 
-    components: dict[str, dict] = {}
+
+def _components(archive: Path, folder: Path, system) -> dict[str, tuple[Path, list]]:
+    """name -> (FMU path, [(parameter, value), ...] of its own bindings), in document order."""
+    found: dict[str, tuple[Path, list]] = {}
     for comp in system.findall("ssd:Elements/ssd:Component", NS):
         name = comp.get("name")
         cwhere = f"ssd:Component {name!r}"
@@ -442,20 +469,17 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[d
         fmu = (folder / src).resolve()
         if not str(fmu).startswith(str(folder.resolve()) + os.sep) or not fmu.is_file():
             raise InputError(f"{archive}: {cwhere}: source {src!r} is not a file in the archive")
-        if name in components:
+        if name in found:
             raise InputError(f"{archive}: {cwhere}: two components with this name")
-        components[name] = {"fmu": str(fmu), "parameters": _bindings(comp, archive, folder, cwhere)}
+        found[name] = (fmu, _bindings(comp, archive, folder, cwhere))
+    return found
 
-    # system-level bindings: hierarchical names 'instance.parameter'
-    for full, value in _bindings(system, archive, folder, where):
-        inst, _, pname = full.partition(".")
-        if inst not in components or not pname:
-            warnings.warn(f"{archive}: system parameter {full!r} names no component parameter; ignored",
-                          SspWarning, stacklevel=3)
-            continue
-        components[inst]["parameters"].append((pname, value))
 
-    connections: dict[str, str] = {}
+def _connections(archive: Path, system) -> tuple:
+    """The system's connections (each input fed once, no transformations)."""
+    from ..cosim.scenario import Connection
+
+    out: dict[tuple[str, str], Connection] = {}
     for c in system.findall("ssd:Connections/ssd:Connection", NS):
         se, sc, ee, ec = (c.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector"))
         text = f"ssd:Connection {se}.{sc} -> {ee}.{ec}"
@@ -463,87 +487,97 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True) -> tuple[d
             raise InputError(f"{archive}: {text}: connections to the system boundary are not supported")
         if c.find("ssc:LinearTransformation", NS) is not None or len(c.findall("ssc:*", NS)):
             raise InputError(f"{archive}: {text}: connection transformations are not supported by the master")
-        key = f"{ee}.{ec}"
-        if key in connections:
-            raise InputError(f"{archive}: {text}: input {key} is connected twice")
-        connections[key] = f"{se}.{sc}"
+        if (ee, ec) in out:
+            raise InputError(f"{archive}: {text}: input {ee}.{ec} is connected twice")
+        out[(ee, ec)] = Connection((se, sc), (ee, ec))
+    return tuple(out.values())
 
-    # the FMUs' own variables decide which parameters apply (unknown names: ignored, as SSP says)
-    from ..cosim.scenario import describe_fmu
 
-    data_components = {}
-    for name, comp in components.items():
-        _, _, variables = describe_fmu(Path(comp["fmu"]))
-        params: dict[str, object] = {}
-        for pname, value in comp["parameters"]:
+def _component_specs(archive: Path, found: dict, connections, describe) -> tuple:
+    """ComponentSpecs with the parameters that apply: names the FMU lacks are ignored with an
+    SspWarning (as SSP 1.0 says), and a connected input takes its value from the connection."""
+    from ..cosim.scenario import ComponentSpec
+
+    fed = {c.target for c in connections}
+    specs = []
+    for name, (fmu, params) in found.items():
+        _, _, variables = describe(fmu)
+        kept = []
+        for pname, value in params:
             if pname not in variables:
                 warnings.warn(f"{archive}: component {name!r} has no variable {pname!r}; its parameter "
-                              f"value is ignored", SspWarning, stacklevel=3)
-                continue
-            if f"{name}.{pname}" in connections:
-                continue  # SSP: a connected input takes its value from the connection
-            if variables[pname].type == "Real" and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            params[pname] = value
-        data_components[name] = {"fmu": comp["fmu"], "parameters": params}
+                              f"value is ignored", SspWarning, stacklevel=4)
+            elif (name, pname) not in fed:
+                kept.append((pname, value))
+        specs.append(ComponentSpec(name, fmu, tuple(kept)))
+    return tuple(specs)
 
-    data: dict = {"name": root.get("name") or archive.stem, "components": data_components,
-                  "connections": connections}
-    if system.get("description"):
-        data["description"] = system.get("description")
-    experiment: dict = {}
+
+def _default_experiment(root, archive: Path):
+    """The Experiment of ssd:DefaultExperiment (start, stop; the step from libcosim's
+    annotation), the scenario format's defaults for the rest."""
+    from ..cosim.scenario import Experiment
+
+    ex = Experiment()
     de = root.find("ssd:DefaultExperiment", NS)
-    if de is not None:
-        if de.get("startTime") is not None:
-            experiment["start"] = float(de.get("startTime"))
-        if de.get("stopTime") is not None:
-            experiment["stop"] = float(de.get("stopTime"))
-        fixed = de.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/osp:Algorithm/"
-                        f"osp:FixedStepAlgorithm", NS)
-        if fixed is not None and fixed.get("baseStepSize"):
-            experiment["step"] = float(fixed.get("baseStepSize"))
-    extras: dict = {}
-    sc = root.find(f"ssd:Annotations/ssc:Annotation[@type='{CKC_ANNOTATION}']/ckc:Scenario", NS)
-    if sc is not None:
-        experiment["step"] = float(sc.get("step", experiment.get("step", 1e-3)))
-        experiment["algorithm"] = sc.get("algorithm", "gauss-seidel")
-        experiment["output_interval"] = float(sc.get("outputInterval", "0"))
-        experiment["realtime"] = sc.get("realtime", "false") == "true"
-        experiment["log_level"] = sc.get("logLevel", "warning")
-        if sc.get("name"):
-            data["name"] = sc.get("name")
-        if sc.get("description") is not None:
-            data["description"] = sc.get("description")
-        rec = [v.get("name") for v in sc.findall("ckc:Record/ckc:Variable", NS)]
-        if rec:
-            data["record"] = {"variables": rec}
-        met = sc.find("ckc:Metrics", NS)
-        if met is not None:
-            data["metrics"] = {r: met.get(r) for r in ("path", "controller", "plant") if met.get(r)}
-            data["metrics"]["settling_time"] = float(met.get("settlingTime", "0.5"))
-            extras["no_roles"] = [r for r in ("path", "controller", "plant") if met.get(r) is None]
-        gd = sc.find("ckc:Guard", NS)
-        if gd is not None:
-            extras["guard_m"] = float(gd.get("maxTrackingError", "0"))
-            data["guard"] = {"max_tracking_error_mm": extras["guard_m"] / MM}
-    data["experiment"] = experiment
-    return data, extras
+    if de is None:
+        return ex
+    fixed = de.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/osp:Algorithm/"
+                    f"osp:FixedStepAlgorithm", NS)
+    step = fixed.get("baseStepSize") if fixed is not None else None
+    where = f"{archive}: ssd:DefaultExperiment"
+    return dataclasses.replace(ex, start=_float(de.get("startTime"), ex.start, f"{where} startTime"),
+                               stop=_float(de.get("stopTime"), ex.stop, f"{where} stopTime"),
+                               step=_float(step or None, ex.step, f"{where} baseStepSize"))
 
 
-def load_ssp(path: Union[str, Path], overrides=None):
-    """A validated :class:`~ckc_fmu.cosim.scenario.Scenario` from an SSP archive (InputError otherwise);
-    the command line's overrides apply as for a scenario file."""
-    from ..cosim.scenario import Guard, Overrides, from_dict
+def _with_annotation(spec, sc, archive: Path):
+    """The spec with this project's annotation (ckc:Scenario) applied: step, algorithm, output
+    interval, realtime, log level, name, description, record, metrics roles, guard [m]."""
+    from ..cosim.scenario import Guard, RolesSpec, split_ref
 
-    archive = Path(path)
-    data, extras = read_scenario_data(archive)
-    scenario = from_dict(data, archive, overrides or Overrides())
-    if extras.get("no_roles"):
-        scenario = dataclasses.replace(scenario, metrics=dataclasses.replace(
-            scenario.metrics, **{r: None for r in extras["no_roles"]}))
-    if "guard_m" in extras:
-        scenario = dataclasses.replace(scenario, guard=Guard(extras["guard_m"]))
-    return scenario
+    ex, where = spec.experiment, f"{archive}: ckc:Scenario"
+    ex = dataclasses.replace(ex, step=_float(sc.get("step"), ex.step, f"{where} step"),
+                             algorithm=sc.get("algorithm", ex.algorithm),
+                             output_interval=_float(sc.get("outputInterval"), ex.output_interval,
+                                                    f"{where} outputInterval"),
+                             realtime=sc.get("realtime", "false") == "true",
+                             log_level=sc.get("logLevel", ex.log_level))
+    record = []
+    for v in sc.findall("ckc:Record/ckc:Variable", NS):
+        ref = split_ref(v.get("name"))
+        if ref is None:
+            raise InputError(f"{where}: ckc:Record: {v.get('name')!r} is not 'instance.variable'")
+        record.append(ref)
+    met, gd = sc.find("ckc:Metrics", NS), sc.find("ckc:Guard", NS)
+    roles = spec.roles if met is None else RolesSpec(
+        tuple((r, met.get(r)) for r in ROLES),  # a role without an attribute: no instance plays it
+        _float(met.get("settlingTime"), spec.roles.settling_time, f"{where} settlingTime"))
+    guard = spec.guard if gd is None else Guard(
+        _float(gd.get("maxTrackingError"), Guard().max_tracking_error, f"{where} maxTrackingError"))
+    return dataclasses.replace(spec, name=sc.get("name") or spec.name,
+                               description=sc.get("description", spec.description), experiment=ex,
+                               record=tuple(record) or None, roles=roles, guard=guard)
+
+
+def _float(text: Optional[str], default: float, where: str) -> float:
+    """An xs:double attribute's value (default when absent); InputError naming ``where`` otherwise."""
+    if text is None:
+        return default
+    try:
+        return float(text.replace("INF", "inf"))
+    except ValueError:
+        raise InputError(f"{where}: {text!r} is not a number") from None
+
+
+def load_ssp(path: Union[str, Path], overrides=None, describe=None):
+    """A validated :class:`~ckc_fmu.cosim.scenario.Scenario` from an SSP archive (InputError
+    otherwise), built by the same constructor as a scenario file, with the command line's
+    overrides."""
+    from ..cosim.scenario import Overrides, build_scenario, describe_fmu
+
+    describe = describe or describe_fmu
+    return build_scenario(read_scenario_data(path, describe=describe), overrides or Overrides(), describe)
 
 
 def is_ssp(path: Union[str, Path]) -> bool:

@@ -21,7 +21,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Optional, Sequence
+from typing import Any, Callable, Iterator, Optional, Sequence
 
 _READY = re.compile(r"listening on ([0-9.]+):(\d+)")
 
@@ -122,43 +122,57 @@ def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout
             pass
 
 
-def run_with_server(args, load_scenario, execute) -> int:
+@dataclass(frozen=True)
+class ServerRun:
+    """What ``ckc-fmu run --with-server`` needs, as typed values (no argparse Namespace).
+
+    profile : the emulator profile (``ideal`` or ``lab``); server_args : extra
+    ``robot-server`` arguments; load(sets) -> scenario : the validated scenario with extra
+    ``--set`` values ((instance, parameter, value), ...) after the command line's; execute(
+    scenario) -> exit status : the run, which writes ``metrics.json`` into out_dir(scenario).
+    """
+
+    profile: str
+    load: Callable[[tuple], Any]
+    execute: Callable[[Any], int]
+    out_dir: Callable[[Any], Path]
+    server_args: tuple[str, ...] = ()
+
+
+def run_with_server(run: ServerRun) -> int:
     """``ckc-fmu run SCENARIO --with-server [PROFILE]``: the run inside :func:`local_server`.
 
-    Every component of model HardwarePlant gets ``host`` and ``port`` of the local server
-    (as if given by ``--set``); the server's counters (datagrams dropped, duplicates,
+    The scenario is loaded once to find its HardwarePlant components (none: InputError),
+    then again, after the server started, with every HardwarePlant's ``host`` and ``port``
+    set to the local server's. The server's counters (datagrams dropped, duplicates,
     watchdog trips, ...) are added to ``metrics.json`` under ``robot_server``, also when the
     run fails.
     """
     from ..core.errors import InputError, RunError
 
-    scenario = load_scenario(args)
+    scenario = run.load(())
     targets = [c.name for c in scenario.components if c.model == "HardwarePlant"]
     if not targets:
         raise InputError(f"--with-server: scenario {scenario.file or scenario.name} has no HardwarePlant "
                          f"component to connect to a local robot server")
-    out = Path(args.out) if getattr(args, "out", None) else Path("results") / scenario.name
-    base_sets = list(getattr(args, "set", []) or [])
     srv = None
     try:
         try:
-            cm = local_server(args.with_server, list(getattr(args, "server_arg", []) or []))
+            cm = local_server(run.profile, list(run.server_args))
             srv = cm.__enter__()
         except LaunchError as exc:
             if getattr(exc, "returncode", None) == 2:  # the server refused its arguments: bad input
                 raise InputError(f"--with-server / --server-arg: {exc}") from None
             raise RunError(str(exc)) from None
         try:
-            args.set = base_sets + [f"{n}.host={srv.host}" for n in targets] + \
-                [f"{n}.port={srv.port}" for n in targets]
-            print(f"ckc-fmu run: local robot server ({args.with_server}) on {srv.address}", flush=True)
-            return execute(load_scenario(args), args)
+            sets = tuple((n, "host", srv.host) for n in targets) + tuple((n, "port", srv.port) for n in targets)
+            print(f"ckc-fmu run: local robot server ({run.profile}) on {srv.address}", flush=True)
+            return run.execute(run.load(sets))
         finally:
             cm.__exit__(None, None, None)
     finally:
-        args.set = base_sets
         if srv is not None:
-            _merge_stats(out / "metrics.json", srv.stats)
+            _merge_stats(run.out_dir(scenario) / "metrics.json", srv.stats)
 
 
 def _merge_stats(path: Path, stats: dict) -> None:
