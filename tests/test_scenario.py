@@ -1,8 +1,10 @@
-"""Scenario parsing: overrides, FMU references, defaults, bundled scenarios by name (the error
-table is test_scenario_errors.py)."""
+"""Scenario parsing: overrides, FMU references, defaults, bundled scenarios by name and what
+a run records of its scenario (the error table is test_scenario_errors.py)."""
 from __future__ import annotations
 
 import dataclasses
+import json
+import math
 import shutil
 import tomllib
 from pathlib import Path
@@ -132,3 +134,50 @@ def test_unknown_bundled_name_exits_2_naming_the_bundled_ones(cli, tmp_path):
         assert p.returncode == 2, (verb, p.stderr)
         assert "Traceback" not in p.stderr and "lin:" in p.stderr and "line, line_3sps" in p.stderr, p.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def _expected_components(toml: dict, sets: dict) -> dict:
+    """instance -> (model, parameters) from the scenario file and the FMUs' model descriptions
+    (read with fmpy here), independently of the scenario module."""
+    from fmpy import read_model_description
+
+    out = {}
+    for inst, comp in toml["components"].items():
+        md = read_model_description(str(resolve_model(comp["fmu"], "test")))
+        given = {**comp.get("parameters", {}), **sets.get(inst, {})}
+        params = {}
+        for v in md.modelVariables:
+            if v.causality == "parameter":
+                start = {"Real": float, "Integer": int, "Enumeration": int, "String": str,
+                         "Boolean": lambda s: s in ("true", "1")}[v.type](v.start)
+                value = given.get(v.name, start)
+                params[v.name] = None if isinstance(value, float) and not math.isfinite(value) else value
+        out[inst] = (md.modelName, params)
+    return out
+
+
+def test_run_by_bundled_name_records_components_parameters_and_roles(cli, tmp_path):
+    p = cli("run", "line", "--stop", "0.02", "--set", "controller.kp1=2000", "--no-plots", "--quiet",
+            "--out", "out", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    info = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert info["scenario"] == "line" and info["completed"] and info["steps"] == 20  # the old keys stay
+    toml = tomllib.loads(LINE.read_text())
+    expected = _expected_components(toml, {"controller": {"kp1": 2000.0}})
+    assert list(info["components"]) == list(toml["components"])
+    for inst, (model, params) in expected.items():
+        got = info["components"][inst]
+        assert got["model"] == model
+        assert Path(got["fmu"]) == resolve_model(toml["components"][inst]["fmu"], "test")
+        assert got["parameters"] == params, inst
+    assert info["components"]["controller"]["parameters"]["kp1"] == 2000.0
+    assert info["components"]["controller"]["parameters"]["kd1"] == 20.0   # the file's value
+    assert info["roles"] == {"path": "path", "controller": "controller", "plant": "plant"}
+
+
+def test_roles_record_null_for_a_role_no_instance_plays():
+    from ckc_fmu.commands.run import what_ran
+
+    s = _load(LINE)
+    s = dataclasses.replace(s, metrics=dataclasses.replace(s.metrics, controller=None))
+    assert what_ran(s)["roles"] == {"path": "path", "controller": None, "plant": "plant"}

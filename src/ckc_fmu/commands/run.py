@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -112,7 +113,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
         progress.done()
     info = {"scenario": scenario.name, "file": str(scenario.file) if scenario.file else None,
             "algorithm": ex.algorithm, "start_s": ex.start, "stop_s": ex.stop, "step_s": ex.step,
-            "completed": failure is None}
+            "completed": failure is None, **what_ran(scenario)}
     if result is not None:
         write_csv(out / "results.csv", result.columns, result.data)
         info.update(steps=result.steps, recorded_rows=int(result.data.shape[0]))
@@ -159,6 +160,20 @@ def _summary(ex, result, info: dict, m, out: Path, written) -> None:
         print(table(m))
     print(f"  wrote {out / 'results.csv'}, {out / 'metrics.json'}"
           + (", " + ", ".join(p.name for p in written) if written else ""))
+
+
+def what_ran(scenario) -> dict:
+    """metrics.json's record of what ran: ``components`` (instance -> model, FMU path and every
+    parameter's value: the scenario's, else the model description's start; null for a start
+    that is not a finite number, e.g. NaN for "not set", which JSON cannot spell) and
+    ``roles`` (role -> instance or null)."""
+    def plain(v):
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    return {"components": {c.name: {"model": c.model, "fmu": str(c.fmu),
+                                    "parameters": {n: plain(v) for n, v in c.parameter_values().items()}}
+                           for c in scenario.components},
+            "roles": scenario.metrics.by_role()}
 
 
 def write_csv(path: Path, columns, data) -> None:

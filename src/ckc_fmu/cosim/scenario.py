@@ -127,6 +127,13 @@ class Component:
             return default
         return parse_start(var)
 
+    def parameter_values(self) -> dict[str, Any]:
+        """Every parameter of the model (and every input the scenario gives a value), in model
+        description order -> the scenario's value, else the start value (None without one)."""
+        names = [v.name for v in self.variables.values() if v.causality == "parameter"]
+        names += [n for n, _ in self.parameters if n not in names]
+        return {n: self.parameter(n) for n in names}
+
     @property
     def inputs(self) -> tuple[VariableInfo, ...]:
         return tuple(v for v in self.variables.values() if v.causality == "input")
@@ -156,6 +163,10 @@ class MetricsRoles:
     controller: Optional[str] = "controller"
     plant: Optional[str] = "plant"
     settling_time: float = 0.5
+
+    def by_role(self) -> dict[str, Optional[str]]:
+        """role name (core.roles.ROLES order) -> instance, or None."""
+        return {role: getattr(self, role) for role in ROLES}
 
 
 @dataclass(frozen=True)
