@@ -216,6 +216,13 @@ def test_unsupported_ssp_features_are_input_errors(exported, tmp_path, what, edi
         ssp.load_ssp(bad)
 
 
+def test_a_malformed_annotation_number_is_an_input_error_naming_it(exported, tmp_path):
+    bad = _rewrite(exported, tmp_path / "bad.ssp", lambda r: r.find(
+        f"ssd:Annotations/ssc:Annotation/{{{NS['ckc']}}}Scenario", NS).set("step", "fast"))
+    with pytest.raises(InputError, match=r"bad.ssp: ckc:Scenario step: 'fast' is not a number"):
+        ssp.load_ssp(bad)
+
+
 def test_extraction_cache_refuses_escaping_members_and_stays_bounded(tmp_path):
     evil = tmp_path / "evil.ssp"
     with zipfile.ZipFile(evil, "w") as z:

@@ -565,7 +565,7 @@ def _float(text: Optional[str], default: float, where: str) -> float:
     if text is None:
         return default
     try:
-        return float(text.replace("INF", "inf"))
+        return float(text)  # xs:double's INF, -INF, NaN read as Python spells them
     except ValueError:
         raise InputError(f"{where}: {text!r} is not a number") from None
 
