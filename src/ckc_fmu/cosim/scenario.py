@@ -597,9 +597,9 @@ def _component(ck: _Checker, spec: ComponentSpec, describe: Describe,
                       "an FMI 2.0 co-simulation FMU") from None
     values: dict[str, Value] = {}
     for pname, value in spec.parameters:
-        values[pname] = _check_value(f"{ck.file}: {key}.parameters.{pname}", model, variables, pname, value)
+        values[pname] = check_value(f"{ck.file}: {key}.parameters.{pname}", model, variables, pname, value)
     for pname, value in spec.sets:
-        values[pname] = _check_value(f"--set {spec.name}.{pname}", model, variables, pname, value)
+        values[pname] = check_value(f"--set {spec.name}.{pname}", model, variables, pname, value)
     return Component(spec.name, path, model, guid, tuple(values.items()), variables)
 
 
@@ -700,7 +700,7 @@ def _check_ref(ck: _Checker, key: str, by_name: Mapping[str, Component], inst: s
     return comp.variables[var]
 
 
-def _check_value(key: str, model: str, variables: Mapping[str, VariableInfo], name: str, value: Any) -> Value:
+def check_value(key: str, model: str, variables: Mapping[str, VariableInfo], name: str, value: Any) -> Value:
     """A parameter (or unconnected input) value checked against the model description."""
     if name not in variables:
         settable = [v.name for v in variables.values() if v.causality in ("parameter", "input")]
