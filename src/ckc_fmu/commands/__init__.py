@@ -15,4 +15,5 @@ VERB_MODULES: tuple[str, ...] = (
     "linearize",
     "design",
     "robot_server",
+    "sweep",
 )

@@ -1,0 +1,77 @@
+"""``ckc-fmu sweep SWEEP.toml``: many runs of one scenario on Dask, one row per run.
+
+Writes ``runs.csv`` (appended as runs finish), ``runs.parquet`` and plots into ``--out``
+(default ``results/<sweep name>/``); with ``--keep-results`` each run's results.csv under
+``runs/<id>/``. Without ``--scheduler`` a LocalCluster of ``--workers`` processes is
+started and stopped; with ``--scheduler tcp://HOST:PORT`` the runs go to that cluster.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .common import output_dir
+
+
+def register(sub) -> None:
+    ap = sub.add_parser("sweep", help="many runs of a scenario (grid, random, latin hypercube) on Dask",
+                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (format: sweeps/README.md)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                    help="LocalCluster worker processes (default: the number of cores)")
+    ap.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    ap.add_argument("--out", metavar="DIR", help="output folder (default results/<sweep name>)")
+    ap.add_argument("--resume", action="store_true", help="skip the runs already in DIR/runs.csv")
+    ap.add_argument("--keep-results", action="store_true", help="also write each run's results.csv under DIR/runs/<id>/")
+    ap.add_argument("--no-plots", action="store_true", help="do not draw the plots")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..core.errors import InputError
+    from ..sweep import execute as X
+    from ..sweep.spec import describe, load
+    from ..sweep.table import RunTable
+
+    if args.workers < 1:
+        raise InputError(f"--workers {args.workers}: expected at least 1")
+    sweep = load(args.sweep)
+    out = output_dir(args.out or Path("results") / sweep.name, "--out")
+    table = RunTable(out, sweep, args.resume)
+    todo = [i for i in range(len(sweep.runs)) if i not in table.done]
+    prepared = X.prepare(sweep, todo)
+    where = args.scheduler or f"a local cluster of {args.workers} worker process(es)"
+    print(f"ckc-fmu sweep: {describe(sweep)}; {len(todo)} to run on {where} -> {out}",
+          file=sys.stderr if args.quiet else sys.stdout)
+    if todo:
+        client, cluster = X.connect(args.scheduler, args.workers)
+        try:
+            X.execute(sweep, prepared, table, client, out / "runs" if args.keep_results else None,
+                      X.Progress(args.quiet, len(table.rows)))
+        finally:
+            table.write_parquet()
+            X.disconnect(client, cluster)
+    else:
+        table.write_parquet()
+    return _report(sweep, table, out, args)
+
+
+def _report(sweep, table, out: Path, args) -> int:
+    from ..sweep.table import best
+
+    written = []
+    if not args.no_plots:
+        from ..sweep.plots import plot_sweep
+
+        written = plot_sweep(sweep, table.sorted_rows(), out)
+    c = table.counts()
+    print(f"  {len(table.rows)} runs: {c['ok']} ok, {c['diverged']} diverged, {c['failed']} failed")
+    b = best(table.sorted_rows())
+    if b is not None:
+        values = ", ".join(f"{k} = {b[k]!r}" for k in sweep.keys)
+        print(f"  smallest max path deviation: {b['max_path_deviation_mm']:.3f} mm (run {b['run']}: {values})")
+    print(f"  wrote {table.csv}, {table.parquet}" + (", " + ", ".join(p.name for p in written) if written else ""))
+    return 0

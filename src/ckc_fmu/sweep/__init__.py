@@ -1,0 +1,8 @@
+"""Parameter sweeps and Monte Carlo studies: many co-simulations of one scenario on Dask.
+
+* :mod:`.spec`     sweep files parsed and validated into a frozen :class:`~.spec.Sweep`
+* :mod:`.worker`   one run on a Dask worker, on FMU instances kept between runs
+* :mod:`.table`    runs.csv (appended as runs finish) and runs.parquet
+* :mod:`.execute`  the driver: validation, LocalCluster or an existing cluster, progress
+* :mod:`.plots`    metric against a parameter, heat maps, scatter and histograms
+"""

@@ -1,0 +1,313 @@
+"""Sweep files: many runs of one scenario as data, validated before any run starts.
+
+A sweep file (TOML, format in ``sweeps/README.md``) names a base scenario, optional
+experiment overrides, and the parameters to vary::
+
+    scenario = "../scenarios/line.toml"   # relative to this file, or a bundled name
+    name = "rate_vs_gain"                 # optional (default: the file's stem)
+    [experiment]                          # optional: stop, step, algorithm
+    stop = 5.0
+    [sweep]
+    mode = "grid"                         # grid | random | lhs
+    samples = 200                         # random / lhs
+    seed = 1                              # random / lhs
+    [sweep.parameters]
+    "controller.kp1" = [1200.0, 2400.0, 4800.0]               # grid: the values
+    "plant.m" = { uniform = [4.0, 6.0] }                      # random / lhs: a distribution
+
+:func:`load` returns a frozen :class:`Sweep` whose :attr:`Sweep.runs` are the runs in a
+fixed order (run id = position), each a tuple of (parameter, value). Every value of every
+run is checked against the base scenario's model descriptions exactly as a ``--set`` of
+``ckc-fmu run`` would be; every problem is an :class:`~ckc_fmu.core.errors.InputError`
+naming the sweep file and key.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional, Union
+
+from ..core.errors import InputError
+from ..cosim import scenario as scen
+
+MODES = ("grid", "random", "lhs")
+DISTRIBUTIONS = ("uniform", "normal", "choice")
+_TOP_KEYS = {"scenario", "name", "description", "experiment", "sweep"}
+_SWEEP_KEYS = {"mode", "samples", "seed", "parameters"}
+_EXPERIMENT_KEYS = {"stop", "step", "algorithm"}
+
+Value = Union[float, int, bool, str]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter: ``instance.parameter`` and either grid ``values`` or a
+    distribution (``kind`` in DISTRIBUTIONS, ``args`` its numbers or choices)."""
+
+    key: str
+    values: tuple[Value, ...] = ()
+    kind: str = ""
+    args: tuple[Value, ...] = ()
+
+    @property
+    def instance(self) -> str:
+        return self.key.split(".", 1)[0]
+
+    @property
+    def parameter(self) -> str:
+        return self.key.split(".", 1)[1]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: the base scenario file, experiment overrides, the axes, and the
+    runs (run id = index) as tuples of (``instance.parameter``, value) in axis order."""
+
+    name: str
+    file: Path
+    scenario_file: Path
+    overrides: scen.Overrides
+    mode: str
+    seed: int
+    axes: tuple[Axis, ...]
+    runs: tuple[tuple[tuple[str, Value], ...], ...]
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(a.key for a in self.axes)
+
+    def run_overrides(self, run: int) -> scen.Overrides:
+        """The base overrides plus this run's parameter values as ``--set`` overrides."""
+        sets = tuple((k.split(".", 1)[0], k.split(".", 1)[1], v) for k, v in self.runs[run])
+        return scen.Overrides(step=self.overrides.step, stop=self.overrides.stop,
+                              algorithm=self.overrides.algorithm, sets=self.overrides.sets + sets)
+
+
+class _Where:
+    """``file: key: problem; expected ...`` messages."""
+
+    def __init__(self, file: Path) -> None:
+        self.file = file
+
+    def fail(self, key: str, problem: str, expected: str = "") -> InputError:
+        return InputError(f"{self.file}: {key}: {problem}" + (f"; expected {expected}" if expected else ""))
+
+
+def load(path: Union[str, Path]) -> Sweep:
+    """Read and validate a sweep file (InputError naming file and key otherwise)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: sweep file not found")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a valid TOML file: {exc}") from None
+    return from_dict(data, path)
+
+
+def from_dict(data: dict, file: Path) -> Sweep:
+    """Validate a parsed sweep file (see :func:`load`); the base scenario is loaded once."""
+    w = _Where(file)
+    _known(w, data, _TOP_KEYS, "")
+    scenario_file = _scenario_file(w, data, file)
+    overrides = _experiment(w, data.get("experiment", {}))
+    sw = data.get("sweep")
+    if not isinstance(sw, dict):
+        raise w.fail("sweep", "missing or not a table", "a [sweep] table with mode and parameters")
+    _known(w, sw, _SWEEP_KEYS, "sweep")
+    mode = _choice(w, sw, "mode", "grid", MODES)
+    samples, seed = _sampling(w, sw, mode)
+    base = load_base(scenario_file, overrides)
+    axes = _axes(w, sw.get("parameters"), mode, base)
+    runs = grid(axes) if mode == "grid" else sample(axes, mode, samples, seed)
+    name = data.get("name", file.stem)
+    if not isinstance(name, str) or not name or "/" in name:
+        raise w.fail("name", f"is {name!r}", "a non-empty name without '/'")
+    return Sweep(name, file, scenario_file, overrides, mode, seed, axes, tuple(runs))
+
+
+def load_base(scenario_file: Path, overrides: scen.Overrides) -> scen.Scenario:
+    """The base scenario with the sweep's experiment overrides (validated, FMUs built)."""
+    from ..export.fmubuild import resolve_model
+
+    return scen.load(scenario_file, overrides, resolve_model=resolve_model)
+
+
+def _known(w: _Where, data: dict, allowed: set, key: str) -> None:
+    for k in data:
+        if k not in allowed:
+            raise w.fail(f"{key}.{k}" if key else k, "unknown key", "one of " + ", ".join(sorted(allowed)))
+
+
+def _choice(w: _Where, data: dict, name: str, default: str, choices: tuple) -> str:
+    v = data.get(name, default)
+    if v not in choices:
+        raise w.fail(f"sweep.{name}", f"is {v!r}", "one of " + ", ".join(repr(c) for c in choices))
+    return v
+
+
+def _scenario_file(w: _Where, data: dict, file: Path) -> Path:
+    text = data.get("scenario")
+    if not isinstance(text, str) or not text:
+        raise w.fail("scenario", "missing" if text is None else f"is {text!r}",
+                     "a scenario file relative to the sweep file, or a bundled scenario name")
+    candidate = (file.parent / text).resolve()
+    if candidate.is_file():
+        return candidate
+    try:
+        return scen.find_scenario(text)
+    except InputError as exc:
+        raise w.fail("scenario", f"{text!r} is neither a file next to the sweep file nor a bundled "
+                     f"scenario ({exc})") from None
+
+
+def _experiment(w: _Where, ex: Any) -> scen.Overrides:
+    if not isinstance(ex, dict):
+        raise w.fail("experiment", f"is {type(ex).__name__}", "a table")
+    _known(w, ex, _EXPERIMENT_KEYS, "experiment")
+    for k in ("stop", "step"):
+        if k in ex and (isinstance(ex[k], bool) or not isinstance(ex[k], (int, float))
+                        or not math.isfinite(ex[k]) or ex[k] <= 0):
+            raise w.fail(f"experiment.{k}", f"is {ex[k]!r}", "a positive time in s")
+    if "algorithm" in ex and ex["algorithm"] not in scen.ALGORITHMS:
+        raise w.fail("experiment.algorithm", f"is {ex['algorithm']!r}", "one of " + ", ".join(scen.ALGORITHMS))
+    return scen.Overrides(step=ex.get("step"), stop=ex.get("stop"), algorithm=ex.get("algorithm"))
+
+
+def _sampling(w: _Where, sw: dict, mode: str) -> tuple[int, int]:
+    if mode == "grid":
+        for k in ("samples", "seed"):
+            if k in sw:
+                raise w.fail(f"sweep.{k}", "is given in grid mode", "samples and seed only with random or lhs")
+        return 0, 0
+    samples, seed = sw.get("samples"), sw.get("seed", 0)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise w.fail("sweep.samples", "missing" if samples is None else f"is {samples!r}",
+                     f"a whole number >= 1 of runs for mode {mode!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise w.fail("sweep.seed", f"is {seed!r}", "a non-negative integer")
+    return samples, seed
+
+
+def _axes(w: _Where, params: Any, mode: str, base: scen.Scenario) -> tuple[Axis, ...]:
+    if not isinstance(params, dict) or not params:
+        raise w.fail("sweep.parameters", "missing or empty", "a table of \"<instance>.<parameter>\" = values")
+    axes = []
+    for key, spec in params.items():
+        where = f"sweep.parameters.\"{key}\""
+        var = _variable(w, where, key, base)
+        model = base.component(key.split(".", 1)[0]).model
+        if isinstance(spec, dict):
+            axes.append(_distribution(w, where, key, spec, mode, var, model))
+        elif isinstance(spec, list):
+            if mode != "grid":
+                raise w.fail(where, f"is a list of values in {mode!r} mode",
+                             "a distribution { uniform = [lo, hi] } | { normal = [mean, std] } | { choice = [..] }")
+            if not spec:
+                raise w.fail(where, "is an empty list", "at least one value")
+            axes.append(Axis(key, tuple(_value(w, where, v, var, model) for v in spec)))
+        else:
+            raise w.fail(where, f"is {spec!r}", "a list of values (grid) or a distribution table (random, lhs)")
+    return tuple(axes)
+
+
+def _variable(w: _Where, where: str, key: str, base: scen.Scenario) -> scen.VariableInfo:
+    if key.count(".") < 1 or key.startswith(".") or key.endswith("."):
+        raise w.fail(where, f"{key!r} is not a parameter reference", "\"<instance>.<parameter>\"")
+    inst, name = key.split(".", 1)
+    names = [c.name for c in base.components]
+    if inst not in names:
+        raise w.fail(where, f"unknown instance {inst!r}", "one of " + ", ".join(names))
+    comp = base.component(inst)
+    var = comp.variables.get(name)
+    if var is None or var.causality != "parameter" or var.variability == "constant":
+        settable = [v.name for v in comp.variables.values() if v.causality == "parameter"
+                    and v.variability != "constant"]
+        raise w.fail(where, f"{comp.model} ({inst}) has no parameter {name!r}", "one of " + ", ".join(settable))
+    return var
+
+
+def _value(w: _Where, where: str, value: Any, var: scen.VariableInfo, model: str) -> Value:
+    """A value checked the way the scenario checks a parameter value."""
+    try:
+        return scen.check_value(where, model, {var.name: var}, var.name, value)
+    except InputError as exc:
+        raise InputError(f"{w.file}: {exc}") from None
+
+
+def _distribution(w: _Where, where: str, key: str, spec: dict, mode: str, var, model: str) -> Axis:
+    if mode == "grid":
+        raise w.fail(where, "is a distribution in grid mode", "a list of values (or mode = \"random\" / \"lhs\")")
+    if len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
+        raise w.fail(where, f"is {spec!r}", "one of { uniform = [lo, hi] }, { normal = [mean, std] }, { choice = [..] }")
+    kind, args = next(iter(spec.items()))
+    if not isinstance(args, list) or not args:
+        raise w.fail(f"{where}.{kind}", f"is {args!r}", "a non-empty list")
+    if kind == "choice":
+        return Axis(key, kind=kind, args=tuple(_value(w, where, v, var, model) for v in args))
+    if var.type != "Real":
+        raise w.fail(where, f"{kind} needs a Real parameter, {key} is {var.type}", "{ choice = [..] }")
+    if len(args) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
+                             for a in args):
+        raise w.fail(f"{where}.{kind}", f"is {args!r}", "two finite numbers")
+    lo, hi = float(args[0]), float(args[1])
+    if kind == "uniform" and not lo < hi:
+        raise w.fail(f"{where}.uniform", f"lower bound {lo!r} is not below the upper bound {hi!r}", "[lo, hi], lo < hi")
+    if kind == "normal" and hi < 0:
+        raise w.fail(f"{where}.normal", f"standard deviation {hi!r} is negative", "[mean, std], std >= 0")
+    return Axis(key, kind=kind, args=(lo, hi))
+
+
+# ---------------------------------------------------------------------------------------------
+# the runs
+
+def grid(axes: tuple[Axis, ...]) -> list[tuple[tuple[str, Value], ...]]:
+    """The cartesian product of the axes' values, last axis fastest."""
+    keys = [a.key for a in axes]
+    return [tuple(zip(keys, combo)) for combo in itertools.product(*(a.values for a in axes))]
+
+
+def sample(axes: tuple[Axis, ...], mode: str, samples: int, seed: int) -> list[tuple[tuple[str, Value], ...]]:
+    """``samples`` runs drawn from the axes' distributions: independent (random) or one
+    latin hypercube over all axes (lhs); numpy's PCG64 / scipy's LatinHypercube seeded
+    with ``seed``, so the same file gives the same runs."""
+    import numpy as np
+
+    if mode == "lhs":
+        from scipy.stats import qmc
+
+        u = qmc.LatinHypercube(d=len(axes), seed=np.random.default_rng(seed)).random(samples)
+    else:
+        u = np.random.default_rng(seed).random((samples, len(axes)))
+    columns = [_quantiles(a, u[:, j]) for j, a in enumerate(axes)]
+    return [tuple((a.key, columns[j][i]) for j, a in enumerate(axes)) for i in range(samples)]
+
+
+def _quantiles(axis: Axis, u) -> list[Value]:
+    """Values of the axis's distribution at probabilities u in [0, 1)."""
+    if axis.kind == "choice":
+        n = len(axis.args)
+        return [axis.args[min(n - 1, int(p * n))] for p in u]
+    lo, hi = axis.args
+    if axis.kind == "uniform":
+        return [float(lo + (hi - lo) * p) for p in u]
+    from scipy.stats import norm
+
+    return [float(v) for v in norm.ppf(u, loc=lo, scale=hi)] if hi > 0 else [float(lo)] * len(u)
+
+
+def describe(s: Sweep) -> str:
+    """One line: name, mode, number of runs and axes."""
+    axes = ", ".join(f"{a.key} ({len(a.values)} values)" if a.values else f"{a.key} ~ {a.kind}{list(a.args)}"
+                     for a in s.axes)
+    return f"{s.name}: {s.mode}, {len(s.runs)} runs over {axes}"
+
+
+def parameter_value(run: tuple[tuple[str, Value], ...], key: str) -> Optional[Value]:
+    for k, v in run:
+        if k == key:
+            return v
+    return None
