@@ -140,12 +140,13 @@ def main() -> int:
     ap.add_argument("--stop", type=float, default=5.0, help="simulated time per run [s] (default 5)")
     ap.add_argument("--repeat", type=int, default=5, help="runs for the in-sweep overhead (median)")
     args = ap.parse_args()
+    from ckc_fmu.commands.resolve import resolve_model
     from ckc_fmu.sweep import execute, spec
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        sweep = spec.load(write_sweep(tmp, args.runs, args.stop))
-        prepared = execute.prepare(sweep, list(range(len(sweep.runs))))
+        sweep = spec.load(write_sweep(tmp, args.runs, args.stop), resolve_model)
+        prepared = execute.prepare(sweep, list(range(len(sweep.runs))), resolve_model)
         over_sweep, loop = in_sweep_overhead(sweep, prepared, args.repeat)
         over_fresh, loop_fresh = fresh_run_overhead(args.stop, tmp / "fresh")
         w2, rows2 = local(sweep, prepared, tmp / "l2", 2)

@@ -17,6 +17,7 @@ import pytest
 
 from conftest import ROOT, run_cli
 
+from ckc_fmu.commands.resolve import resolve_model
 from ckc_fmu.core.errors import InputError
 from ckc_fmu.sweep import spec, table as T
 
@@ -33,6 +34,10 @@ mode = "grid"
 """
 #: four 0.3 s runs: ok, diverged (T = 20 ms is far beyond the 93.9 Hz limit), two refused (speed < 0)
 MIXED = '"path.speed" = [0.017, -1.0]\n"controller.sample_period" = [0.001, 0.02]'
+
+
+def load(path: Path) -> spec.Sweep:
+    return spec.load(path, resolve_model)
 
 
 def write(tmp: Path, name: str = "s", stop: float = 0.3, params: str = MIXED, scenario: str = str(LINE)) -> Path:
@@ -62,7 +67,7 @@ def test_malformed_grid_sweeps_name_the_file_and_key(tmp_path, case):
     params, key, problem = BAD[case]
     f = write(tmp_path, params=params)
     with pytest.raises(InputError) as e:
-        spec.load(f)
+        load(f)
     msg = str(e.value)
     assert str(f) in msg and key in msg and problem in msg, msg
 
@@ -91,7 +96,7 @@ def test_malformed_sampled_sweeps_name_the_file_and_key(tmp_path, case):
     f = tmp_path / "s.toml"
     f.write_text(f'scenario = "{LINE}"\n[sweep]\n{head}\n[sweep.parameters]\n{params}\n')
     with pytest.raises(InputError) as e:
-        spec.load(f)
+        load(f)
     msg = str(e.value)
     assert str(f) in msg and key in msg and problem in msg, msg
 
@@ -104,7 +109,7 @@ def test_top_level_problems(tmp_path):
                       (f'scenario = "{LINE}"\n', "sweep")]:
         f.write_text(text)
         with pytest.raises(InputError) as e:
-            spec.load(f)
+            load(f)
         assert f"{f}: {key}" in str(e.value), str(e.value)
 
 
@@ -117,7 +122,7 @@ def test_cli_bad_sweep_exits_2_with_one_line(tmp_path):
 
 
 def test_bundled_scenario_by_name_and_grid_order(tmp_path):
-    s = spec.load(write(tmp_path, scenario="line", params='"controller.kp1" = [1.0, 2.0]\n"controller.kd1" = [3.0, 4.0, 5.0]'))
+    s = load(write(tmp_path, scenario="line", params='"controller.kp1" = [1.0, 2.0]\n"controller.kd1" = [3.0, 4.0, 5.0]'))
     assert s.scenario_file.name == "line.toml"
     assert [dict(r) for r in s.runs][:4] == [{"controller.kp1": 1.0, "controller.kd1": v} for v in (3.0, 4.0, 5.0)] + \
         [{"controller.kp1": 2.0, "controller.kd1": 3.0}]
@@ -130,7 +135,7 @@ def test_latin_hypercube_is_stratified_and_seeded(tmp_path):
             '"controller.kp1" = {{ uniform = [1000.0, 2000.0] }}\n"plant.m" = {{ normal = [4.91, 0.0] }}\n'
             '"path.kind" = {{ choice = ["line", "circle"] }}\n')
     f.write_text(body.replace("{{", "{").replace("}}", "}"))
-    a, b = spec.load(f), spec.load(f)
+    a, b = load(f), load(f)
     assert a.runs == b.runs
     kp = np.array([dict(r)["controller.kp1"] for r in a.runs])
     strata = np.floor((kp - 1000.0) / 1000.0 * 50).astype(int)
@@ -139,7 +144,7 @@ def test_latin_hypercube_is_stratified_and_seeded(tmp_path):
     kinds = [dict(r)["path.kind"] for r in a.runs]
     assert kinds.count("line") == 25 and kinds.count("circle") == 25  # stratified choice: exactly half each
     f.write_text(body.replace("{{", "{").replace("}}", "}").replace("seed = 7", "seed = 8"))
-    assert spec.load(f).runs != a.runs
+    assert load(f).runs != a.runs
 
 
 # ------------------------------------------------------------------------------------------
@@ -201,8 +206,8 @@ def test_reused_instances_give_the_same_bits_as_fresh_ones(tmp_path):
     from ckc_fmu.cosim.master import simulate
     from ckc_fmu.sweep import execute, worker
 
-    s = spec.load(write(tmp_path, params=MIXED))
-    prep = execute.prepare(s, [0, 1])
+    s = load(write(tmp_path, params=MIXED))
+    prep = execute.prepare(s, [0, 1], resolve_model)
     blobs = {d: p.read_bytes() for d, p in prep.files.items()}
     try:
         worker.run_one(1, prep.scenarios[1], blobs, prep.digests, True)        # A: diverges
@@ -260,9 +265,9 @@ def test_a_killed_worker_loses_no_finished_row(tmp_path):
     from ckc_fmu.sweep import execute
     from ckc_fmu.sweep.table import RunTable
 
-    s = spec.load(write(tmp_path, name="kill", stop=0.5, params='"controller.kp1" = [' + ", ".join(
+    s = load(write(tmp_path, name="kill", stop=0.5, params='"controller.kp1" = [' + ", ".join(
         str(2000.0 + 10 * i) for i in range(10)) + "]"))
-    prep = execute.prepare(s, list(range(10)))
+    prep = execute.prepare(s, list(range(10)), resolve_model)
     tab = RunTable(tmp_path, s, resume=False)
     client, cluster = execute.connect(None, 2)
     try:

@@ -8,6 +8,7 @@ Layers, imports running one way (each only imports those above it in this list):
 * :mod:`ckc_fmu.cosim`     scenarios, FMU slaves, the master algorithm
 * :mod:`ckc_fmu.analysis`  linearization, design, metrics, plots, reference simulation
 * :mod:`ckc_fmu.export`    FMU build, native shim, SSP, container FMU
+* :mod:`ckc_fmu.sweep`     many runs of a scenario on Dask (parameter sweeps, Monte Carlo)
 * :mod:`ckc_fmu.commands`  the ``ckc-fmu`` verbs (:mod:`ckc_fmu.cli` dispatches)
 """
 __version__ = "0.1.0"

@@ -93,6 +93,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
     """Run a validated scenario and write its outputs; RunError (exit 1) if the run fails."""
     from ..core.errors import RunError
     from ..cosim.master import simulate
+    from ..cosim.results import write_csv
     from ..cosim.slave import LEVELS, LogSink
 
     ex = scenario.experiment
@@ -174,14 +175,3 @@ def what_ran(scenario) -> dict:
                                     "parameters": {n: plain(v) for n, v in c.parameter_values().items()}}
                            for c in scenario.components},
             "roles": scenario.metrics.by_role()}
-
-
-def write_csv(path: Path, columns, data) -> None:
-    """results.csv: header 'time,<instance>.<variable>,...', one row per recorded point
-    (readable by fmpy.util.read_csv)."""
-    import numpy as np
-
-    with open(path, "w", encoding="utf-8") as f:
-        f.write(",".join(columns) + "\n")
-        if len(data):
-            np.savetxt(f, data, delimiter=",", fmt="%.12g")

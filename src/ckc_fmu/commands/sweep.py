@@ -35,14 +35,15 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep import execute as X
     from ..sweep.spec import describe, load
     from ..sweep.table import RunTable
+    from .resolve import resolve_model
 
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected at least 1")
-    sweep = load(args.sweep)
+    sweep = load(args.sweep, resolve_model)
     out = output_dir(args.out or Path("results") / sweep.name, "--out")
     table = RunTable(out, sweep, args.resume)
     todo = [i for i in range(len(sweep.runs)) if i not in table.done]
-    prepared = X.prepare(sweep, todo)
+    prepared = X.prepare(sweep, todo, resolve_model)
     where = args.scheduler or f"a local cluster of {args.workers} worker process(es)"
     print(f"ckc-fmu sweep: {describe(sweep)}; {len(todo)} to run on {where} -> {out}",
           file=sys.stderr if args.quiet else sys.stdout)

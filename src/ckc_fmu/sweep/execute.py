@@ -42,11 +42,10 @@ class Prepared:
     files: dict[str, Path]
 
 
-def prepare(sweep: Sweep, todo: list[int]) -> Prepared:
+def prepare(sweep: Sweep, todo: list[int], resolve_model: scen.ResolveModel) -> Prepared:
     """Build and validate the scenario of every run in ``todo`` (InputError naming the
-    sweep file, the run and its values otherwise)."""
-    from ..export.fmubuild import resolve_model
-
+    sweep file, the run and its values otherwise); model descriptions are read and models
+    resolved once."""
     describe = functools.lru_cache(maxsize=None)(scen.describe_fmu)
     resolve = functools.lru_cache(maxsize=None)(resolve_model)
     scenarios = {}

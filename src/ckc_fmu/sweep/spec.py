@@ -96,8 +96,10 @@ class _Where:
         return InputError(f"{self.file}: {key}: {problem}" + (f"; expected {expected}" if expected else ""))
 
 
-def load(path: Union[str, Path]) -> Sweep:
-    """Read and validate a sweep file (InputError naming file and key otherwise)."""
+def load(path: Union[str, Path], resolve_model: scen.ResolveModel) -> Sweep:
+    """Read and validate a sweep file (InputError naming file and key otherwise);
+    ``resolve_model`` turns the base scenario's model names into built FMUs (see
+    :func:`ckc_fmu.cosim.scenario.load`)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: sweep file not found")
@@ -105,10 +107,10 @@ def load(path: Union[str, Path]) -> Sweep:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a valid TOML file: {exc}") from None
-    return from_dict(data, path)
+    return from_dict(data, path, resolve_model)
 
 
-def from_dict(data: dict, file: Path) -> Sweep:
+def from_dict(data: dict, file: Path, resolve_model: scen.ResolveModel) -> Sweep:
     """Validate a parsed sweep file (see :func:`load`); the base scenario is loaded once."""
     w = _Where(file)
     _known(w, data, _TOP_KEYS, "")
@@ -120,20 +122,13 @@ def from_dict(data: dict, file: Path) -> Sweep:
     _known(w, sw, _SWEEP_KEYS, "sweep")
     mode = _choice(w, sw, "mode", "grid", MODES)
     samples, seed = _sampling(w, sw, mode)
-    base = load_base(scenario_file, overrides)
+    base = scen.load(scenario_file, overrides, resolve_model=resolve_model)
     axes = _axes(w, sw.get("parameters"), mode, base)
     runs = grid(axes) if mode == "grid" else sample(axes, mode, samples, seed)
     name = data.get("name", file.stem)
     if not isinstance(name, str) or not name or "/" in name:
         raise w.fail("name", f"is {name!r}", "a non-empty name without '/'")
     return Sweep(name, file, scenario_file, overrides, mode, seed, axes, tuple(runs))
-
-
-def load_base(scenario_file: Path, overrides: scen.Overrides) -> scen.Scenario:
-    """The base scenario with the sweep's experiment overrides (validated, FMUs built)."""
-    from ..export.fmubuild import resolve_model
-
-    return scen.load(scenario_file, overrides, resolve_model=resolve_model)
 
 
 def _known(w: _Where, data: dict, allowed: set, key: str) -> None:
