@@ -30,7 +30,6 @@ inside the archive is removed.
 """
 from __future__ import annotations
 
-import os
 import tempfile
 import uuid
 import zipfile
@@ -38,18 +37,13 @@ from pathlib import Path
 from typing import Optional, Union
 
 from ..core.errors import RunError
+from .archive import validated_replace, xml_value
 
 _CONTAINER_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
 def _start_text(v, value) -> Optional[str]:
-    if value is None:
-        return v.start
-    if v.type == "Boolean":
-        return "true" if value else "false"
-    if v.type == "Real":
-        return repr(float(value))
-    return str(value)
+    return v.start if value is None else xml_value(v.type, value)
 
 
 def export_container(scenario, out: Union[str, Path], model_name: Optional[str] = None) -> Path:
@@ -159,18 +153,10 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
         build.mkdir()
         raw = Path(tmp) / "raw.fmu"
         create_container_fmu(config, build, raw)
-        partial = out.with_name(f".{out.name}.partial")
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+        with validated_replace(out, lambda f: validate_fmu(str(f)), "the container FMU is not valid") as partial, \
+                zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
             for item in zin.infolist():
                 if item.filename == "Container.zip":  # fmpy zips its own output folder into itself
                     continue
                 zout.writestr(item, zin.read(item.filename))
-    try:
-        problems = validate_fmu(str(partial))
-        if problems:
-            raise RunError("the container FMU is not valid: " + "; ".join(map(str, problems)))
-        os.replace(partial, out)
-    finally:
-        if partial.exists():
-            partial.unlink()
     return out

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 import os
 import shutil
 import tempfile
@@ -39,6 +38,7 @@ from typing import Optional, Union
 
 from ..core.errors import InputError, RunError
 from ..core.units import MM
+from .archive import member_path, validated_replace, xml_real
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -52,9 +52,8 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_MIME = "application/x-fmu-sharedlibrary"
 OSP_ANNOTATION = "com.opensimulationplatform"
 CKC_ANNOTATION = "org.ckc-fmu.scenario"
-_KINDS = {"input": "input", "output": "output", "parameter": "parameter",
-          "calculatedParameter": "calculatedParameter"}
-_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+#: SSP connector kinds this exporter writes (the FMI causality of the same name)
+_CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 
 
 class SspWarning(UserWarning):
@@ -63,16 +62,6 @@ class SspWarning(UserWarning):
 
 def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
-
-
-def _num(x: float) -> str:
-    """A double as text that parses back to the same double (xs:double spelling of inf/nan)."""
-    x = float(x)
-    if math.isnan(x):
-        return "NaN"
-    if math.isinf(x):
-        return "INF" if x > 0 else "-INF"
-    return repr(x)
 
 
 def _bool(b: bool) -> str:
@@ -118,10 +107,8 @@ def validate_ssp(path: Union[str, Path]) -> list[str]:
 # ---------------------------------------------------------------------------------------------
 # export
 
-def _connector_kind(causality: str, variability: str) -> Optional[str]:
-    if causality == "parameter":
-        return "parameter"
-    return _KINDS.get(causality)
+def _connector_kind(causality: str) -> Optional[str]:
+    return causality if causality in _CONNECTOR_KINDS else None
 
 
 def _fmu_file_names(components) -> dict[Path, str]:
@@ -151,7 +138,7 @@ def _ssv(instance: str, parameters, variables) -> bytes:
         typ = variables[name].type
         p = etree.SubElement(params, _q("ssv", "Parameter"), name=name)
         if typ == "Real":
-            etree.SubElement(p, _q("ssv", "Real"), value=_num(value))
+            etree.SubElement(p, _q("ssv", "Real"), value=xml_real(value))
         elif typ == "Integer":
             etree.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
         elif typ == "Boolean":
@@ -187,7 +174,7 @@ def system_structure(scenario, fmu_names: dict[Path, str]) -> bytes:
                                 implementation="CoSimulation")
         conns = etree.SubElement(comp, _q("ssd", "Connectors"))
         for v in md.modelVariables:
-            kind = _connector_kind(v.causality, v.variability)
+            kind = _connector_kind(v.causality)
             if kind is None:
                 continue
             el = etree.SubElement(conns, _q("ssd", "Connector"), name=v.name, kind=kind)
@@ -227,21 +214,21 @@ def system_structure(scenario, fmu_names: dict[Path, str]) -> bytes:
                 if e:
                     b.set(k, str(e))
             if float(getattr(bu, "factor", 1.0) or 1.0) != 1.0:
-                b.set("factor", _num(bu.factor))
+                b.set("factor", xml_real(bu.factor))
             if float(getattr(bu, "offset", 0.0) or 0.0) != 0.0:
-                b.set("offset", _num(bu.offset))
+                b.set("offset", xml_real(bu.offset))
 
     ex = scenario.experiment
-    de = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=_num(ex.start), stopTime=_num(ex.stop))
+    de = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=xml_real(ex.start), stopTime=xml_real(ex.stop))
     ann = etree.SubElement(de, _q("ssd", "Annotations"))
     a = etree.SubElement(ann, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
     alg = etree.SubElement(a, _q("osp", "Algorithm"))
-    etree.SubElement(alg, _q("osp", "FixedStepAlgorithm"), baseStepSize=_num(ex.step))
+    etree.SubElement(alg, _q("osp", "FixedStepAlgorithm"), baseStepSize=xml_real(ex.step))
 
     top = etree.SubElement(root, _q("ssd", "Annotations"))
     a = etree.SubElement(top, _q("ssc", "Annotation"), type=CKC_ANNOTATION)
-    sc = etree.SubElement(a, _q("ckc", "Scenario"), name=scenario.name, step=_num(ex.step),
-                          algorithm=ex.algorithm, outputInterval=_num(ex.output_interval),
+    sc = etree.SubElement(a, _q("ckc", "Scenario"), name=scenario.name, step=xml_real(ex.step),
+                          algorithm=ex.algorithm, outputInterval=xml_real(ex.output_interval),
                           realtime=_bool(ex.realtime), logLevel=ex.log_level)
     if scenario.description:
         sc.set("description", scenario.description)
@@ -249,11 +236,11 @@ def system_structure(scenario, fmu_names: dict[Path, str]) -> bytes:
     for inst, var in scenario.record:
         etree.SubElement(rec, _q("ckc", "Variable"), name=f"{inst}.{var}")
     m = scenario.metrics
-    met = etree.SubElement(sc, _q("ckc", "Metrics"), settlingTime=_num(m.settling_time))
+    met = etree.SubElement(sc, _q("ckc", "Metrics"), settlingTime=xml_real(m.settling_time))
     for role in ("path", "controller", "plant"):
         if getattr(m, role) is not None:
             met.set(role, getattr(m, role))
-    etree.SubElement(sc, _q("ckc", "Guard"), maxTrackingError=_num(scenario.guard.max_tracking_error))
+    etree.SubElement(sc, _q("ckc", "Guard"), maxTrackingError=xml_real(scenario.guard.max_tracking_error))
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
@@ -266,8 +253,8 @@ def export_ssp(scenario, out: Union[str, Path]) -> Path:
     names = _fmu_file_names(scenario.components)
     ssd = system_structure(scenario, names)
     out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(f".{out.name}.partial")
-    try:
+    invalid = "the exported SSP does not validate against the SSP 1.0 schema"
+    with validated_replace(out, validate_ssp, invalid) as partial:
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr(SSD_NAME, ssd)
             for path, name in names.items():
@@ -275,14 +262,6 @@ def export_ssp(scenario, out: Union[str, Path]) -> Path:
             for c in scenario.components:
                 if c.parameters:
                     z.writestr(f"resources/{c.name}.ssv", _ssv(c.name, c.parameters, c.variables))
-        problems = validate_ssp(partial)
-        if problems:
-            raise RunError("the exported SSP does not validate against the SSP 1.0 schema:\n  "
-                           + "\n  ".join(problems))
-        os.replace(partial, out)
-    finally:
-        if partial.exists():
-            partial.unlink()
     return out
 
 
@@ -308,8 +287,7 @@ def extract(path: Union[str, Path], cache: Optional[Path] = None) -> Path:
     try:
         with zipfile.ZipFile(path) as z:
             for member in z.namelist():
-                target = (tmp / member).resolve()
-                if not str(target).startswith(str(tmp.resolve()) + os.sep):
+                if member_path(tmp, member) is None:
                     raise InputError(f"{path}: archive member {member!r} points outside the archive")
             z.extractall(tmp)
         try:
