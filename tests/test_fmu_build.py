@@ -8,10 +8,12 @@ import pytest
 from fmpy import read_model_description
 from lxml import etree
 
+from ckc_fmu import __version__, bundled
 from ckc_fmu.export import fmubuild
 
 from ckc_fmu.core import interfaces
-from ckc_fmu.core.errors import RunError
+from ckc_fmu.core.errors import InputError, RunError
+from conftest import ROOT
 
 
 def test_built_fmus_validate_with_zero_problems(built_fmus):
@@ -131,10 +133,61 @@ def test_cli_build(cli, tmp_path):
     r = cli("build", "--out", str(tmp_path), "--only", "PathGenerator")
     assert r.returncode == 0, r.stderr
     assert "built" in r.stdout and (tmp_path / "PathGenerator.fmu").is_file()
+    assert f"1 FMU(s) in {tmp_path.resolve()}" in r.stdout  # says where it built
     r = cli("build", "--out", str(tmp_path), "--only", "PathGenerator")
     assert r.returncode == 0 and "up to date" in r.stdout
     r = cli("build", "--out", str(tmp_path), "--only", "Nope")
     assert r.returncode == 2 and "unknown FMU" in r.stderr
+
+
+def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path):
+    monkeypatch.delenv(fmubuild.BUILD_DIR_VARIABLE, raising=False)
+    assert fmubuild.FMU_SOURCES == ROOT / "fmus"  # the tests run from a clone
+    assert fmubuild.default_build_dir() == ROOT / "fmus" / "build"
+    # installed from a wheel: the per-user cache (XDG), never the package folder
+    monkeypatch.setattr(bundled, "in_clone", lambda: False)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert fmubuild.default_build_dir() == tmp_path / "xdg" / "ckc-fmu" / __version__ / "fmus"
+    for unset in ("", "relative/cache"):  # unset, empty or relative (invalid per XDG): ~/.cache
+        monkeypatch.setenv("XDG_CACHE_HOME", unset)
+        assert fmubuild.default_build_dir() == tmp_path / "home" / ".cache" / "ckc-fmu" / __version__ / "fmus"
+    # $CKC_FMU_BUILD_DIR wins, installed or in a clone
+    monkeypatch.setenv(fmubuild.BUILD_DIR_VARIABLE, str(tmp_path / "mine"))
+    assert fmubuild.default_build_dir() == tmp_path / "mine"
+    monkeypatch.setattr(bundled, "in_clone", lambda: True)
+    assert fmubuild.default_build_dir() == tmp_path / "mine"
+
+
+def test_resolve_model_builds_into_the_default_dir_under_a_lock(built_fmus, monkeypatch, tmp_path):
+    monkeypatch.setenv(fmubuild.BUILD_DIR_VARIABLE, str(tmp_path))
+    shutil.copy(built_fmus["PathGenerator"], tmp_path)
+    before = (tmp_path / "PathGenerator.fmu").read_bytes()
+    assert fmubuild.resolve_model("PathGenerator", "s.toml: components.path.fmu") == tmp_path / "PathGenerator.fmu"
+    assert (tmp_path / "PathGenerator.fmu").read_bytes() == before  # up to date: kept, not rebuilt
+    assert (tmp_path / ".build.lock").is_file()
+    with pytest.raises(InputError) as err:
+        fmubuild.resolve_model("Nope", "s.toml: components.path.fmu")
+    assert str(err.value).startswith("s.toml: components.path.fmu: unknown FMU model 'Nope'")
+    assert all(name in str(err.value) for name in interfaces.REGISTRY)
+
+
+def test_resolve_model_reports_a_failed_build_as_a_run_failure(monkeypatch, tmp_path):
+    monkeypatch.setenv(fmubuild.BUILD_DIR_VARIABLE, str(tmp_path))
+
+    def broken(interface, out_dir=None, force=False):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(fmubuild, "build_one", broken)
+    with pytest.raises(RunError, match=r"^s.toml: components.plant.fmu: building FMU CkcPlant failed: disk full$"):
+        fmubuild.resolve_model("CkcPlant", "s.toml: components.plant.fmu")
+
+    def refused(interface, out_dir=None, force=False):
+        raise RunError("CkcPlant: the built FMU is not valid")
+
+    monkeypatch.setattr(fmubuild, "build_one", refused)  # the project's own errors pass unchanged
+    with pytest.raises(RunError, match=r"^CkcPlant: the built FMU is not valid$"):
+        fmubuild.resolve_model("CkcPlant", "s.toml: components.plant.fmu")
 
 
 def test_build_refuses_vendored_imports_outside_stdlib_and_numpy(tmp_path):

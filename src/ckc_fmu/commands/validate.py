@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .build import BUILD_DIR_HELP
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("validate", help="validate the built FMUs (zero problems expected)",
@@ -11,7 +13,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "(unit on every Real, descriptions, explicit variabilities, model version, "
                                     "DefaultExperiment, ports and output dependencies of the interface table). "
                                     "Exits 1 and lists the problems if there are any.")
-    ap.add_argument("dir", metavar="DIR", nargs="?", type=Path, help="folder of FMUs (default: <repo>/fmus/build)")
+    ap.add_argument("dir", metavar="DIR", nargs="?", type=Path,
+                    help=f"folder of FMUs (default: where 'ckc-fmu build' builds, {BUILD_DIR_HELP})")
     ap.set_defaults(func=run)
 
 

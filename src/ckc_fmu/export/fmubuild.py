@@ -26,36 +26,48 @@ One FMU per entry of :data:`ckc_fmu.core.interfaces.REGISTRY`. For each:
 from __future__ import annotations
 
 import ast
+import contextlib
 import hashlib
 import importlib
 import json
-import math
 import os
 import re
 import sys
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Iterable, Optional
+from typing import Iterable, Iterator, Optional
 
-from .. import __version__
-from ..core.errors import InputError, RunError
+from .. import __version__, bundled
+from ..core.errors import CkcError, InputError, RunError
 from ..core.interfaces import REGISTRY, UNITS, Interface
+from .archive import validated_replace, xml_value
 
-PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/ckc_fmu
-ROOT = PACKAGE_DIR.parents[1]
-FMU_SOURCES = ROOT / "fmus"
+PACKAGE_DIR = bundled.PACKAGE_DIR  # the ckc_fmu package: src/ckc_fmu, or site-packages/ckc_fmu
+FMU_SOURCES = bundled.adapters_dir()  # the adapter scripts and fmu_glue.py
 GLUE = "fmu_glue.py"
 BUILD_INFO = "resources/ckc_build.json"
 CORE_PREFIX = "ckc_core_"
+#: the environment variable that chooses the default build folder
+BUILD_DIR_VARIABLE = "CKC_FMU_BUILD_DIR"
 
 #: top-level modules a vendored module may import besides the standard library
 ALLOWED_IMPORTS = {"numpy", "pythonfmu", "__future__"}
 
 
 def default_build_dir() -> Path:
-    """``<repo>/fmus/build`` (git-ignored)."""
-    return FMU_SOURCES / "build"
+    """Where FMUs are built unless a folder is given: ``$CKC_FMU_BUILD_DIR`` if set; else in a
+    clone ``<repo>/fmus/build`` (git-ignored), and installed from a wheel (the package folder
+    is no place for builds) the per-user cache ``${XDG_CACHE_HOME:-~/.cache}/ckc-fmu/<version>/fmus``."""
+    chosen = os.environ.get(BUILD_DIR_VARIABLE)
+    if chosen:
+        return Path(chosen).expanduser()
+    if bundled.in_clone():
+        return FMU_SOURCES / "build"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or "~/.cache").expanduser()
+    if not cache.is_absolute():  # the XDG spec: a relative path is invalid and ignored
+        cache = Path("~/.cache").expanduser()
+    return cache / "ckc-fmu" / __version__ / "fmus"
 
 
 def fmu_path(name: str, out_dir: Optional[Path] = None) -> Path:
@@ -212,22 +224,6 @@ def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, 
 # ------------------------------------------------------------------------------------------
 # model description
 
-def _xml_real(value: float) -> str:
-    if math.isnan(value):
-        return "NaN"
-    if math.isinf(value):
-        return "INF" if value > 0 else "-INF"
-    return repr(float(value))
-
-
-def _xml_start(v, value) -> str:
-    if v.type == "Real":
-        return _xml_real(float(value))
-    if v.type == "Boolean":
-        return "true" if value else "false"
-    return str(int(value)) if v.type == "Integer" else str(value)
-
-
 def complete_model_description(xml: bytes, interface: Interface) -> bytes:
     """The pythonfmu ``modelDescription.xml`` completed from the interface table."""
     from lxml import etree
@@ -267,7 +263,7 @@ def complete_model_description(xml: bytes, interface: Interface) -> bytes:
         if v.unit is not None:
             typ.set("unit", v.unit)
         if v.start is not None:
-            typ.set("start", _xml_start(v, v.start))
+            typ.set("start", xml_value(v.type, v.start))
 
     # UnitDefinitions (after CoSimulation) and DefaultExperiment (before ModelVariables)
     used = sorted({v.unit for v in interface.variables if v.unit is not None})
@@ -337,22 +333,18 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
 
         info = {"model": interface.model_name, "hash": digest, "core_package": package,
                 "script_module": script.stem, "pythonfmu": pythonfmu.__version__, "ckc_fmu": __version__}
-        partial = out_dir / f".{interface.model_name}.{os.getpid()}.fmu.partial"  # atomic, per builder
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = complete_model_description(data, interface)
-                zout.writestr(item.filename, data)
-            zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
         from .nativehost import make_native_loadable
 
-        make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
-        problems = validate_fmu(partial, interface)
-        if problems:
-            partial.unlink()
-            raise RunError(f"{interface.model_name}: the built FMU is not valid:\n  " + "\n  ".join(problems))
-        os.replace(partial, target)
+        with validated_replace(target, lambda f: validate_fmu(f, interface),
+                               f"{interface.model_name}: the built FMU is not valid") as partial:
+            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    data = zin.read(item.filename)
+                    if item.filename == "modelDescription.xml":
+                        data = complete_model_description(data, interface)
+                    zout.writestr(item.filename, data)
+                zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
+            make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
     return target, True
 
 
@@ -365,6 +357,40 @@ def build_all(out_dir: Optional[Path] = None, force: bool = False,
     if unknown:
         raise InputError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(REGISTRY)}")
     return {n: build_one(REGISTRY[n], out_dir, force)[0] for n in selected}
+
+
+@contextlib.contextmanager
+def _build_lock(build_dir: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``build_dir`` (runs started in parallel must not race a build)."""
+    build_dir.mkdir(parents=True, exist_ok=True)
+    with open(build_dir / ".build.lock", "w") as lock:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            yield
+            return
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def resolve_model(name: str, where: str) -> Path:
+    """The built FMU of registry model ``name`` in :func:`default_build_dir`, built first when
+    missing or out of date (an up-to-date one is kept: a few ms), under a file lock.
+
+    ``where`` names the scenario key asking (for the messages): InputError for an unknown
+    name (listing the known ones), RunError when the build fails.
+    """
+    if name not in REGISTRY:
+        raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
+                         f"({', '.join(sorted(REGISTRY))}) or a path ending in .fmu")
+    try:
+        build_dir = default_build_dir()
+        with _build_lock(build_dir):
+            return build_one(REGISTRY[name], build_dir)[0]
+    except CkcError:
+        raise
+    except Exception as exc:
+        raise RunError(f"{where}: building FMU {name} failed: {exc}") from None
 
 
 # ------------------------------------------------------------------------------------------
@@ -439,7 +465,7 @@ def validate_dir(directory: Optional[Path] = None) -> dict[str, list[str]]:
 # ------------------------------------------------------------------------------------------
 # docs
 
-DOCS = ROOT / "docs" / "fmus.md"
+DOCS = PACKAGE_DIR.parents[1] / "docs" / "fmus.md"  # in a clone (the wheel ships no docs)
 _BLOCK_RE = re.compile(r"(<!-- ports:(\w+) -->\n)(.*?)(<!-- /ports -->)", re.S)
 
 
