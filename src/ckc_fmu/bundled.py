@@ -29,6 +29,11 @@ def scenarios_dir() -> Path:
     return _find("scenarios")
 
 
+def scenario_files() -> dict[str, Path]:
+    """The bundled scenario files by name (the file name without ``.toml``), sorted by name."""
+    return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}
+
+
 def in_clone() -> bool:
     """True when running from a clone of the repository (the adapters are not package data)."""
     return not (_WHEEL / "fmus").is_dir()

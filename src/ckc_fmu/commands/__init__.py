@@ -10,6 +10,7 @@ VERB_MODULES: tuple[str, ...] = (
     "build",
     "validate",
     "run",
+    "scenarios",
     "export_ssp",
     "export_fmu",
     "linearize",
