@@ -50,8 +50,7 @@ def copy_scenarios(dest: Path, force: bool = False) -> list[Path]:
         raise InputError(f"--copy {dest}: {', '.join(folders)} there are folders, not scenario files")
     if taken and not force:
         raise InputError(f"--copy {dest}: {', '.join(taken)} already exist there (--force overwrites them)")
-    written = [Path(shutil.copyfile(src, dest / src.name)) for src in files]
-    return written
+    return [Path(shutil.copyfile(src, dest / src.name)) for src in files]
 
 
 def run(args: argparse.Namespace) -> int:

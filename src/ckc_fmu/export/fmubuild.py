@@ -2,10 +2,12 @@
 
 One FMU per entry of :data:`ckc_fmu.core.interfaces.REGISTRY`. For each:
 
-1. **Hash the inputs**: the adapter script, the shared glue (``fmus/fmu_glue.py``), the
-   vendored core modules, the interface table, this module and the pythonfmu version. If
-   the FMU already in the output folder carries the same hash (``resources/ckc_build.json``)
-   the build is skipped: a rebuild with nothing changed only reads one small file per FMU.
+1. **Hash the inputs**: the adapter script, the shared glue (``fmus/fmu_glue.py``; both
+   found by :func:`ckc_fmu.bundled.adapters_dir`, package data when installed from a wheel),
+   the vendored core modules, the interface table, this module and its archive helpers, the
+   native-host shim step and the pythonfmu version. If the FMU already in the output folder
+   carries the same hash (``resources/ckc_build.json``) the build is skipped: a rebuild
+   with nothing changed only reads one small file per FMU.
 2. **Stage** a self-contained copy: the core modules the adapter needs (the closure of its
    ``core_modules`` under relative imports) and the glue go into a package named
    ``ckc_core_<hash>``; the script is copied as ``<script>_<hash>.py`` with its
@@ -41,6 +43,7 @@ from typing import Iterable, Iterator, Optional
 from .. import __version__, bundled
 from ..core.errors import CkcError, InputError, RunError
 from ..core.interfaces import REGISTRY, UNITS, Interface
+from . import archive
 from .archive import validated_replace, xml_value
 
 PACKAGE_DIR = bundled.PACKAGE_DIR  # the ckc_fmu package: src/ckc_fmu, or site-packages/ckc_fmu
@@ -158,6 +161,7 @@ def build_hash(interface: Interface) -> str:
     parts = _sources(interface)
     parts["table"] = repr(interface)
     parts["builder"] = Path(__file__).read_text()
+    parts["archive"] = Path(archive.__file__).read_text()  # the XML spelling of start values
     parts["pythonfmu"] = pythonfmu.__version__
     from .nativehost import fingerprint  # the native-host shim step (ckc_fmu.export.nativehost)
 
