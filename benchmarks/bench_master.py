@@ -65,7 +65,7 @@ def main() -> int:
     from ckc_fmu.cosim import master, scenario
 
     from ckc_fmu.analysis import reference
-    from ckc_fmu.commands.resolve import resolve_model
+    from ckc_fmu.export.fmubuild import resolve_model
     from ckc_fmu.export.fmubuild import build_all
 
     build_all()

@@ -12,7 +12,7 @@ import pytest
 from ckc_fmu.cosim import master, scenario
 
 from ckc_fmu.analysis import reference
-from ckc_fmu.commands.resolve import resolve_model
+from ckc_fmu.export.fmubuild import resolve_model
 from ckc_fmu.core.errors import RunError
 from ckc_fmu.cosim.master import AlgebraicLoopError
 from ckc_fmu.cosim.scenario import Overrides, VariableInfo

@@ -68,7 +68,7 @@ def load_scenario(text: str, overrides: Overrides = Overrides()) -> Scenario:
     a bundled scenario's name (``line``); model names are built on demand. InputError on bad input."""
     from ..cosim.scenario import find_scenario, load
     from ..export.ssp import is_ssp, load_ssp
-    from .resolve import resolve_model
+    from ..export.fmubuild import resolve_model
 
     if is_ssp(text):
         return load_ssp(text, overrides)
