@@ -27,11 +27,7 @@ import math
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .core.errors import CkcError
-
-#: the words that start the message of a parameter value the FMU refuses at initialization
-#: (a master may treat it as bad input rather than a failed run)
-INVALID_PARAMETER = "invalid parameter:"
+from .core.errors import INVALID_PARAMETER, CkcError
 
 _KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from ckc_fmu.core.control import CartesianPD, PDGains
+from ckc_fmu.core.errors import INVALID_PARAMETER
 from ckc_fmu.core.gain_schedule import GainSchedule, axis_poles
 from ckc_fmu.core.params import REPORT as P
 from fmu_driver import FmuFailure, Instance
@@ -77,4 +78,4 @@ def test_partly_given_design_poles_are_an_error(pd_fmu):
         with pytest.raises(FmuFailure) as exc:
             c.step(1e-3)
     msg = " ".join(exc.value.messages)
-    assert "invalid parameter" in msg and "must be given together" in msg, msg
+    assert INVALID_PARAMETER in msg and "must be given together" in msg, msg

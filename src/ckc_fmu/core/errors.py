@@ -5,6 +5,11 @@ or printed by the command line says what went wrong without a traceback.
 """
 from __future__ import annotations
 
+#: the words that start the message of a parameter value an FMU of this project refuses at
+#: initialization (``fmu_glue`` logs ``"<instance>: invalid parameter: <reason>"``); the master
+#: treats such a refusal as bad input (exit status 2) rather than a failed run
+INVALID_PARAMETER = "invalid parameter:"
+
 
 class CkcError(Exception):
     """Base class of every error this package raises on purpose."""
