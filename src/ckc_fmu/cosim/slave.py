@@ -22,12 +22,24 @@ from typing import Callable, Optional, Sequence
 
 from ..core.errors import RunError
 
+#: the fmi2Status values (FMI 2.0, fmi2FunctionTypes.h)
+fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending = range(6)
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-LEVELS = {"ok": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}
+
+#: the log levels a scenario (``experiment.log_level``) or ``ckc-fmu run --log-level`` names, in
+#: fmi2Status order: messages whose status is at or above the level are shown
+LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")
+#: log level name -> the lowest fmi2Status shown
+LEVELS = {name: status for status, name in enumerate(LOG_LEVELS)}
 
 
 def status_name(status: int) -> str:
     return STATUS[status] if 0 <= status < len(STATUS) else f"status {status}"
+
+
+def failed(status: int) -> bool:
+    """A call that did not do its job: fmi2Discard or worse (fmi2OK and fmi2Warning succeed)."""
+    return status > fmi2Warning
 
 
 @dataclass
@@ -35,7 +47,7 @@ class LogSink:
     """Collects FMU log messages; prints those at or above ``level`` (an fmi2Status) to ``stream``
     as ``[instance] Status: message``. Keeps the latest messages per instance for error reports."""
 
-    level: int = 1
+    level: int = fmi2Warning
     stream: object = None
     keep: int = 20
     messages: list = field(default_factory=list)
@@ -44,14 +56,14 @@ class LogSink:
 
     def __call__(self, instance: str, status: int, category: str, message: str) -> None:
         self.messages.append((instance, status, category, message))
-        if status >= 3:
+        if status >= fmi2Error:
             self.errors += 1
         if len(self.messages) > 10 * self.keep:
             del self.messages[: len(self.messages) - self.keep * 5]
         if status >= self.level:
             print(f"[{instance}] {status_name(status)}: {message}", file=self.stream or sys.stderr)
 
-    def last(self, instance: str, min_status: int = 2, n: int = 3) -> list[str]:
+    def last(self, instance: str, min_status: int = fmi2Discard, n: int = 3) -> list[str]:
         """The latest n messages of ``instance`` with status >= min_status (oldest first)."""
         out = [m for (i, s, _c, m) in self.messages if i == instance and s >= min_status]
         return out[-n:]
@@ -87,7 +99,15 @@ def _logger():
 
 
 class Slave:
-    """Interface of one component instance as the master drives it (see module docstring)."""
+    """Interface of one component instance as the master drives it (see module docstring).
+
+    Call order (FMI 2.0): instantiate -> setup_experiment -> set_start ... ->
+    enter_initialization_mode -> (get_real / set_real) -> exit_initialization_mode ->
+    {set_real, get_real, do_step} ... -> terminate -> free. ``get_real``, ``set_real`` and
+    ``do_step`` may exist only once :meth:`instantiate` has returned (an FmuSlave binds them
+    there): take them from the instance after it, never before. ``free`` is safe after a
+    failure at any stage and idempotent.
+    """
 
     name: str
     get_real: Callable[[object, int, object], int]
@@ -116,7 +136,7 @@ class FmuSlave(Slave):
         self._callbacks = None
 
     def _check(self, what: str, status: int) -> None:
-        if status > 1:
+        if failed(status):
             raise RunError(f"{self.name}: {what} returned {status_name(status)}")
 
     def instantiate(self, log: LogSink) -> None:
@@ -144,7 +164,7 @@ class FmuSlave(Slave):
         try:
             self._fmu.instantiate(callbacks=cb, loggingOn=True)
         except Exception as exc:
-            msgs = log.last(name, 0)
+            msgs = log.last(name, fmi2OK)
             raise RunError(f"{name}: fmi2Instantiate failed ({exc})" + (f": {' / '.join(msgs)}" if msgs else ""))
         self._instantiated = True
         f, c = self._fmu._functions, self._fmu.component
