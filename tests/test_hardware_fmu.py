@@ -226,7 +226,10 @@ def test_realtime_run_at_1ms_for_10s_reports_latency(tmp_path):
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "metrics.json").read_text())
     tm = m["timing"]
-    assert tm["steps"] == 10000 and 0 <= tm["deadline_misses"] <= tm["steps"]
+    misses = tm["deadline_misses"]
+    assert tm["steps"] == 10000 and isinstance(misses, int) and 0 <= misses <= tm["steps"]
+    assert (misses > 0) == (tm["max_lateness_s"] > 0)  # a miss is a step that ended late
+    assert tm["max_lateness_s"] >= tm["step_latency_max_s"] - tm["step_s"] - 1e-9  # a long step ends late
     assert 0 < tm["step_latency_p50_s"] <= tm["step_latency_p99_s"] <= tm["step_latency_max_s"]
     # how fast a step is (p50 against the 1 ms slot, the deadline-miss rate) depends on the load of
     # the machine: measured by benchmarks/bench_realtime.py, not asserted here

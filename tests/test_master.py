@@ -13,7 +13,7 @@ from ckc_fmu.cosim import master, scenario
 
 from ckc_fmu.analysis import reference
 from ckc_fmu.commands.resolve import resolve_model
-from ckc_fmu.core.errors import RunError
+from ckc_fmu.core.errors import INVALID_PARAMETER, InputError, RunError
 from ckc_fmu.cosim.master import AlgebraicLoopError
 from ckc_fmu.cosim.scenario import Overrides, VariableInfo
 
@@ -175,8 +175,72 @@ def test_realtime_pacing_follows_the_wall_clock():
     res, _, _ = run_standins(s)
     assert time.perf_counter() - w0 >= 0.3 - 0.01
     t = res.timing
-    assert t["steps"] == 30 and t["deadline_misses"] >= 0
+    misses = t["deadline_misses"]
+    assert t["steps"] == 30 and isinstance(misses, int) and 0 <= misses <= 30
+    assert (misses > 0) == (t["max_lateness_s"] > 0)  # a miss is a step that ended late
+    # a step that took longer than h started no earlier than its slot: it ended at least that late
+    assert t["max_lateness_s"] >= t["step_latency_max_s"] - t["step_s"] - 1e-9
     assert 0 < t["step_latency_p50_s"] <= t["step_latency_p99_s"] <= t["step_latency_max_s"]
+
+
+class FakeClock:
+    """A wall clock [s] that moves only when read (1 us a read), slept on, or pushed."""
+
+    def __init__(self):
+        self.now = 1000.0
+
+    def __call__(self):
+        self.now += 1e-6
+        return self.now
+
+    def sleep(self, d):
+        self.now += d
+
+
+def test_pacing_counts_the_steps_that_end_after_their_deadline(monkeypatch):
+    clock = FakeClock()
+    monkeypatch.setattr(master, "_clock", clock)
+    monkeypatch.setattr(master, "_sleep", clock.sleep)
+    s = standin_scenario(LOOP, stop=0.3, realtime=True)  # h = 10 ms, 30 steps
+    events = []
+    slaves = [StandIn(c.name, c.model, events) for c in s.components]
+    slow = {5: 0.015, 12: 0.015, 20: 0.025}  # step k -> how long its doStep takes [s]
+    plant_step = slaves[0].do_step
+
+    def step(t, h, flag):
+        clock.now += slow.get(round(t / h), 0.0)
+        return plant_step(t, h, flag)
+
+    slaves[0].do_step = step
+    res = master.simulate(s, slaves)
+    t = res.timing
+    # steps 5, 12 and 20 overrun; step 20 ends 15 ms late, so step 21 starts 15 ms late and,
+    # although short, ends 5 ms after its deadline; step 22 starts late but ends in time
+    assert t["steps"] == 30 and t["deadline_misses"] == 4
+    assert t["max_lateness_s"] == pytest.approx(0.015, abs=1e-4)
+    assert t["step_latency_max_s"] == pytest.approx(0.025, abs=1e-4)
+    assert t["step_latency_p50_s"] == pytest.approx(0.0, abs=1e-4)
+    assert res["plant.x"] == pytest.approx(1.0 * (1 - 20.0 * 0.01) ** np.arange(31), rel=1e-15)
+
+
+def test_the_first_refused_parameter_ends_the_initialization():
+    """An FMU that refuses a parameter value at fmi2ExitInitializationMode: InputError naming it,
+    and no FMU after it leaves initialization (it would compute from NaN inputs)."""
+    s = standin_scenario(LOOP)
+    events = []
+    slaves = [StandIn(c.name, c.model, events) for c in s.components]
+    log = master.LogSink(level=5)
+
+    def refuse():
+        events.append(("plant", "exit"))
+        log("plant", 3, "logStatusError", f"plant: {INVALID_PARAMETER} x0 must be positive")
+
+    slaves[0].exit_initialization_mode = refuse
+    with pytest.raises(InputError, match=r"components\.plant\.parameters: invalid parameter: x0 must be positive$"):
+        master.simulate(s, slaves, log=log)
+    assert [e for n, e in events if n == "plant"] == ["instantiate", "setup", "enter", "exit",
+                                                      "terminate", "free"]
+    assert [e for n, e in events if n == "gain"] == ["instantiate", "setup", "enter", "terminate", "free"]
 
 
 def test_non_finite_values_stop_the_run():

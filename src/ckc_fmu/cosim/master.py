@@ -8,7 +8,9 @@ The run reads like the FMI 2.0 call sequence (per component):
     -> terminate -> freeInstance
 
 on every path out (normal end, FMU error, divergence, Ctrl-C): :func:`simulate` frees
-every instance it instantiated in a ``finally``.
+every instance it instantiated in a ``finally``. :class:`_Run` holds one run's state and has
+one method per stage: ``initialize`` (up to exitInitializationMode; the first error an FMU
+logs ends it), ``loop``, ``finish`` (the Result) and ``shutdown`` (terminate, free).
 
 Algorithms (built once into a schedule of pre-bound calls on ctypes arrays; the loop does
 no allocation and no dictionary walks):
@@ -40,10 +42,11 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..core.errors import InputError, RunError
-from .scenario import Component, Scenario
-from .slave import LEVELS, LogSink, Slave, make_fmu_slaves, status_name
+from ..core.errors import INVALID_PARAMETER, InputError, RunError
+from ..core.roles import GRIPPER, SETPOINT
 from ..core.units import MM
+from .scenario import Component, Scenario
+from .slave import LEVELS, LogSink, Slave, failed, fmi2Error, fmi2Warning, make_fmu_slaves, status_name
 
 
 class AlgebraicLoopError(RunError):
@@ -132,11 +135,18 @@ def _vr_array(vrs: Sequence[int]):
 
 
 class _Plan:
-    """Value slots and the call groups of one scenario and algorithm (built once)."""
+    """Value slots and the call groups of one scenario (built once, before anything is instantiated).
+
+    Constructing it decides everything :meth:`build` needs (value slots, connection sources,
+    the feedthrough order; AlgebraicLoopError on a loop), so a plan can be built into call lists
+    for any algorithm, any number of times, in any order. A :class:`_Group` holds the slave, not its
+    bound calls: bind them only once the slave is instantiated (see :meth:`_Run.bind`).
+    """
 
     def __init__(self, scenario: Scenario, slaves: Sequence[Slave]) -> None:
         comps = scenario.components
         self.slaves = {c.name: s for c, s in zip(comps, slaves)}
+        self._components = {c.name: c for c in comps}
         self.slot: dict[tuple[str, str], int] = {}
         # outputs: per component, "early" (depend on no input) then "late" (feedthrough)
         self.early: dict[str, list[str]] = {}
@@ -169,7 +179,8 @@ class _Plan:
 
     def _feedthrough_order(self, comps: Sequence[Component]) -> list[str]:
         """Components with feedthrough outputs, ordered so each one's feedthrough inputs come
-        from early outputs or from components earlier in the list; AlgebraicLoopError otherwise."""
+        from early outputs or from components earlier in the list; AlgebraicLoopError otherwise.
+        (Part of the constructor: needs ``late`` and ``source``, set before it.)"""
         ft = [c for c in comps if self.late[c.name]]
         ft_inputs = {c.name: self.ft_inputs(c) for c in ft}
         deps: dict[str, set[str]] = {}
@@ -211,7 +222,7 @@ class _Plan:
     def get_group(self, inst: str, names: Sequence[str]) -> Optional[_Group]:
         if not names:
             return None
-        comp_vars = self._comp(inst).variables
+        comp_vars = self._components[inst].variables
         first = self.slot[(inst, names[0])]
         n = len(names)
         buf = (c_double * n).from_buffer(self.values, first * 8)
@@ -221,21 +232,17 @@ class _Plan:
         names = [v for v in names if (inst, v) in self.source]
         if not names:
             return None
-        comp_vars = self._comp(inst).variables
+        comp_vars = self._components[inst].variables
         n = len(names)
         buf = (c_double * n)()
         src = np.array([self.slot[self.source[(inst, v)]] for v in names], dtype=np.intp)
         return _Group(self.slaves[inst], "fmi2SetReal", _vr_array([comp_vars[v].vr for v in names]), n, buf,
                       src, np.frombuffer(buf, dtype=np.float64))
 
-    def _comp(self, inst: str) -> Component:
-        return self._components[inst]
-
-    def build(self, scenario: Scenario, algorithm: str) -> tuple[list[_Group], list[_Group]]:
+    def build(self, algorithm: str) -> tuple[list[_Group], list[_Group]]:
         """(evaluate, before_step) call lists for the algorithm: ``evaluate`` brings the value slots
         to t_k; ``before_step`` sets the inputs that the evaluation did not set."""
-        self._components = {c.name: c for c in scenario.components}
-        names = [c.name for c in scenario.components]
+        names = list(self._components)
         evaluate: list[_Group] = []
         before: list[_Group] = []
         if algorithm == "gauss-seidel":
@@ -278,24 +285,9 @@ def plan_order(scenario: Scenario) -> list[str]:
 #: (os-level sleeps overshoot by tens of microseconds and the woken process runs cold)
 PACING_SPIN = float(os.environ.get("CKC_FMU_PACING_SPIN", "3e-4"))
 
-
-@dataclass
-class Pacing:
-    """Real-time pacing statistics [s]: a step t_k -> t_k+1 (set inputs, get outputs, doStep) starts
-    no earlier than wall time w0 + k h and misses its deadline when it ends after w0 + (k + 1) h;
-    latency is the time from its start to the end of its doSteps."""
-
-    latencies: np.ndarray
-    misses: int = 0
-    late_by_max: float = 0.0
-
-    def summary(self, step: float) -> dict:
-        lat = self.latencies
-        return {"realtime": True, "step_s": step, "steps": int(lat.size), "deadline_misses": int(self.misses),
-                "max_lateness_s": float(self.late_by_max),
-                "step_latency_p50_s": float(np.percentile(lat, 50)) if lat.size else 0.0,
-                "step_latency_p99_s": float(np.percentile(lat, 99)) if lat.size else 0.0,
-                "step_latency_max_s": float(lat.max()) if lat.size else 0.0}
+#: the wall clock [s] and the sleep of the loop and of the pacing (looked up at each run)
+_clock = time.perf_counter
+_sleep = time.sleep
 
 
 def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
@@ -313,134 +305,221 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
     instance is terminated (if initialized) and freed.
     """
     ex = scenario.experiment
-    if slaves is None:
-        slaves = make_fmu_slaves(scenario.components)
-    if log is None:
-        log = LogSink(level=LEVELS[ex.log_level])
-    pace = ex.realtime if realtime is None else realtime
-    plan = _Plan(scenario, slaves)           # may raise AlgebraicLoopError: nothing instantiated yet
-    evaluate, before = plan.build(scenario, ex.algorithm)
-    observer = Observer([f"{i}.{v}" for i, v in scenario.record],
-                        [plan.rec_index(i, v) for i, v in scenario.record], ex.output_every, ex.steps)
-    guard = _guard(scenario, plan)
-    started: list[Slave] = []
-    initialized: list[Slave] = []
-    result = Result(observer.columns, observer.data, False, log=log.messages)
-    t0, h, n_steps = ex.start, ex.step, ex.steps
-    k = 0
-    wall = 0.0
-    pacing = None
+    run = _Run(scenario, make_fmu_slaves(scenario.components) if slaves is None else slaves,
+               LogSink(level=LEVELS[ex.log_level]) if log is None else log)  # nothing instantiated yet
+    pacing = Pacing(ex.step, ex.steps) if (ex.realtime if realtime is None else realtime) else None
     # Ctrl-C is deferred to the next communication point: a KeyboardInterrupt raised inside an
     # FMU's Python code would turn into an FMI fatal error of that FMU and could crash its
     # shutdown, so the handler only sets a flag that the loop checks between FMI calls.
     interrupted = [False]
     previous_handler = _defer_sigint(interrupted)
     try:
-        # instantiate -> setupExperiment -> start values -> enterInitializationMode
-        for comp, s in zip(scenario.components, slaves):
+        run.initialize()
+        run.loop(pacing, progress, interrupted)
+    except BaseException as exc:
+        exc.result = run.finish(pacing, exc)  # type: ignore[attr-defined]
+        raise
+    finally:
+        run.shutdown()
+        _restore_sigint(previous_handler)
+    return run.finish(pacing)
+
+
+class _Run:
+    """One run of a scenario: its plan, call lists, observer and guard (made on construction,
+    before any FMU is touched; AlgebraicLoopError on a loop), the instances started and
+    initialized so far, and the step reached.
+
+    Call order: :meth:`initialize`, then :meth:`loop`, then :meth:`finish`; :meth:`shutdown`
+    always, also after a failure of either (it frees what :meth:`initialize` instantiated).
+    """
+
+    def __init__(self, scenario: Scenario, slaves: Sequence[Slave], log: LogSink) -> None:
+        self.scenario, self.slaves, self.log = scenario, list(slaves), log
+        self.plan = _Plan(scenario, self.slaves)
+        self.evaluate, self.before = self.plan.build(scenario.experiment.algorithm)
+        self.exchange = self.plan.build("gauss-seidel")   # the initialization exchange
+        ex = scenario.experiment
+        self.observer = Observer([f"{i}.{v}" for i, v in scenario.record],
+                                 [self.plan.rec_index(i, v) for i, v in scenario.record],
+                                 ex.output_every, ex.steps)
+        self.guard = _guard(scenario, self.plan)
+        self.started: list[Slave] = []
+        self.initialized: list[Slave] = []
+        self.k = 0          # the communication point reached: t_k = t0 + k h
+        self.wall = 0.0     # [s] of the loop
+
+    def initialize(self) -> None:
+        """instantiate -> setupExperiment -> start values -> enterInitializationMode -> exchange
+        -> exitInitializationMode -> exchange. The first error an FMU logs ends it (InputError for
+        a parameter value it refuses, RunError otherwise): the FMUs after it would only see NaN."""
+        ex, log = self.scenario.experiment, self.log
+        for comp, s in zip(self.scenario.components, self.slaves):
             s.instantiate(log)
-            started.append(s)
-            s.setup_experiment(t0, ex.stop)
+            self.started.append(s)
+            s.setup_experiment(ex.start, ex.stop)
             for name, value in comp.parameters:
                 info = comp.variables[name]
                 s.set_start(info.vr, info.type, value)
-        for s in slaves:
+        for s in self.slaves:
             s.enter_initialization_mode()
-            initialized.append(s)
+            self.initialized.append(s)
         # exchange connected values so that every input holds its t0 value, then exit
-        exchange = plan.build(scenario, "gauss-seidel")
-        _run_groups(*exchange, plan.np_values, log, t0)
-        for s in slaves:
+        _run_groups(*self.exchange, self.plan.np_values, log, ex.start)
+        for s in self.slaves:
             s.exit_initialization_mode()
+            self._check_initialization()
         # FMUs that compute their outputs only when leaving initialization (pythonfmu-based
         # ones) publish them now: exchange once more, so every input holds its t0 value
-        _run_groups(*exchange, plan.np_values, log, t0)
-        if log.errors:
-            _refuse_parameters(scenario, log)
-            _fail_logged(log, 0, "initialization")
-        # the loop (evaluate, before: built above, before anything was instantiated)
-        every = observer.every
-        values = plan.np_values
-        do_steps = [(s.do_step, s.name) for s in slaves]
+        _run_groups(*self.exchange, self.plan.np_values, log, ex.start)
+        self._check_initialization()
+
+    def _check_initialization(self) -> None:
+        if self.log.errors:
+            _refuse_parameters(self.scenario, self.log)
+            _fail_logged(self.log, 0, "initialization")
+
+    def bind(self) -> tuple[list, list, list]:
+        """The loop's calls (evaluate, before_step, doStep) bound to the slaves' hot calls, which
+        exist only once the slaves are instantiated (an FmuSlave binds them in instantiate)."""
         ev = [(g.slave.get_real if g.src is None else g.slave.set_real, g.vr, g.n, g.buf, g.src, g.npbuf, g)
-              for g in evaluate]
-        bf = [(g.slave.set_real, g.vr, g.n, g.buf, g.src, g.npbuf, g) for g in before]
-        take = np.take
-        if pace:
-            pacing = Pacing(np.empty(n_steps + 1))
-            spin = min(PACING_SPIN, 0.5 * h)
-        perf = time.perf_counter
+              for g in self.evaluate]
+        bf = [(g.slave.set_real, g.vr, g.n, g.buf, g.src, g.npbuf, g) for g in self.before]
+        return ev, bf, [(s.do_step, s.name) for s in self.slaves]
+
+    def loop(self, pacing: Optional[Pacing], progress: Optional[Callable[[float, float], None]],
+             interrupted: list) -> None:
+        """loop { get outputs / set inputs at t_k, observe, set the other inputs, doStep t_k -> t_k+1 }
+        for k = 0 .. steps (the stop time is observed, not stepped from). Pre-bound calls on the
+        plan's ctypes arrays: no allocation and no dictionary walk per step."""
+        ex, log = self.scenario.experiment, self.log
+        t0, h, n_steps, stop = ex.start, ex.step, ex.steps, ex.stop
+        ev, bf, do_steps = self.bind()
+        values, guard = self.plan.np_values, self.guard
+        observe, every = self.observer.observe, self.observer.every
+        take, perf, succeeded = np.take, _clock, fmi2Warning  # a status above fmi2Warning failed
+        paced = pacing is not None
         n_errors = log.errors
         w0 = perf()
+        if paced:
+            wait, record = pacing.start(w0)
         next_report = w0 + 0.1
-        for k in range(n_steps + 1):
-            t = t0 + k * h
-            if interrupted[0]:
-                raise KeyboardInterrupt
-            if pace:
-                target = w0 + k * h
-                now = perf()
-                if now < target - spin:  # sleep most of the wait, then spin: a sleeping process
-                    time.sleep(target - spin - now)  # wakes up late and runs cold
-                while perf() < target:
-                    pass
-                ts = perf()
-            # set inputs / get outputs at t_k
-            for call, vr, n, buf, src, npbuf, g in ev:
-                if src is not None:
+        k = 0
+        try:
+            for k in range(n_steps + 1):
+                t = t0 + k * h
+                if interrupted[0]:
+                    raise KeyboardInterrupt
+                if paced:
+                    ts = wait(k)
+                for call, vr, n, buf, src, npbuf, g in ev:    # get outputs / set inputs at t_k
+                    if src is not None:
+                        take(values, src, out=npbuf)
+                    if call(vr, n, buf) > succeeded:
+                        _fail(g, t, log)
+                if log.errors != n_errors:  # an FMU logged an error without failing the call
+                    _fail_logged(log, n_errors, f"t = {t:.6g} s")
+                if k % every == 0 or k == n_steps:
+                    row = observe(t, values)
+                    if guard is not None:
+                        guard(t, row)
+                if k == n_steps:
+                    break
+                for call, vr, n, buf, src, npbuf, g in bf:    # the other inputs
                     take(values, src, out=npbuf)
-                if call(vr, n, buf) > 1:
-                    _fail(g, t, log)
-            if log.errors != n_errors:  # an FMU logged an error without failing the call
-                _fail_logged(log, n_errors, f"t = {t:.6g} s")
-            if k % every == 0 or k == n_steps:
-                row = observer.observe(t, values)
-                if guard is not None:
-                    guard(t, row)
-            if k == n_steps:
-                break
-            for call, vr, n, buf, src, npbuf, g in bf:
-                take(values, src, out=npbuf)
-                if call(vr, n, buf) > 1:
-                    _fail(g, t, log)
-            for step, name in do_steps:
-                status = step(t, h, 1)
-                if status > 1:
-                    _fail_step(name, status, t, h, log)
-            if pace:  # deadline: the step t_k -> t_k+1 must be done by wall time w0 + (k + 1) h
-                te = perf()
-                pacing.latencies[k] = te - ts
-                late = te - (w0 + (k + 1) * h)
-                if late > 0.0:
-                    pacing.misses += 1
-                    if late > pacing.late_by_max:
-                        pacing.late_by_max = late
-            if progress is not None and k & 63 == 0:
-                now = perf()
-                if now >= next_report:
-                    progress(t, ex.stop)
-                    next_report = now + 0.1
-        wall = perf() - w0
-        result.completed = True
-    except BaseException as exc:
-        result.error = str(exc) if not isinstance(exc, KeyboardInterrupt) else "interrupted (Ctrl-C)"
-        result.data = observer.data
-        result.steps = k
+                    if call(vr, n, buf) > succeeded:
+                        _fail(g, t, log)
+                for step, name in do_steps:                   # doStep t_k -> t_k+1
+                    status = step(t, h, 1)
+                    if status > succeeded:
+                        _fail_step(name, status, t, h, log)
+                if paced:
+                    record(k, ts)
+                if progress is not None and k & 63 == 0:
+                    now = perf()
+                    if now >= next_report:
+                        progress(t, stop)
+                        next_report = now + 0.1
+        finally:
+            self.k = k
+        self.wall = perf() - w0
+
+    def finish(self, pacing: Optional[Pacing], exc: Optional[BaseException] = None) -> Result:
+        """What was recorded up to the point reached; ``exc``: the failure that stopped the run."""
+        result = Result(self.observer.columns, self.observer.data, completed=exc is None, steps=self.k,
+                        log=self.log.messages)
+        if exc is None:
+            result.wall_time = self.wall
+        else:
+            result.error = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
         if pacing is not None:
-            pacing.latencies = pacing.latencies[:k]
-            result.timing = pacing.summary(h)
-        exc.result = result  # type: ignore[attr-defined]
-        raise
-    finally:
-        _shutdown(started, initialized, log)
-        _restore_sigint(previous_handler)
-    result.data = observer.data
-    result.steps = n_steps
-    result.wall_time = wall
-    if pacing is not None:
-        pacing.latencies = pacing.latencies[:n_steps]
-        result.timing = pacing.summary(h)
-    return result
+            result.timing = pacing.summary(self.k)
+        return result
+
+    def shutdown(self) -> None:
+        """terminate every initialized instance and free every instantiated one, whatever happens."""
+        for s in self.initialized:
+            try:
+                s.terminate()
+            except BaseException as exc:  # keep shutting the others down, but say so
+                _shutdown_warning(self.log, s, "fmi2Terminate", exc)
+        for s in self.started:
+            try:
+                s.free()
+            except BaseException as exc:
+                _shutdown_warning(self.log, s, "fmi2FreeInstance", exc)
+
+
+class Pacing:
+    """Real-time pacing and its statistics [s]: a step t_k -> t_k+1 (set inputs, get outputs, doStep)
+    starts no earlier than wall time w0 + k h and misses its deadline when it ends after
+    w0 + (k + 1) h; its latency is the time from its start to the end of its doSteps.
+
+    Call order: :meth:`start` (returns the loop's ``wait`` and ``record``), then for each step
+    ``ts = wait(k)`` ... ``record(k, ts)``, then :meth:`summary`.
+    """
+
+    def __init__(self, step: float, steps: int) -> None:
+        self.h = step
+        self.spin = min(PACING_SPIN, 0.5 * step)
+        self.latencies = np.empty(steps + 1)
+        self.misses = 0
+        self.late_by_max = 0.0
+        self.w0 = 0.0
+
+    def start(self, w0: float) -> tuple[Callable[[int], float], Callable[[int, float], None]]:
+        self.w0 = w0
+        return self.wait, self.record
+
+    def wait(self, k: int) -> float:
+        """Wait for wall time w0 + k h; return the step's start. Sleep most of the wait, then spin:
+        a sleeping process wakes up late and runs cold."""
+        target = self.w0 + k * self.h
+        now = _clock()
+        if now < target - self.spin:
+            _sleep(target - self.spin - now)
+        while _clock() < target:
+            pass
+        return _clock()
+
+    def record(self, k: int, ts: float) -> None:
+        """The step t_k -> t_k+1, started at ts, is done now: its deadline is w0 + (k + 1) h."""
+        te = _clock()
+        self.latencies[k] = te - ts
+        late = te - (self.w0 + (k + 1) * self.h)
+        if late > 0.0:
+            self.misses += 1
+            if late > self.late_by_max:
+                self.late_by_max = late
+
+    def summary(self, steps: int) -> dict:
+        """The statistics of the first ``steps`` steps (those that were taken)."""
+        lat = self.latencies[:steps]
+        return {"realtime": True, "step_s": self.h, "steps": int(lat.size), "deadline_misses": int(self.misses),
+                "max_lateness_s": float(self.late_by_max),
+                "step_latency_p50_s": float(np.percentile(lat, 50)) if lat.size else 0.0,
+                "step_latency_p99_s": float(np.percentile(lat, 99)) if lat.size else 0.0,
+                "step_latency_max_s": float(lat.max()) if lat.size else 0.0}
 
 
 def _defer_sigint(flag: list) -> object:
@@ -468,7 +547,7 @@ def _run_groups(evaluate: Sequence[_Group], before: Sequence[_Group], values: np
             status = g.slave.set_real(g.vr, g.n, g.buf)
         else:
             status = g.slave.get_real(g.vr, g.n, g.buf)
-        if status > 1:
+        if failed(status):
             _fail(g, t, log)
 
 
@@ -480,15 +559,15 @@ def _fail(g: _Group, t: float, log: LogSink):
 
 def _refuse_parameters(scenario: Scenario, log: LogSink) -> None:
     """An FMU of this project that refused a parameter value at initialization (its message
-    starts with "invalid parameter:") is bad input, not a failed run: InputError (exit 2)."""
+    starts with INVALID_PARAMETER) is bad input, not a failed run: InputError (exit 2)."""
     for inst, status, _cat, msg in log.messages:
-        if status >= 3 and "invalid parameter:" in msg:
+        if status >= fmi2Error and INVALID_PARAMETER in msg:
             text = msg[len(inst) + 2:] if msg.startswith(f"{inst}: ") else msg
             raise InputError(f"{scenario.file}: components.{inst}.parameters: {text}")
 
 
 def _fail_logged(log: LogSink, since: int, when: str):
-    errs = [(i, m) for (i, st, _c, m) in log.messages if st >= 3]
+    errs = [(i, m) for (i, st, _c, m) in log.messages if st >= fmi2Error]
     new = errs[-(log.errors - since):] if log.errors > since else errs[-1:]
     inst, msg = new[0] if new else ("?", "an FMU reported an error")
     raise RunError(f"{inst}: FMU error at {when}: {msg}")
@@ -500,23 +579,9 @@ def _fail_step(name: str, status: int, t: float, h: float, log: LogSink):
                    + (f": {' / '.join(msgs)}" if msgs else ""))
 
 
-def _shutdown(started: Sequence[Slave], initialized: Sequence[Slave], log: LogSink) -> None:
-    """terminate every initialized instance and free every instantiated one, whatever happens."""
-    for s in initialized:
-        try:
-            s.terminate()
-        except BaseException as exc:  # keep shutting the others down, but say so
-            _shutdown_warning(log, s, "fmi2Terminate", exc)
-    for s in started:
-        try:
-            s.free()
-        except BaseException as exc:
-            _shutdown_warning(log, s, "fmi2FreeInstance", exc)
-
-
 def _shutdown_warning(log: LogSink, s: Slave, what: str, exc: BaseException) -> None:
     try:
-        log(s.name, 1, "master", f"{what} failed during shutdown: {exc or type(exc).__name__}")
+        log(s.name, fmi2Warning, "master", f"{what} failed during shutdown: {exc or type(exc).__name__}")
     except BaseException:
         pass
 
@@ -524,11 +589,11 @@ def _shutdown_warning(log: LogSink, s: Slave, what: str, exc: BaseException) -> 
 def _guard(scenario: Scenario, plan: _Plan) -> Optional[Callable[[float, np.ndarray], None]]:
     """A check on every recorded row: non-finite values, and the tracking-error guard if set."""
     limit = scenario.guard.max_tracking_error
-    cols = observer_cols = [f"{i}.{v}" for i, v in scenario.record]
+    cols = [f"{i}.{v}" for i, v in scenario.record]
     idx = None
     if limit > 0:
         r = scenario.metrics
-        want = [(r.plant, "x"), (r.plant, "y"), (r.path, "x_d"), (r.path, "y_d")]
+        want = [(r.plant, v) for v in GRIPPER] + [(r.path, v) for v in SETPOINT]  # x, y, x_d, y_d
         if all(f"{i}.{v}" in cols for i, v in want):
             idx = [1 + cols.index(f"{i}.{v}") for i, v in want]
         else:  # not recorded: read the slots directly
@@ -540,7 +605,7 @@ def _guard(scenario: Scenario, plan: _Plan) -> Optional[Callable[[float, np.ndar
 
     def check(t: float, row: np.ndarray) -> None:
         if not isfinite(row.sum()):  # one reduction: a NaN or an infinity anywhere makes the sum non-finite
-            bad = [observer_cols[i - 1] for i in range(1, row.size) if not isfinite(row[i])]
+            bad = [cols[i - 1] for i in range(1, row.size) if not isfinite(row[i])]
             raise DivergenceError(f"diverged at t = {t:.6g} s: non-finite values in {', '.join(bad[:6])}")
         if limit > 0:
             if idx is not None:
