@@ -35,6 +35,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence, Union
 import tomllib
 
 from ..bundled import scenarios_dir
+from .slave import LOG_LEVELS  # fmi2Status order: messages at or above the level are shown
 from ..core.errors import InputError
 from ..core.roles import GRIPPER, ROLES, SETPOINT
 from ..core.units import MM
@@ -44,8 +45,6 @@ Describe = Callable[[Path], "tuple[str, str, dict[str, VariableInfo]]"]
 ResolveModel = Callable[[str, str], Path]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
-# fmi2Status order: messages at or above the level are shown (cosim/slave.py maps them to statuses)
-LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")
 
 _TOP_KEYS = {"name", "description", "experiment", "components", "connections", "record", "metrics", "guard"}
 _EXPERIMENT_KEYS = {"start", "stop", "step", "algorithm", "output_interval", "realtime", "log_level"}
