@@ -201,6 +201,12 @@ class FmuSlave(Slave):
     def exit_initialization_mode(self) -> None:
         self._call("fmi2ExitInitializationMode")
 
+    def reset(self, log: LogSink) -> None:
+        """fmi2Reset: back to the state right after fmi2Instantiate (FMI 2.0, 4.2.1), for
+        another run on the same instance; its messages go to ``log`` from now on."""
+        _ROUTES[self.name] = log
+        self._call("fmi2Reset")
+
     def terminate(self) -> None:
         self._call("fmi2Terminate")
 

@@ -54,13 +54,6 @@ class PooledSlave(FmuSlave):
             super().instantiate(log)
         self.runs += 1
 
-    def reset(self, log: LogSink) -> None:
-        """fmi2Reset: back to the state right after fmi2Instantiate; messages go to ``log``."""
-        from ..cosim import slave
-
-        slave._ROUTES[self.name] = log
-        self._call("fmi2Reset")
-
     def free(self) -> None:  # kept for the next run of this worker
         pass
 
