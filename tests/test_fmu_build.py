@@ -1,6 +1,7 @@
 """`ckc-fmu build` / `ckc-fmu validate` and the completed model descriptions."""
 import ast
 import dataclasses
+import os
 import shutil
 import zipfile
 
@@ -138,6 +139,38 @@ def test_cli_build(cli, tmp_path):
     assert r.returncode == 0 and "up to date" in r.stdout
     r = cli("build", "--out", str(tmp_path), "--only", "Nope")
     assert r.returncode == 2 and "unknown FMU" in r.stderr
+
+
+def test_up_to_date_check_reads_stats_only_and_stays_exact(built_fmus, tmp_path, monkeypatch):
+    shutil.copy(built_fmus["CkcPlant"], tmp_path)
+    target = tmp_path / "CkcPlant.fmu"
+    assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # exact check, then stamped
+    real_hash = fmubuild.build_hash
+
+    def no_hashing(interface):
+        raise AssertionError("the stamp should have answered")
+
+    monkeypatch.setattr(fmubuild, "build_hash", no_hashing)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # stats only
+    # an input touched but not changed: the stamp no longer answers, the hash does (no rebuild)
+    vendored = fmubuild._module_file("core.dynamics")
+    st = vendored.stat()
+    os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    try:
+        with pytest.raises(AssertionError, match="stamp"):
+            fmubuild.build_one(interfaces.CKC_PLANT, tmp_path)
+        monkeypatch.setattr(fmubuild, "build_hash", real_hash)
+        before = target.read_bytes()
+        assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)
+        assert target.read_bytes() == before
+        monkeypatch.setattr(fmubuild, "build_hash", no_hashing)
+        assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # re-stamped
+    finally:
+        os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns))
+    # a changed table is never taken for the stamped one
+    changed = dataclasses.replace(interfaces.CKC_PLANT, version="9.9.9")
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(changed, tmp_path)
 
 
 def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path):

@@ -171,6 +171,88 @@ def build_hash(interface: Interface) -> str:
     return h.hexdigest()
 
 
+# ------------------------------------------------------------------------------------------
+# the up-to-date check: a few stat calls when nothing changed, the exact hash otherwise
+
+STAMP = ".{}.stamp.json"  # beside the FMU in its build folder
+
+
+def _input_files(interface: Interface) -> list[Path]:
+    """Every file whose contents enter :func:`build_hash` (and pythonfmu's version file and
+    binaries, which stand for its version)."""
+    import importlib.util
+
+    from . import nativehost
+
+    files = [FMU_SOURCES / interface.script, FMU_SOURCES / GLUE, Path(__file__), Path(archive.__file__),
+             Path(nativehost.__file__), Path(nativehost.__file__).parent / "native" / nativehost.SHIM_SOURCE]
+    files += [_module_file(name) for name in core_closure(interface.core_modules)]
+    spec = importlib.util.find_spec("pythonfmu")
+    if spec is not None and spec.origin:
+        root = Path(spec.origin).parent
+        files += sorted(f for f in [root / "_version.py", *root.glob("resources/binaries/*/*")] if f.is_file())
+    return files
+
+
+def _environment() -> str:
+    """The inputs of the hash that are not files: the interpreter the native shim loads and the compiler."""
+    from .nativehost import discover_python, find_compiler
+
+    return f"{discover_python()!r}\0{find_compiler()}"
+
+
+def _stats(files: Iterable[Path]) -> list:
+    out = []
+    for f in files:
+        st = os.stat(f)
+        out.append([str(f), st.st_mtime_ns, st.st_size])
+    return out
+
+
+def _stamp_path(target: Path) -> Path:
+    return target.with_name(STAMP.format(target.name))
+
+
+def _write_stamp(interface: Interface, target: Path, digest: str) -> None:
+    """Record the stats of the inputs that gave ``digest`` and of the FMU built from them."""
+    stamp = {"hash": digest, "environment": _environment(), "table": repr(interface),
+             "fmu": _stats([target])[0], "files": _stats(_input_files(interface))}
+    tmp = _stamp_path(target).with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(stamp))
+    os.replace(tmp, _stamp_path(target))
+
+
+def _stamp_is_current(interface: Interface, target: Path) -> bool:
+    """True when the table is the one stamped and the FMU and every input recorded in its stamp
+    have the stats recorded (no file read but the stamp): nothing was touched since."""
+    try:
+        stamp = json.loads(_stamp_path(target).read_text())
+        if (_stats([target])[0] != stamp["fmu"] or stamp["environment"] != _environment()
+                or stamp["table"] != repr(interface)):
+            return False
+        return _stats(Path(f) for f, _m, _s in stamp["files"]) == stamp["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def is_up_to_date(interface: Interface, target: Path) -> bool:
+    """Whether the FMU at ``target`` is the build of the current inputs: by its stamp when no
+    input was touched (a few stat calls), else exactly, by comparing :func:`build_hash` with the
+    hash recorded in the FMU (and then stamping it, so the next check is quick again). The
+    stamp's file list includes every module of the closure, so a change of the closure (a new
+    import) touches a listed file first."""
+    if not target.is_file():
+        return False
+    if _stamp_is_current(interface, target):
+        return True
+    info = read_build_info(target)
+    digest = build_hash(interface)
+    if not info or info.get("hash") != digest:
+        return False
+    _write_stamp(interface, target, digest)
+    return True
+
+
 def read_build_info(fmu: Path) -> Optional[dict]:
     """The build record stored in an FMU by this builder (None if absent or unreadable)."""
     try:
@@ -321,11 +403,9 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
     """Build one FMU into out_dir; returns (path, built) with built False when it was up to date."""
     out_dir = Path(out_dir or default_build_dir())
     target = out_dir / f"{interface.model_name}.fmu"
+    if not force and is_up_to_date(interface, target):
+        return target, False
     digest = build_hash(interface)
-    if not force and target.is_file():
-        info = read_build_info(target)
-        if info and info.get("hash") == digest:
-            return target, False
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="ckc_fmu_build_") as tmp:
         tmp = Path(tmp)
@@ -349,6 +429,7 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
                     zout.writestr(item.filename, data)
                 zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
             make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
+    _write_stamp(interface, target, digest)
     return target, True
 
 
