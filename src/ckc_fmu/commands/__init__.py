@@ -15,4 +15,6 @@ VERB_MODULES: tuple[str, ...] = (
     "linearize",
     "design",
     "robot_server",
+    "animate",
+    "compare",
 )

@@ -1,0 +1,209 @@
+"""Several runs side by side: their paths and deviations overlaid, and a metrics table.
+
+Runs compare when they follow the same desired path (every :class:`~ckc_fmu.core.paths.PathSpec`
+field and the start point equal); they may differ in anything else (gains, gravity
+feed-forward, plant, algorithm, step, the tool that ran them). Runs whose paths differ are
+refused with an :class:`InputError` naming the parameters that differ.
+
+The table has one column per run and one row per value of the runs' ``metrics.json``: the
+run (scenario, algorithm, step, completed, wall time, real-time factor) and every number of
+its ``metrics`` (``circle_fit.*`` flattened), formatted ``.6g``; a value a run lacks is "—".
+The figure (PNG): the x-y paths [mm] full size and in a zoom of a few millimetres on the
+middle of the tracking window, and the deviation (distance to the desired curve, the
+metrics' own measure) over time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.paths import PathSpec
+from ..core.roles import PLANT
+from ..core.units import MM
+
+#: rows taken from metrics.json's top level, in table order
+RUN_KEYS = ("scenario", "algorithm", "step_s", "completed", "wall_time_s", "real_time_factor")
+#: metrics.json ``metrics`` keys that are not results (bookkeeping of the window)
+_SKIP = ("notes",)
+MISSING = "—"
+
+
+def path_of(run) -> dict:
+    """The values that define a run's desired path: PathSpec fields and the start point [m]."""
+    spec = run.trajectory.spec
+    out = {f.name: getattr(spec, f.name) for f in fields(PathSpec)}
+    out["start point"] = tuple(round(v, 12) for v in run.trajectory.start_point)
+    return out
+
+
+def check_same_path(runs: Sequence, labels: Sequence[str]) -> None:
+    """InputError naming each path parameter that differs between the runs (with its values)."""
+    paths = [path_of(r) for r in runs]
+    diff = [k for k in paths[0] if any(p[k] != paths[0][k] for p in paths[1:])]
+    if diff:
+        what = "; ".join(f"{k}: " + ", ".join(f"{p[k]!r} ({lab})" for p, lab in zip(paths, labels)) for k in diff)
+        raise InputError(f"the runs follow different paths, cannot compare them: {what}")
+
+
+def cell(value) -> str:
+    """A table cell: numbers as .6g, True/False, strings as they are, None as '—'."""
+    if value is None:
+        return MISSING
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return format(value, ".6g")
+    if isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) for v in value):
+        return " .. ".join(cell(float(v)) for v in value)
+    return str(value)
+
+
+def flat_metrics(info: dict) -> dict:
+    """metrics.json's ``metrics`` flattened: {name: value}, nested tables as 'table.key' (numbers only)."""
+    out = {}
+    for k, v in (info.get("metrics") or {}).items():
+        if k in _SKIP:
+            continue
+        if isinstance(v, dict):
+            out.update({f"{k}.{kk}": vv for kk, vv in v.items() if isinstance(vv, (int, float))})
+        else:
+            out[k] = v
+    return out
+
+
+def table(runs: Sequence) -> list[tuple[str, list[str]]]:
+    """(row name, one cell per run) for the run keys and the union of the runs' metrics."""
+    rows = [(k, [cell(r.info.get(k)) for r in runs]) for k in RUN_KEYS]
+    metrics = [flat_metrics(r.info) for r in runs]
+    names = list(dict.fromkeys(k for m in metrics for k, v in m.items() if v is not None))
+    rows += [(f"metrics.{k}", [cell(m.get(k)) for m in metrics]) for k in names]
+    if any("error" in r.info for r in runs):
+        rows.append(("error", [cell(r.info.get("error")) for r in runs]))
+    return rows
+
+
+def markdown(rows, labels: Sequence[str]) -> str:
+    """The table as Markdown (one column per run)."""
+    esc = [str(v).replace("|", "\\|") for v in labels]
+    lines = ["| | " + " | ".join(esc) + " |", "|---|" + "---|" * len(labels)]
+    lines += ["| " + name + " | " + " | ".join(c.replace("|", "\\|") for c in cells) + " |" for name, cells in rows]
+    return "\n".join(lines) + "\n"
+
+
+def text(rows, labels: Sequence[str], limit: int = 40) -> str:
+    """The table as aligned plain text for the terminal (long cells cut at ``limit`` characters)."""
+    def cut(s: str) -> str:
+        return s if len(s) <= limit else s[:limit - 1] + "…"
+
+    body = [("", list(labels))] + [(n, [cut(c) for c in cs]) for n, cs in rows]
+    w0 = max(len(n) for n, _ in body)
+    ws = [max(len(cs[i]) for _, cs in body) for i in range(len(labels))]
+    return "\n".join("  " + n.ljust(w0) + "  " + "  ".join(c.rjust(w) for c, w in zip(cs, ws)) for n, cs in body)
+
+
+def deviation(run) -> np.ndarray:
+    """Distance [m] of the run's gripper to the desired curve at every row (the metrics' measure)."""
+    from .metrics import extended
+
+    x, y = run.column(PLANT.name, "x"), run.column(PLANT.name, "y")
+    return np.atleast_1d(extended(run.trajectory).distance_to_curve(x, y))
+
+
+def _window(run) -> tuple[float, float]:
+    w = (run.info.get("metrics") or {}).get("window")
+    if isinstance(w, (list, tuple)) and len(w) == 2:
+        return float(w[0]), float(w[1])
+    t0 = float(run.info.get("start_s", run.time[0]))
+    return t0 + run.trajectory.t_approach, t0 + run.trajectory.t_end
+
+
+def plot(runs: Sequence, labels: Sequence[str], out: Path) -> Path:
+    """The comparison figure (x-y full, x-y zoom [mm], deviation over time [mm]) as ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(14, 4.8), dpi=100)
+    a_full, a_zoom, a_dev = fig.subplots(1, 3, gridspec_kw={"width_ratios": (1, 1, 1.5)})
+    traj = runs[0].trajectory
+    cx, cy = (np.asarray(c) / MM for c in traj.curve_points(1500))
+    devs = [deviation(r) for r in runs]
+    for ax in (a_full, a_zoom):
+        ax.plot(cx, cy, "--", color="k", lw=0.8, zorder=5, label="desired path")
+    for i, (r, lab, dev) in enumerate(zip(runs, labels, devs)):
+        x, y = r.column(PLANT.name, "x") / MM, r.column(PLANT.name, "y") / MM
+        for ax in (a_full, a_zoom):
+            ax.plot(x, y, "-", color=f"C{i}", lw=1.0, label=lab)
+        a_dev.plot(r.time, dev / MM, "-", color=f"C{i}", lw=1.0, label=lab)
+    _zoom(a_zoom, runs, devs)
+    a_full.set_aspect("equal", adjustable="datalim")
+    a_full.set_title("x-y path", fontsize=10)
+    for ax in (a_full, a_zoom):
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+    a_dev.set_xlabel("time [s]")
+    a_dev.set_ylabel("deviation [mm]")
+    a_dev.set_title("distance to the desired curve", fontsize=10)
+    w0, w1 = _window(runs[0])
+    a_dev.axvspan(w0, w1, color="#e6f0ff", lw=0, label="tracking window")
+    _clip_approach(a_dev, runs, devs)
+    for ax in (a_full, a_zoom, a_dev):
+        ax.grid(True, lw=0.4)
+    a_dev.legend(fontsize=8, loc="best")
+    a_full.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    try:
+        fig.savefig(out)
+    except OSError as exc:
+        raise InputError(f"{out}: cannot write the figure ({exc.strerror or exc})") from None
+    return out
+
+
+def _zoom(ax, runs, devs) -> None:
+    """A square window on the set-point at the middle of the first run's tracking window,
+    wide enough for the largest deviation there (12 mm across at least, 60 mm at most)."""
+    w0, w1 = _window(runs[0])
+    tm = 0.5 * (w0 + min(w1, float(runs[0].time[-1])))
+    t0 = float(runs[0].info.get("start_s", runs[0].time[0]))
+    zx, zy = (v / MM for v in runs[0].trajectory.evaluate(tm - t0)[:2])
+    inwin = [d[(r.time >= w0) & (r.time <= w1)] for r, d in zip(runs, devs)]
+    peak = max((float(d.max()) for d in inwin if d.size), default=0.0) / MM
+    half = min(30.0, max(6.0, math.ceil(1.3 * peak)))
+    ax.set_xlim(zx - half, zx + half)
+    ax.set_ylim(zy - half, zy + half)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_title(f"zoom, {2 * half:g} mm across (set-point at t = {tm:.2f} s)", fontsize=10)
+
+
+def _clip_approach(ax, runs, devs) -> None:
+    """Let the tracking window's millimetres set the deviation scale, not the approach."""
+    w0, w1 = _window(runs[0])
+    inwin = [d[(r.time >= w0) & (r.time <= w1)] for r, d in zip(runs, devs)]
+    top = max((float(d.max()) for d in inwin if d.size), default=0.0) / MM
+    if top > 0 and max(float(d.max()) for d in devs) / MM > 1.4 * top:
+        ax.set_ylim(0.0, 1.4 * top)
+        ax.text(0.01, 0.97, "approach clipped", transform=ax.transAxes, fontsize=8, va="top")
+
+
+def compare(runs: Sequence, labels: Sequence[str], out: Path) -> tuple[Path, Path, str]:
+    """Check the paths, write the figure ``out`` and the table beside it (``out`` with .md);
+    return (figure, table file, terminal table)."""
+    if len(runs) != len(labels):
+        raise InputError(f"--labels: {len(labels)} labels for {len(runs)} runs")
+    check_same_path(runs, labels)
+    rows = table(runs)
+    md_path = Path(out).with_suffix(".md")
+    plot(runs, labels, Path(out))
+    folders = "\n".join(f"- {lab}: `{r.folder}`" for r, lab in zip(runs, labels))
+    try:
+        md_path.write_text(f"# Comparison of {len(runs)} runs\n\n{folders}\n\n{markdown(rows, labels)}",
+                           encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{md_path}: cannot write the table ({exc.strerror or exc})") from None
+    return Path(out), md_path, text(rows, labels)
