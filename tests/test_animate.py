@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, run_cli
+
 SCENARIOS = ROOT / "scenarios"
 
 
 def ckc_fmu(*args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ckc_fmu", *map(str, args)], cwd=cwd, capture_output=True,
-                          text=True, timeout=300, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    return run_cli(*map(str, args), cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -38,21 +38,23 @@ def work(tmp_path_factory):
     return tmp
 
 
-def recorded(tmp: Path, name: str, **plant_changes) -> Path:
-    """A copy of run ``line`` whose metrics.json records components and roles (the primary source),
-    parameters from the scenario's model descriptions, with some plant parameters changed."""
+def recorded(tmp: Path, name: str, source: str = "line", file: str = "no/such/scenario.toml", **changes) -> Path:
+    """A copy of run ``source`` whose metrics.json records components and roles (the primary
+    source of constants), parameters from line.toml's model descriptions; ``changes``
+    ``plant_d=0.75``, ``path_length=0.12`` ... change some of them."""
     from ckc_fmu.cosim import scenario
 
     out = tmp / name
-    shutil.copytree(tmp / "line", out)
+    shutil.copytree(tmp / source, out, dirs_exist_ok=True)
     s = scenario.load(tmp / "scenarios" / "line.toml")
     comps = {c.name: {"model": c.model, "fmu": str(c.fmu),
                       "parameters": {n: c.parameter(n) for n, v in c.variables.items() if v.causality == "parameter"}}
              for c in s.components}
-    comps["plant"]["parameters"].update(plant_changes)
+    for key, value in changes.items():
+        inst, _, param = key.partition("_")
+        comps[inst]["parameters"][param] = value
     info = json.loads((out / "metrics.json").read_text())
-    info.update(components=comps, roles={"path": "path", "controller": "controller", "plant": "plant"},
-                file="no/such/scenario.toml")
+    info.update(components=comps, roles={"path": "path", "controller": "controller", "plant": "plant"}, file=file)
     (out / "metrics.json").write_text(json.dumps(info))
     return out
 
@@ -98,7 +100,7 @@ def test_drawn_frames_agree_with_forward_kinematics_of_the_recorded_lengths(work
 def test_the_mechanism_is_drawn_with_the_constants_recorded_with_the_run(work):
     from ckc_fmu.core.params import REPORT
 
-    folder = recorded(work, "recorded_d", d=0.75, lm=0.3)
+    folder = recorded(work, "recorded_d", plant_d=0.75, plant_lm=0.3)
     run, scene = scene_of(folder)
     assert "metrics.json" in run.source and run.robot.d == 0.75 and run.robot.lm == 0.3
     check_drawn_geometry(run, scene, REPORT.with_(d=0.75, lm=0.3))

@@ -3,21 +3,14 @@ paths refused (naming the parameters), bad input. Runs of 1 s, made once with ``
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def ckc_fmu(*args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ckc_fmu", *map(str, args)], cwd=cwd, capture_output=True,
-                          text=True, timeout=300, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+from conftest import ROOT
+from test_animate import ckc_fmu, recorded
 
 
 @pytest.fixture(scope="module")
@@ -95,31 +88,15 @@ def test_a_run_stopped_at_the_guard_compares_with_its_metrics_missing(work):
     assert rows["error"][1].startswith("diverged at t = 0.103 s")
 
 
-def with_path(work: Path, name: str, **path_changes) -> Path:
-    """A copy of run 'report' whose metrics.json records its components with path parameters changed."""
-    from ckc_fmu.cosim import scenario
-
-    out = work / name
-    shutil.copytree(work / "report", out, dirs_exist_ok=True)
-    s = scenario.load(work / "scenarios" / "line.toml")
-    comps = {c.name: {"model": c.model, "parameters": {n: c.parameter(n) for n, v in c.variables.items()
-                                                       if v.causality == "parameter"}} for c in s.components}
-    comps["path"]["parameters"].update(path_changes)
-    info = json.loads((out / "metrics.json").read_text())
-    info.update(components=comps, roles={"path": "path", "controller": "controller", "plant": "plant"})
-    (out / "metrics.json").write_text(json.dumps(info))
-    return out
-
-
 def test_runs_of_different_paths_are_refused_naming_the_parameters(work):
-    with_path(work, "longer", length=0.12, speed=0.02)
+    recorded(work, "longer", source="report", path_length=0.12, path_speed=0.02)
     p = ckc_fmu("compare", "report", "longer", cwd=work)
     assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
     assert "length: 0.1 (report), 0.12 (longer)" in p.stderr and "speed: 0.017 (report), 0.02 (longer)" in p.stderr
     assert "kind" not in p.stderr
     # the same path recorded the new way compares with an older run of it
-    with_path(work, "same")
+    recorded(work, "same", source="report")
     assert ckc_fmu("compare", "report", "same", "-o", "same.png", cwd=work).returncode == 0
 
 
