@@ -30,7 +30,7 @@ import numpy as np
 
 from ..core.errors import CkcError, InputError, RunError
 from ..core.kinematics import forward
-from ..core.roles import CONTROLLER, PATH, PLANT
+from ..core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
 from ..core.units import MM
 
 #: output suffix -> format
@@ -191,7 +191,7 @@ class Scene:
 
         self.run, self.rows, self.trail, self.speed = run, np.asarray(rows), trail, speed
         self.t = run.time
-        self.x, self.y = run.column(PLANT.name, "x"), run.column(PLANT.name, "y")
+        self.x, self.y = (run.column(PLANT.name, n) for n in GRIPPER)
         xy = np.column_stack([self.x, self.y])[self.rows]
         self.geo = geometry(run.column(PLANT.name, "l1")[self.rows], run.column(PLANT.name, "l2")[self.rows],
                             run.robot, xy)
@@ -208,8 +208,8 @@ class Scene:
 
     def _setpoints(self) -> np.ndarray:
         """(n, 2) [m]: the recorded set-point, else the trajectory's at the row's time."""
-        if self.run.has(PATH.name, "x_d") and self.run.has(PATH.name, "y_d"):
-            return np.column_stack([self.run.column(PATH.name, "x_d"), self.run.column(PATH.name, "y_d")])[self.rows]
+        if all(self.run.has(PATH.name, n) for n in SETPOINT):
+            return np.column_stack([self.run.column(PATH.name, n) for n in SETPOINT])[self.rows]
         t0 = float(self.run.info.get("start_s", self.t[0]))
         return np.array([self.run.trajectory.evaluate(self.t[i] - t0)[:2] for i in self.rows])
 
@@ -287,9 +287,10 @@ class Scene:
         self.arrows = ax.quiver(self.geo.body_ends[0, :, 0], self.geo.body_ends[0, :, 1], [0, 0], [0, 0],
                                 angles="xy", scale_units="xy", scale=1.0, width=0.008, color="C1", zorder=7, **kw)
         self.text = _readout(ax, (0.02, 0.03), "bottom", self._corner_labels(), kw)
-        self.zcurve = z.plot([], [], "-", color="0.6", lw=1.2, **kw)[0]
-        self.ztrace = z.plot([], [], "-", color="C3", lw=0.9, **kw)[0]
-        self.ztarget = z.plot([], [], "s", color="C0", ms=5, zorder=6, **kw)[0]
+        self.zcurve = z.plot([], [], "-", color="0.6", lw=1.2, label="desired path", **kw)[0]
+        self.ztrace = z.plot([], [], "-", color="C3", lw=0.9, label="travelled", **kw)[0]
+        self.ztarget = z.plot([], [], "s", color="C0", ms=5, zorder=6, label="set-point", **kw)[0]
+        z.legend(fontsize=7, loc="lower right")
         self.ztext = _readout(z, (0.03, 0.97), "top", (("deviation", "mm"), ("to set-point", "mm")), kw)
         self.artists = (*self.bodies, *self.rods, self.trace, self.grip, self.target, self.arrows, self.text,
                         self.zcurve, self.ztrace, self.ztarget, self.ztext)

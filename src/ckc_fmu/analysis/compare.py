@@ -6,8 +6,9 @@ feed-forward, plant, algorithm, step, the tool that ran them). Runs whose paths 
 refused with an :class:`InputError` naming the parameters that differ.
 
 The table has one column per run and one row per value of the runs' ``metrics.json``: the
-run (scenario, algorithm, step, completed, wall time, real-time factor) and every number of
-its ``metrics`` (``circle_fit.*`` flattened), formatted ``.6g``; a value a run lacks is "—".
+run (scenario, algorithm, step, completed, wall time, real-time factor), every number of
+its ``metrics`` (``circle_fit.*`` flattened) and of its ``timing`` (real-time runs), and
+its error, formatted ``.6g``; a value a run lacks is "—".
 The figure (PNG): the x-y paths [mm] full size and in a zoom of a few millimetres on the
 middle of the tracking window, and the deviation (distance to the desired curve, the
 metrics' own measure) over time.
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..core.errors import InputError
 from ..core.paths import PathSpec
-from ..core.roles import PLANT
+from ..core.roles import GRIPPER, PLANT
 from ..core.units import MM
 
 #: rows taken from metrics.json's top level, in table order
@@ -82,6 +83,9 @@ def table(runs: Sequence) -> list[tuple[str, list[str]]]:
     metrics = [flat_metrics(r.info) for r in runs]
     names = list(dict.fromkeys(k for m in metrics for k, v in m.items() if v is not None))
     rows += [(f"metrics.{k}", [cell(m.get(k)) for m in metrics]) for k in names]
+    timing = [r.info.get("timing") or {} for r in runs]
+    names = list(dict.fromkeys(k for tm in timing for k, v in tm.items() if isinstance(v, (int, float))))
+    rows += [(f"timing.{k}", [cell(tm.get(k)) for tm in timing]) for k in names]
     if any("error" in r.info for r in runs):
         rows.append(("error", [cell(r.info.get("error")) for r in runs]))
     return rows
@@ -110,7 +114,7 @@ def deviation(run) -> np.ndarray:
     """Distance [m] of the run's gripper to the desired curve at every row (the metrics' measure)."""
     from .metrics import extended
 
-    x, y = run.column(PLANT.name, "x"), run.column(PLANT.name, "y")
+    x, y = (run.column(PLANT.name, n) for n in GRIPPER)
     return np.atleast_1d(extended(run.trajectory).distance_to_curve(x, y))
 
 
@@ -137,7 +141,7 @@ def plot(runs: Sequence, labels: Sequence[str], out: Path) -> Path:
     for ax in (a_full, a_zoom):
         ax.plot(cx, cy, "--", color="k", lw=0.8, zorder=5, label="desired path")
     for i, (r, lab, dev) in enumerate(zip(runs, labels, devs)):
-        x, y = r.column(PLANT.name, "x") / MM, r.column(PLANT.name, "y") / MM
+        x, y = (r.column(PLANT.name, n) / MM for n in GRIPPER)
         for ax in (a_full, a_zoom):
             ax.plot(x, y, "-", color=f"C{i}", lw=1.0, label=lab)
         a_dev.plot(r.time, dev / MM, "-", color=f"C{i}", lw=1.0, label=lab)
