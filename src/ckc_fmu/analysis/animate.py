@@ -39,9 +39,9 @@ FORMATS = {".gif": "gif", ".mp4": "mp4"}
 GIF_MIN_DELAY = 0.02
 _FIG_SIZE, _DPI = (8.0, 4.0), 90
 _FORCE_ARROW = 0.15      # [m] arrow length of the largest force drawn
-_ARROW_OFFSET = 0.035   # [m] force arrows run beside their link, this far outside
-_TRACE_POINTS = 2000
-_READOUT_ROOM = 0.4      # [m] room left of the mechanism for the corner readout     # at most this many points of the travelled trace per frame
+_ARROW_OFFSET = 0.035    # [m] force arrows run beside their link, this far outside
+_TRACE_POINTS = 2000     # at most this many points of the travelled trace per frame
+_READOUT_ROOM = 0.4      # [m] room left of the mechanism for the corner readout
 
 
 @dataclass(frozen=True)
@@ -143,18 +143,21 @@ def animate_run(run_dir, out_file=None, **opts) -> Animation:
 
 
 def write_gif(frames, out: Path, delay_ms: int) -> None:
-    """RGBA frames (h, w, 4 uint8 arrays) as a looping GIF, one palette for all frames."""
+    """RGBA frames (h, w, 4 uint8 arrays) as a looping GIF; one palette, made from the first
+    frame (it holds the whole colour bar), for all frames, which are converted as pillow
+    writes them (only the palette-indexed frames are kept)."""
     from PIL import Image
 
-    images, palette = [], None
-    for rgba in frames:
-        im = Image.fromarray(rgba[:, :, :3])
-        if palette is None:
-            palette = im.quantize(colors=255, method=Image.Quantize.FASTOCTREE)
-        images.append(im.quantize(palette=palette, dither=Image.Dither.NONE))
+    frames = iter(frames)
+    first = Image.fromarray(next(frames)[:, :, :3])
+    palette = first.quantize(colors=255, method=Image.Quantize.FASTOCTREE)
+
+    def indexed(im):
+        return im.quantize(palette=palette, dither=Image.Dither.NONE)
+
+    rest = (indexed(Image.fromarray(f[:, :, :3])) for f in frames)
     try:
-        images[0].save(out, save_all=True, append_images=images[1:], duration=delay_ms, loop=0,
-                       optimize=False)
+        indexed(first).save(out, save_all=True, append_images=rest, duration=delay_ms, loop=0, optimize=False)
     except OSError as exc:
         raise InputError(f"{out}: cannot write the animation ({exc.strerror or exc})") from None
 
@@ -173,7 +176,8 @@ def write_mp4(frames, out: Path, fps: float, size: tuple[int, int]) -> None:
         pass
     err = proc.stderr.read().decode(errors="replace").strip()
     if proc.wait() != 0:
-        raise RunError(f"ffmpeg failed writing {out}: {err.splitlines()[-1] if err else 'exit ' + str(proc.returncode)}")
+        why = err.splitlines()[-1] if err else f"exit status {proc.returncode}"
+        raise RunError(f"ffmpeg failed writing {out}: {why}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -220,11 +224,8 @@ class Scene:
         return np.column_stack([self.run.column(CONTROLLER.name, f) for f in CONTROLLER.outputs])[self.rows]
 
     def _build(self) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        from matplotlib.figure import Figure
         from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         self.fig = Figure(figsize=_FIG_SIZE, dpi=_DPI)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -232,6 +233,7 @@ class Scene:
                                    top=0.89, wspace=0.22)
         self.ax, self.zoom = self.fig.add_subplot(gs[0]), self.fig.add_subplot(gs[1])
         self._static()
+        self._static_zoom()
         self._moving()
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.fig.bbox)
@@ -239,7 +241,7 @@ class Scene:
         self.size = (int(w), int(h))
 
     def _static(self) -> None:
-        """Axes, platform, pivots, desired path, stroke colour bar, titles: drawn once."""
+        """The mechanism's axes [m], platform, pivots, desired path, stroke colour bar, titles: drawn once."""
         from matplotlib import cm, colormaps, colors
 
         ax, r, geo = self.ax, self.run.robot, self.geo
@@ -264,6 +266,9 @@ class Scene:
         status = "" if info.get("completed", True) else " - stopped early (run failed)"
         self.fig.suptitle(f"{info.get('scenario', self.run.label)}{status}", fontsize=10)
         ax.set_title(f"to scale, playback x{self.speed:g}", fontsize=8)
+
+    def _static_zoom(self) -> None:
+        """The zoom's axes [mm about the gripper], its width from the deviations the frames show."""
         z = self.zoom
         self.half = zoom_half_width(self.dev, self.err, self.t[self.rows], self.run.trajectory.t_approach)
         z.set_xlim(-self.half, self.half)

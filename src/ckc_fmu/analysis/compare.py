@@ -128,9 +128,6 @@ def _window(run) -> tuple[float, float]:
 
 def plot(runs: Sequence, labels: Sequence[str], out: Path) -> Path:
     """The comparison figure (x-y full, x-y zoom [mm], deviation over time [mm]) as ``out``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(14, 4.8), dpi=100)
