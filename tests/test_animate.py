@@ -95,6 +95,7 @@ def test_drawn_frames_agree_with_forward_kinematics_of_the_recorded_lengths(work
     assert scene.count == 26                                   # 1 s at 25 frames/s, both ends
     assert run.time[scene.rows] == pytest.approx(np.arange(26) * 0.04, abs=1e-9)
     check_drawn_geometry(run, scene, REPORT)                   # line.toml: the report's robot
+    assert scene.kinematics_gap < 1e-9                         # the plant's own x, y (CSV: 12 digits)
 
 
 def test_the_mechanism_is_drawn_with_the_constants_recorded_with_the_run(work):
@@ -104,6 +105,9 @@ def test_the_mechanism_is_drawn_with_the_constants_recorded_with_the_run(work):
     run, scene = scene_of(folder)
     assert "metrics.json" in run.source and run.robot.d == 0.75 and run.robot.lm == 0.3
     check_drawn_geometry(run, scene, REPORT.with_(d=0.75, lm=0.3))
+    assert scene.kinematics_gap > 1e-3                         # ... which the recorded x, y contradict
+    p = ckc_fmu("animate", folder, "-o", work / "recorded_d.gif", cwd=work)
+    assert p.returncode == 0 and "note: the drawn gripper" in p.stdout, p.stderr
 
 
 def test_frames_are_the_latest_recorded_rows_at_or_before_the_frame_times():

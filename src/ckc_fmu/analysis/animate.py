@@ -89,13 +89,15 @@ def gif_delay(fps: float) -> int:
 
 @dataclass(frozen=True)
 class Animation:
-    """What :func:`animate` wrote: path, format, frames, frame delay [ms], size (w, h) [px]."""
+    """What :func:`animate` wrote: path, format, frames, frame delay [ms], size (w, h) [px],
+    and the largest distance [m] between the drawn and the recorded gripper position."""
 
     path: Path
     format: str
     frames: int
     delay_ms: float
     size: tuple[int, int]
+    kinematics_gap: float
 
 
 def format_of(path: Path) -> str:
@@ -130,7 +132,7 @@ def animate(run, out: Path, fps: float = 25.0, speed: float = 1.0, trail: Option
     else:
         delay = 1000.0 / fps
         write_mp4(frames, out, fps, scene.size)
-    return Animation(out, fmt, scene.count, delay, scene.size)
+    return Animation(out, fmt, scene.count, delay, scene.size, scene.kinematics_gap)
 
 
 def animate_run(run_dir, out_file=None, **opts) -> Animation:
@@ -199,6 +201,9 @@ class Scene:
         xy = np.column_stack([self.x, self.y])[self.rows]
         self.geo = geometry(run.column(PLANT.name, "l1")[self.rows], run.column(PLANT.name, "l2")[self.rows],
                             run.robot, xy)
+        #: [m] largest distance between the drawn gripper and the recorded one: ~1e-12 m when the
+        #: constants are the plant's; more means they are not (an older run's --set, hardware)
+        self.kinematics_gap = float(np.nanmax(np.hypot(*(self.geo.gripper - xy).T)))
         self.dev = np.atleast_1d(extended(run.trajectory).distance_to_curve(xy[:, 0], xy[:, 1]))
         self.setpoint = self._setpoints()
         self.err = np.hypot(*(self.geo.gripper - self.setpoint).T)

@@ -7,9 +7,11 @@ itself, never from defaults, in this order:
 
 1. ``metrics.json`` ``components`` (instance -> model, fmu, every parameter's value) and
    ``roles`` (path, controller, plant -> instance), written by runs that record them;
-2. older runs: the scenario file named by ``metrics.json`` ``file`` (loaded and validated
-   by :mod:`ckc_fmu.cosim.scenario`, start values from its model descriptions). Command-line
-   ``--set`` overrides of that run are not known then; :attr:`Run.source` says so.
+2. older runs: the scenario file named by ``metrics.json`` ``file`` (as recorded, relative to
+   the current folder or to the run folder's parents, else the bundled scenario of that
+   name), loaded and validated by :mod:`ckc_fmu.cosim.scenario`, start values from its model
+   descriptions. Command-line ``--set`` overrides of that run are not known then;
+   :attr:`Run.source` says so.
 
 Parameters a record leaves out take the start values of the model's interface table
 (:mod:`ckc_fmu.core.interfaces`). Which columns each role provides is
@@ -135,7 +137,7 @@ def _from_scenario(folder: Path, file) -> tuple[dict, dict, str]:
     if not file:
         raise InputError(f"{where}: no 'components' and 'roles' and no scenario 'file' to read the robot "
                          "constants and the path from")
-    path = _find_scenario(Path(file))
+    path = _find_scenario(Path(file), folder)
     if path is None:
         raise InputError(f"{where}: no 'components' and 'roles', and its scenario file {file} is not found")
     try:
@@ -150,11 +152,13 @@ def _from_scenario(folder: Path, file) -> tuple[dict, dict, str]:
     return comps, roles, f"{path} (scenario file of the run; --set overrides of the run are not known)"
 
 
-def _find_scenario(file: Path) -> Optional[Path]:
-    """The scenario file as recorded (absolute, or relative to here), else the bundled one of its name."""
+def _find_scenario(file: Path, folder: Path) -> Optional[Path]:
+    """The scenario file as recorded (absolute, or relative to here or to the folder the run
+    was written from: ``results/<name>`` two levels up), else the bundled one of its name."""
     from ..bundled import scenarios_dir
 
-    for p in (file, scenarios_dir() / file.name):
+    above = [p / file for p in folder.resolve().parents[:2]] if not file.is_absolute() else []
+    for p in (file, *above, scenarios_dir() / file.name):
         if p.is_file():
             return p
     return None

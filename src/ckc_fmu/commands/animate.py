@@ -53,7 +53,10 @@ def run(args: argparse.Namespace) -> int:
     writable(out, "-o")
     a = animate.animate(run_, out, fps=args.fps, speed=args.speed, trail=args.trail)
     played = a.frames * a.delay_ms / 1000.0
-    print(f"ckc-fmu animate: wrote {a.path} ({a.format}, {a.frames} frames of {a.delay_ms:g} ms = {played:.2f} s, "
+    print(f"ckc-fmu animate: wrote {a.path} ({a.format}, {a.frames} frame{'s' if a.frames != 1 else ''} of {a.delay_ms:g} ms = {played:.2f} s, "
           f"{a.size[0]}x{a.size[1]} px, {a.path.stat().st_size / 1e6:.2f} MB)")
     print(f"  robot constants and path from {run_.source}")
+    if a.kinematics_gap > 1e-6:
+        print(f"  note: the drawn gripper (forward kinematics of the recorded l1, l2) is up to "
+              f"{a.kinematics_gap * 1e3:.3g} mm from the recorded x, y: these constants are not quite the plant's")
     return 0
