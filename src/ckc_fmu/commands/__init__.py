@@ -17,4 +17,6 @@ VERB_MODULES: tuple[str, ...] = (
     "design",
     "robot_server",
     "sweep",
+    "animate",
+    "compare",
 )
