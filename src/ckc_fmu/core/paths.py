@@ -318,10 +318,6 @@ class _Sinusoid:
         self._poly = None               # cached dense samples for distance()
 
     # --- arc-length function of theta
-    def _f(self, t: float) -> float:
-        c = math.cos(t)
-        return math.sqrt(1.0 + self.m2 * c * c)
-
     def _segment(self, t0: float, t1: float) -> float:
         half, mid = 0.5 * (t1 - t0), 0.5 * (t1 + t0)
         m2 = self.m2
@@ -519,7 +515,6 @@ class Trajectory:
         self.curve = _CURVES[spec.kind](spec, self.start_point)
         self.speed = v
         self.length = self.curve.length
-        self.approach_time = T
         self.s_approach = 0.5 * v * T
         self.t_approach = T
         if self.s_approach > self.length:
