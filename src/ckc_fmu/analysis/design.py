@@ -13,7 +13,8 @@
   linearization point J^-1 maps cartesian differences to joint differences to first order,
   so the loop is ``u_k = -P dl_k - D (dl_k - dl_(k-1)) / T`` on the exact zero-order-hold
   discretization of the plant.
-* The gain schedule :class:`GainSchedule` (re-exported from :mod:`ckc_fmu.core.gain_schedule`).
+* The gain schedule :class:`GainSchedule` (re-exported from :mod:`ckc_fmu.core.gain_schedule`) and the
+  report's gains ``REPORT_GAINS`` (re-exported from :mod:`ckc_fmu.core.params`, their one place).
 
 Units: lengths [m], kp [N/m], kd [N s/m], poles [1/s], rates [Hz], periods [s].
 """
@@ -26,11 +27,11 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..core.errors import ParameterError
-from ..core.gain_schedule import (REPORT_GAINS, GainSchedule, Gains, axis_poles, check_poles, coefficients_of_gains,
-                            decoupled_gains, exact_design, pair_poles, poly_coefficients, stiffness)
+from ..core.gain_schedule import (GainSchedule, Gains, axis_poles, check_poles, coefficients_of_gains,
+                                  decoupled_gains, exact_design, pair_poles, poly_coefficients, stiffness)
 from ..core.kinematics import check_lengths
+from ..core.params import REPORT_GAINS, RobotParams
 from .linearize import closed_loop, linearize
-from ..core.params import RobotParams
 
 __all__ = ["REPORT_GAINS", "GainSchedule", "Design", "axis_poles", "check_poles", "pair_poles", "poly_coefficients",
            "stiffness", "decoupled_gains", "modes", "eigenvalues", "place", "workspace_configurations",
