@@ -8,24 +8,14 @@ docs/fmus.md for the exact timing semantics.
 from fmu_glue import TableSlave
 
 from ckc_fmu.core import control
-from ckc_fmu.core.gain_schedule import schedule_from_parameters
 from ckc_fmu.core.interfaces import CARTESIAN_PD
-from ckc_fmu.core.params import NAMES, RobotParams
 
 
 class CartesianPD(TableSlave):
     interface = CARTESIAN_PD
 
     def initialize(self):
-        v = self.values
-        robot = RobotParams(**{n: v[n] for n in NAMES})
-        gains = control.PDGains(v["kp1"], v["kp2"], v["kd1"], v["kd2"])
-        schedule = None
-        if v.get("gain_schedule", False):
-            schedule = schedule_from_parameters(robot, gains.astuple(), *(v.get(n, float("nan")) for n in (
-                "schedule_wn1", "schedule_wn2", "schedule_zeta1", "schedule_zeta2")))
-        self.law = control.CartesianPD(robot, gains, v["sample_period"], v["force_limit"],
-                                       v["gravity_feedforward"], schedule=schedule, t0=self.start_time)
+        self.law = control.CartesianPD.from_parameters(self.values, self.start_time)
 
     def refresh(self):
         v = self.values

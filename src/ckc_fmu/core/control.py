@@ -28,15 +28,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Any, Callable, Mapping, Optional
 
 from .dynamics import _gravity
 from .errors import NonFiniteError, ParameterError
+from .gain_schedule import schedule_from_parameters
 from .kinematics import check_lengths, forward_checked, jacobian_checked
-from .params import REPORT_GAINS, RobotParams
+from .params import NAMES, REPORT_GAINS, RobotParams
 
 #: gains(l1, l2) -> (kp1, kp2, kd1, kd2): a gain schedule over the measured configuration.
 GainSchedule = Callable[[float, float], tuple[float, float, float, float]]
+
+#: the CartesianPD parameters that give the gain schedule's design poles (per-axis wn [rad/s], zeta [1])
+SCHEDULE_POLES = ("schedule_wn1", "schedule_wn2", "schedule_zeta1", "schedule_zeta2")
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,23 @@ class CartesianPD:
         self.gravity_feedforward = bool(gravity_feedforward)
         self.schedule = schedule
         self.reset(t0)
+
+    @classmethod
+    def from_parameters(cls, v: Mapping[str, Any], t0: float = 0.0) -> "CartesianPD":
+        """The law of the CartesianPD FMU's parameters v (every parameter of its interface table).
+
+        v maps each name of the table to its value: the robot constants, kp1, kp2, kd1, kd2,
+        sample_period, force_limit, gravity_feedforward, gain_schedule and the schedule's
+        design poles schedule_wn1, schedule_wn2, schedule_zeta1, schedule_zeta2 (all four NaN:
+        the poles of the fixed gains at home). The FMU and the reference simulation both build
+        their law here, so the two honour the same parameters.
+        """
+        robot = RobotParams(**{n: v[n] for n in NAMES})
+        gains = PDGains(v["kp1"], v["kp2"], v["kd1"], v["kd2"])
+        poles = tuple(v[n] for n in SCHEDULE_POLES)   # read even when unused: a bad key fails here
+        schedule = schedule_from_parameters(robot, gains.astuple(), *poles) if v["gain_schedule"] else None
+        return cls(robot, gains, v["sample_period"], v["force_limit"], v["gravity_feedforward"],
+                   schedule=schedule, t0=t0)
 
     def reset(self, t0: float = 0.0) -> None:
         """Forget all samples; the first sample instant is t0 [s]."""
