@@ -27,16 +27,14 @@ sys.path.insert(0, str(HERE / "floor"))
 
 def plain_loop(s, stop: float) -> float:
     """The closed loop monolithic in plain Python with the FMUs' own core calls; wall time [s]."""
-    from ckc_fmu.core.control import CartesianPD, PDGains
+    from ckc_fmu.analysis.models import controller_of, robot_of, trajectory_of
     from ckc_fmu.core.dynamics import make_rhs
     from ckc_fmu.core.integrator import advance
     from ckc_fmu.core.kinematics import forward
-    from ckc_fmu.analysis.reference import robot_of, trajectory_of
 
-    traj = trajectory_of(s)
+    traj = trajectory_of(s.component("path"))
     ctl, plant = s.component("controller"), s.component("plant")
-    law = CartesianPD(robot_of(ctl), PDGains(*(ctl.parameter(k) for k in ("kp1", "kp2", "kd1", "kd2"))),
-                      ctl.parameter("sample_period"))
+    law = controller_of(ctl)
     robot = robot_of(plant)
     rhs = make_rhs(robot, plant.parameter("coriolis"))
     max_step = plant.parameter("max_step")

@@ -29,7 +29,10 @@ from typing import Optional
 import numpy as np
 
 from ..core.errors import CkcError
+from ..core.kinematics import jacobian
+from ..core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
 from ..core.units import MM
+from .models import component, outputs, robot_of, trajectory_of
 
 
 @dataclass
@@ -156,27 +159,20 @@ def circle_fit(x: np.ndarray, y: np.ndarray, trajectory) -> dict:
 
 def from_result(result, scenario) -> Metrics:
     """Metrics of a recorded run (master or reference :class:`~ckc_fmu.cosim.master.Result`)."""
-    from .reference import trajectory_of
-
-    r = scenario.metrics
-    col = result.column
+    path, ctl, plant = (outputs(result, scenario, role) for role in (PATH, CONTROLLER, PLANT))
+    x, y = (plant[n] for n in GRIPPER)
+    x_d, y_d = (path[n] for n in SETPOINT)
     vx, vy = cartesian_velocity(result, scenario)
-    return compute(result.time, col(f"{r.plant}.x"), col(f"{r.plant}.y"), col(f"{r.path}.x_d"),
-                   col(f"{r.path}.y_d"), vx, vy, col(f"{r.path}.vx_d"), col(f"{r.path}.vy_d"),
-                   col(f"{r.controller}.F1"), col(f"{r.controller}.F2"), trajectory_of(scenario),
-                   r.settling_time)
+    return compute(result.time, x, y, x_d, y_d, vx, vy, path["vx_d"], path["vy_d"], ctl["F1"], ctl["F2"],
+                   trajectory_of(component(scenario, PATH)), scenario.metrics.settling_time)
 
 
 def cartesian_velocity(result, scenario) -> tuple[np.ndarray, np.ndarray]:
     """Actual gripper velocity (vx, vy) [m/s] = J(l) l_dot from the recorded plant outputs."""
-    from ..core.kinematics import jacobian
-    from .reference import robot_of
-
-    r = scenario.metrics
-    robot = robot_of(scenario.component(r.plant))
-    l1, l2 = result.column(f"{r.plant}.l1"), result.column(f"{r.plant}.l2")
-    l1d, l2d = result.column(f"{r.plant}.l1_dot"), result.column(f"{r.plant}.l2_dot")
-    j = np.array([jacobian(a, b, robot, stroke=False) for a, b in zip(l1, l2)])
+    robot = robot_of(component(scenario, PLANT))
+    plant = outputs(result, scenario, PLANT)
+    l1d, l2d = plant["l1_dot"], plant["l2_dot"]
+    j = np.array([jacobian(a, b, robot, stroke=False) for a, b in zip(plant["l1"], plant["l2"])])
     return j[:, 0] * l1d + j[:, 1] * l2d, j[:, 2] * l1d + j[:, 3] * l2d
 
 

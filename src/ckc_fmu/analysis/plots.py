@@ -17,7 +17,10 @@ from typing import Optional
 
 import numpy as np
 
+from ..core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
 from ..core.units import MM
+from .metrics import cartesian_velocity, extended
+from .models import component, has_roles, outputs, trajectory_of
 
 
 def _plt():
@@ -37,26 +40,42 @@ def _mark(ax, m) -> None:
 
 
 def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str] = None) -> list[Path]:
-    """Write the PNGs into out_dir; return their paths. Skips what the recorded columns lack."""
-    from .metrics import cartesian_velocity, extended
-    from .reference import trajectory_of
-
+    """Write the PNGs into out_dir; return their paths (none when ``[metrics]`` lacks a role)."""
+    if not has_roles(scenario):
+        return []
     plt = _plt()
     out_dir = Path(out_dir)
-    r = scenario.metrics
-    title = title or scenario.name
-    t = result.time
-    written: list[Path] = []
-    if None in (r.path, r.plant, r.controller):
-        return written
-    traj = trajectory_of(scenario)
-    col = result.column
-    x, y = col(f"{r.plant}.x"), col(f"{r.plant}.y")
-    xd, yd = col(f"{r.path}.x_d"), col(f"{r.path}.y_d")
-    cx, cy = traj.curve_points(1500)
-    cx, cy = np.asarray(cx) / MM, np.asarray(cy) / MM
+    run = _Run(result, scenario, metrics, title or scenario.name)
+    figures = ((_path_xy, "path_xy.png"), (_deviation, "deviation.png"), (_velocity, "velocity.png"),
+               (_forces, "forces.png"))
+    return [_save(draw(plt, run), out_dir / name, plt) for draw, name in figures]
 
-    # x-y path: full and zoomed ----------------------------------------------------------
+
+class _Run:
+    """What the figures show of one run: the roles' recorded outputs (port -> array), the
+    desired trajectory, the metrics (or None) and the title."""
+
+    def __init__(self, result, scenario, metrics, title: str) -> None:
+        self.t = result.time
+        self.path, self.controller, self.plant = (outputs(result, scenario, r) for r in (PATH, CONTROLLER, PLANT))
+        self.velocity = cartesian_velocity(result, scenario)
+        self.trajectory = trajectory_of(component(scenario, PATH))
+        self.metrics = metrics
+        self.title = title
+
+    def gripper(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) [m] of the plant's gripper."""
+        return tuple(self.plant[n] for n in GRIPPER)
+
+    def setpoint(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x_d, y_d) [m] of the path's set-point."""
+        return tuple(self.path[n] for n in SETPOINT)
+
+
+def _path_xy(plt, run: _Run):
+    """Desired curve and gripper path in the x-y plane: full view and a 12 mm zoom."""
+    x, y = run.gripper()
+    cx, cy = (np.asarray(c) / MM for c in run.trajectory.curve_points(1500))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 5.2))
     for ax in (a1, a2):
         ax.plot(cx, cy, "-", color="0.55", lw=1.2, label="desired curve")
@@ -67,39 +86,47 @@ def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str]
         ax.grid(True, lw=0.4)
     a1.set_aspect("equal", adjustable="datalim")
     a2.set_aspect("equal", adjustable="box")
-    if metrics is not None and metrics.circle_fit:
-        c = metrics.circle_fit
+    m = run.metrics
+    if m is not None and m.circle_fit:
+        c = m.circle_fit
         th = np.linspace(0, 2 * np.pi, 400)
         (fx, fy), (fa, fb) = c["fitted_centre_m"], c["fitted_semi_axes_m"]
         a1.plot((fx + fa * np.cos(th)) / MM, (fy + fb * np.sin(th)) / MM, "--", color="C0", lw=0.8,
                 label="fitted ellipse")
-    a1.set_title(f"{title}: path in the x-y plane")
+    a1.set_title(f"{run.title}: path in the x-y plane")
     a1.legend(fontsize=8, loc="best")
-    # zoom on the middle of the tracking window, 12 mm across
-    if metrics is not None:
-        tm = 0.5 * (metrics.window[0] + metrics.window[1])
-    else:
-        tm = 0.5 * (t[0] + t[-1])
+    _zoom(a2, run)
+    fig.tight_layout()
+    return fig
+
+
+def _zoom(ax, run: _Run) -> None:
+    """Zoom on the middle of the tracking window (else of the run), 12 mm across."""
+    t, m = run.t, run.metrics
+    (x, y), (xd, yd) = run.gripper(), run.setpoint()
+    tm = 0.5 * (m.window[0] + m.window[1]) if m is not None else 0.5 * (t[0] + t[-1])
     i = int(np.clip(np.searchsorted(t, tm), 0, t.size - 1))
     zx, zy = x[i] / MM, y[i] / MM
-    a2.set_xlim(zx - 6, zx + 6)
-    a2.set_ylim(zy - 6, zy + 6)
-    a2.plot([xd[i] / MM], [yd[i] / MM], "s", color="C0", ms=5, label=f"set-point at t = {t[i]:.2f} s")
-    a2.plot([zx], [zy], "o", color="C3", ms=5, label=f"gripper at t = {t[i]:.2f} s")
-    a2.set_title("zoom (12 mm across): millimetres show")
-    a2.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    written.append(_save(fig, out_dir / "path_xy.png", plt))
+    ax.set_xlim(zx - 6, zx + 6)
+    ax.set_ylim(zy - 6, zy + 6)
+    ax.plot([xd[i] / MM], [yd[i] / MM], "s", color="C0", ms=5, label=f"set-point at t = {t[i]:.2f} s")
+    ax.plot([zx], [zy], "o", color="C3", ms=5, label=f"gripper at t = {t[i]:.2f} s")
+    ax.set_title("zoom (12 mm across): millimetres show")
+    ax.legend(fontsize=8, loc="best")
 
-    # deviation over time ------------------------------------------------------------------
-    dev = np.asarray(extended(traj).distance_to_curve(x, y)) / MM
+
+def _deviation(plt, run: _Run):
+    """Distance to the desired curve and to the moving set-point [mm] over time."""
+    t, m = run.t, run.metrics
+    (x, y), (xd, yd) = run.gripper(), run.setpoint()
+    dev = np.asarray(extended(run.trajectory).distance_to_curve(x, y)) / MM
     err = np.hypot(x - xd, y - yd) / MM
     fig, ax = plt.subplots(figsize=(9, 4.2))
-    _mark(ax, metrics)
+    _mark(ax, m)
     ax.plot(t, dev, color="C3", lw=1.1, label="deviation: distance to the desired curve")
     ax.plot(t, err, color="C0", lw=0.9, ls="--", label="tracking error: distance to the set-point")
-    if metrics is not None:  # millimetres of the tracking window, not the approach, set the scale
-        inwin = (t >= metrics.window[0]) & (t <= metrics.window[1])
+    if m is not None:  # millimetres of the tracking window, not the approach, set the scale
+        inwin = (t >= m.window[0]) & (t <= m.window[1])
         if inwin.any():
             top = 1.4 * max(dev[inwin].max(), err[inwin].max())
             if np.nanmax(np.r_[dev, err]) > top:
@@ -107,42 +134,44 @@ def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str]
                 ax.text(0.01, 0.97, "approach clipped", transform=ax.transAxes, fontsize=8, va="top")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("[mm]")
-    ax.set_title(f"{title}: path deviation" + (f" (max {metrics.max_path_deviation_mm:.2f} mm in the window)"
-                                              if metrics is not None else ""))
+    ax.set_title(f"{run.title}: path deviation" + (f" (max {m.max_path_deviation_mm:.2f} mm in the window)"
+                                                  if m is not None else ""))
     ax.grid(True, lw=0.4)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    written.append(_save(fig, out_dir / "deviation.png", plt))
+    return fig
 
-    # velocity components (Figs. 6-7) -----------------------------------------------------------
-    vx, vy = cartesian_velocity(result, scenario)
-    vxd, vyd = col(f"{r.path}.vx_d"), col(f"{r.path}.vy_d")
+
+def _velocity(plt, run: _Run):
+    """Desired and actual velocity components vx, vy [mm/s] (the report's Figs. 6-7)."""
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for ax, act, des, name in ((axes[0], vx, vxd, "x"), (axes[1], vy, vyd, "y")):
-        _mark(ax, metrics)
-        ax.plot(t, des / MM, color="0.4", lw=1.4, label=f"desired v{name}")
-        ax.plot(t, act / MM, color="C3", lw=0.9, label=f"actual v{name}")
+    desired = (run.path["vx_d"], run.path["vy_d"])
+    for ax, act, des, name in zip(axes, run.velocity, desired, ("x", "y")):
+        _mark(ax, run.metrics)
+        ax.plot(run.t, des / MM, color="0.4", lw=1.4, label=f"desired v{name}")
+        ax.plot(run.t, act / MM, color="C3", lw=0.9, label=f"actual v{name}")
         ax.set_ylabel(f"v{name} [mm/s]")
         ax.grid(True, lw=0.4)
         ax.legend(fontsize=8, loc="best")
-    axes[0].set_title(f"{title}: desired and actual velocity components")
+    axes[0].set_title(f"{run.title}: desired and actual velocity components")
     axes[1].set_xlabel("time [s]")
     fig.tight_layout()
-    written.append(_save(fig, out_dir / "velocity.png", plt))
+    return fig
 
-    # forces ---------------------------------------------------------------------------------
+
+def _forces(plt, run: _Run):
+    """The controller's actuator forces [N]."""
     fig, ax = plt.subplots(figsize=(9, 4.2))
-    _mark(ax, metrics)
-    ax.plot(t, col(f"{r.controller}.F1"), lw=0.9, label="F1")
-    ax.plot(t, col(f"{r.controller}.F2"), lw=0.9, label="F2")
+    _mark(ax, run.metrics)
+    for port in CONTROLLER.outputs:
+        ax.plot(run.t, run.controller[port], lw=0.9, label=port)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("force [N]")
-    ax.set_title(f"{title}: actuator forces")
+    ax.set_title(f"{run.title}: actuator forces")
     ax.grid(True, lw=0.4)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    written.append(_save(fig, out_dir / "forces.png", plt))
-    return written
+    return fig
 
 
 def _save(fig, path: Path, plt) -> Path:

@@ -10,54 +10,62 @@ set-point of time t_k, as the Gauss-Seidel master arranges it.
 
 :func:`simulate` reads the same scenario (parameters of the path, controller and plant
 instances named in its ``[metrics]`` roles) and returns a :class:`~ckc_fmu.cosim.master.Result`
-with the co-simulation's column names, so the two can be compared column by column.
+with the co-simulation's column names (every output of every role of
+:mod:`ckc_fmu.core.roles`), so the two can be compared column by column.
+
+The controller is built as the CartesianPD FMU builds it
+(:func:`~ckc_fmu.analysis.models.controller_of`), so every controller parameter is
+honoured; the plant honours every CkcPlant parameter but ``max_step`` (the FMU's RK4
+sub-step), which the integrator's tolerances replace. Components of another model, or
+parameters their table lacks, are bad input (InputError), never silently dropped.
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Optional
 
 import numpy as np
 
-from ..core.control import CartesianPD, PDGains
 from ..core.dynamics import make_rhs
 from ..core.errors import InputError
+from ..core.interfaces import CKC_PLANT, PATH_GENERATOR
 from ..core.kinematics import forward
-from ..core.params import NAMES, RobotParams
-from ..core.paths import PathSpec, Trajectory
-from ..cosim.scenario import Component, Scenario
+from ..core.roles import CONTROLLER, GRIPPER, PATH, PLANT, ROLES
+from ..cosim.scenario import Scenario
+from .models import column, component, controller_of, has_roles, parameter_values, robot_of, trajectory_of
 
-_NAN_FIELDS = ("start_x", "start_y", "path_start_x", "circle_start_angle")
-
-
-def robot_of(comp: Component) -> RobotParams:
-    """RobotParams from a component's robot parameters (scenario values, else its start values)."""
-    return RobotParams(**{n: float(comp.parameter(n, getattr(RobotParams(), n))) for n in NAMES})
+#: the plant's state z in the order of :func:`~ckc_fmu.core.dynamics.make_rhs`: lengths [m], rates [m/s]
+STATE = ("l1", "l2", "l1_dot", "l2_dot")
 
 
-def path_spec_of(comp: Component) -> PathSpec:
-    """The PathSpec of a path component (its parameters named like PathSpec's fields; NaN = None)."""
-    from dataclasses import fields
+class Plant:
+    """CkcPlant's equations of motion from a CkcPlant component, integrated by solve_ivp.
 
-    kw = {}
-    for f in fields(PathSpec):
-        v = comp.parameter(f.name, getattr(PathSpec(), f.name))
-        if f.name in _NAN_FIELDS and isinstance(v, float) and math.isnan(v):
-            v = None
-        if f.name == "direction" and v is not None:
-            v = int(v)
-        kw[f.name] = v
-    return PathSpec(**kw)
+    rtol, atol : DOP853 tolerances (atol in m and m/s) in place of the FMU's RK4 sub-step max_step.
+    """
 
+    def __init__(self, comp, rtol: float, atol: float) -> None:
+        v = parameter_values(comp, CKC_PLANT)
+        self.robot = robot_of(comp)
+        self.rhs = make_rhs(self.robot, bool(v["coriolis"]))
+        self.z = [float(v[f"{n}_0"]) for n in STATE]
+        self.rtol, self.atol = rtol, atol
 
-def trajectory_of(scenario: Scenario) -> Trajectory:
-    """The desired trajectory of the scenario's path instance (metrics role ``path``)."""
-    r = scenario.metrics
-    if r.path is None:
-        raise InputError(f"{scenario.file}: metrics.path names no path instance")
-    comp = scenario.component(r.path)
-    return Trajectory(path_spec_of(comp), robot_of(comp))
+    def outputs(self) -> dict[str, float]:
+        """The plant role's outputs by port: state and gripper position (forward kinematics)."""
+        out = dict(zip(STATE, self.z))
+        out.update(zip(GRIPPER, forward(self.z[0], self.z[1], self.robot, stroke=False)))
+        return out
+
+    def advance(self, t: float, h: float, f1: float, f2: float) -> None:
+        """Integrate from t to t + h [s] with the forces f1, f2 [N] held."""
+        from scipy.integrate import solve_ivp
+
+        sol = solve_ivp(lambda _t, s: self.rhs(s[0], s[1], s[2], s[3], f1, f2), (t, t + h), self.z,
+                        method="DOP853", rtol=self.rtol, atol=self.atol)
+        if not sol.success:
+            raise RuntimeError(f"reference integration failed at t = {t:g} s: {sol.message}")
+        self.z = list(sol.y[:, -1])
 
 
 def simulate(scenario: Scenario, rtol: float = 1e-10, atol: float = 1e-13,
@@ -68,46 +76,30 @@ def simulate(scenario: Scenario, rtol: float = 1e-10, atol: float = 1e-13,
     delay : the controller sees the set-point and measurement of the previous communication
     point (one step of delay, what the Jacobi algorithm does); default: the same instant.
     """
-    from scipy.integrate import solve_ivp
-
     from ..cosim.master import Result
 
-    r = scenario.metrics
-    if None in (r.path, r.controller, r.plant):
+    if not has_roles(scenario):
         raise InputError(f"{scenario.file}: the reference needs metrics.path, .controller and .plant")
     ex = scenario.experiment
-    traj = trajectory_of(scenario)
-    ctl_c, plant_c = scenario.component(r.controller), scenario.component(r.plant)
-    gains = PDGains(*(float(ctl_c.parameter(n)) for n in ("kp1", "kp2", "kd1", "kd2")))
-    law = CartesianPD(robot_of(ctl_c), gains, float(ctl_c.parameter("sample_period")),
-                      float(ctl_c.parameter("force_limit", 0.0)),
-                      bool(ctl_c.parameter("gravity_feedforward", False)), t0=ex.start)
-    robot = robot_of(plant_c)
-    rhs = make_rhs(robot, bool(plant_c.parameter("coriolis", True)))
-    z = [float(plant_c.parameter(n)) for n in ("l1_0", "l2_0", "l1_dot_0", "l2_dot_0")]
+    path = component(scenario, PATH)
+    parameter_values(path, PATH_GENERATOR)  # a PathGenerator: the trajectory reads all its parameters
+    traj = trajectory_of(path)
+    law = controller_of(component(scenario, CONTROLLER), t0=ex.start)
+    plant = Plant(component(scenario, PLANT), rtol, atol)
     t0, h = ex.start, ex.step
     n_steps = ex.steps if stop is None else int(round((stop - t0) / h))
-    cols = ("time", f"{r.path}.x_d", f"{r.path}.y_d", f"{r.path}.vx_d", f"{r.path}.vy_d",
-            f"{r.controller}.F1", f"{r.controller}.F2", f"{r.plant}.l1", f"{r.plant}.l2",
-            f"{r.plant}.l1_dot", f"{r.plant}.l2_dot", f"{r.plant}.x", f"{r.plant}.y")
-    data = np.empty((n_steps + 1, len(cols)))
+    ports = [(role, port) for role in ROLES.values() for port in role.outputs]
+    data = np.empty((n_steps + 1, 1 + len(ports)))
+    previous = None
     w0 = time.perf_counter()
     for k in range(n_steps + 1):
         t = t0 + k * h
-        xd, yd, vxd, vyd = traj.evaluate(t - t0)
-        seen = (xd, yd, vxd, vyd, z[0], z[1])
-        if delay and k > 0:
-            f1, f2 = law.output(t, *previous)
-        else:
-            f1, f2 = law.output(t, *seen)
+        out = dict(zip(PATH.outputs, traj.evaluate(t - t0)), **plant.outputs())
+        seen = tuple(out[n] for n in CONTROLLER.inputs)
+        out.update(zip(CONTROLLER.outputs, law.output(t, *(previous if delay and k > 0 else seen))))
         previous = seen
-        x, y = forward(z[0], z[1], robot, stroke=False)
-        data[k] = (t, xd, yd, vxd, vyd, f1, f2, z[0], z[1], z[2], z[3], x, y)
-        if k == n_steps:
-            break
-        sol = solve_ivp(lambda _t, s: rhs(s[0], s[1], s[2], s[3], f1, f2), (t, t + h), z,
-                        method="DOP853", rtol=rtol, atol=atol)
-        if not sol.success:
-            raise RuntimeError(f"reference integration failed at t = {t:g} s: {sol.message}")
-        z = list(sol.y[:, -1])
+        data[k] = (t, *(out[port] for _, port in ports))
+        if k < n_steps:
+            plant.advance(t, h, *(out[n] for n in PLANT.inputs))
+    cols = ("time",) + tuple(column(scenario, role, port) for role, port in ports)
     return Result(cols, data, True, steps=n_steps, wall_time=time.perf_counter() - w0)
