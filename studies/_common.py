@@ -7,6 +7,7 @@ the FMUs and the master, not a shortcut. Results land in ``results/studies/<stud
 """
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import subprocess
@@ -68,8 +69,17 @@ def write_tables(out: Path, name: str, header: Sequence[str], rows: Sequence[Seq
     return csv_path, md_path
 
 
-def out_dir(study: str, argv: Sequence[str]) -> Path:
-    """--out DIR from argv, default results/studies/<study>."""
-    if "--out" in argv:
-        return Path(argv[argv.index("--out") + 1]).resolve()
-    return ROOT / "results" / "studies" / study
+def out_dir(study: str, argv: Sequence[str], doc: str) -> Path:
+    """Parse the study's command line (``--out DIR``, ``--help`` printing doc's first paragraph);
+    the output folder, default results/studies/<study>."""
+    ap = argparse.ArgumentParser(prog=f"python studies/{study}.py", description=doc.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, metavar="DIR", default=ROOT / "results" / "studies" / study,
+                    help=f"output folder (default results/studies/{study})")
+    return ap.parse_args(list(argv)).out.resolve()
+
+
+def load(scenario: Path):
+    """The scenario (its [metrics] say which instances play path, controller and plant)."""
+    from ckc_fmu.cosim.scenario import load as load_scenario
+
+    return load_scenario(scenario)

@@ -38,7 +38,7 @@ def designs() -> dict[str, dict]:
 
 
 def main(argv: list[str]) -> int:
-    out = out_dir("gain_schedule", argv)
+    out = out_dir("gain_schedule", argv, __doc__)
     rows = []
     drift_rows = []
     for dname, d in designs().items():

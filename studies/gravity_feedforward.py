@@ -13,11 +13,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from _common import SCENARIOS, out_dir, read_csv, run, write_tables
+from _common import SCENARIOS, load, out_dir, read_csv, run, write_tables
 
 import numpy as np
 
 from ckc_fmu.analysis import design as D
+from ckc_fmu.analysis.models import column
+from ckc_fmu.core.roles import CONTROLLER, GRIPPER, PLANT
 from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.core.params import REPORT as P
 from ckc_fmu.core.units import MM
@@ -27,7 +29,7 @@ HOLD = Path(__file__).resolve().parent / "hold_home.toml"
 
 
 def main(argv: list[str]) -> int:
-    out = out_dir("gravity_feedforward", argv)
+    out = out_dir("gravity_feedforward", argv, __doc__)
     rows = []
     for path in PATHS:
         res = {}
@@ -45,24 +47,19 @@ def main(argv: list[str]) -> int:
     write_tables(out, "gravity_feedforward",
                  ["path", "max dev without FF [mm]", "max dev with FF [mm]", "rms dev without FF [mm]",
                   "rms dev with FF [mm]", "max tracking err without FF [mm]", "max tracking err with FF [mm]"],
-                 rows, "Report gains (2400, 2600, 20, 20), controller at 1 kHz, CkcPlant, master step 1 ms.")
+                 rows, f"Report gains ({', '.join(f'{g:g}' for g in D.REPORT_GAINS)}), controller at 1 kHz, "
+                 "CkcPlant, master step 1 ms.")
 
     g = np.array(gravity(*P.home, P))
     kp = np.diag(D.REPORT_GAINS[:2])
     k11, k22, k12 = D.stiffness(*P.home, P)
     pred_p = -np.linalg.solve(kp, g)
     pred_pk = -np.linalg.solve(kp + np.array([[k11, k12], [k12, k22]]), g)
+    hold = load(HOLD)
     hold_rows, traces = [], {}
     for ff in (False, True):
-        d = out / "runs" / f"hold_ff_{str(ff).lower()}"
-        info = run(HOLD, d, [f"controller.gravity_feedforward={str(ff).lower()}"])
-        if info["returncode"] != 0:
-            raise SystemExit(f"hold ff={ff}: run failed: {info['stderr']}")
-        col = read_csv(d / "results.csv")
-        sag = np.array([col["plant.l1"][-1] - P.home_l1, col["plant.l2"][-1] - P.home_l2])
-        dx = np.hypot(col["plant.x"][-1] - col["controller.x"][0], col["plant.y"][-1] - col["controller.y"][0])
-        traces[ff] = col
-        hold_rows.append(["with FF" if ff else "without FF", sag[0] / MM, sag[1] / MM, dx / MM])
+        row, traces[ff] = hold_still(hold, out / "runs" / f"hold_ff_{str(ff).lower()}", ff)
+        hold_rows.append(row)
     hold_rows.append(["prediction P^-1 G(home)", pred_p[0] / MM, pred_p[1] / MM, ""])
     hold_rows.append(["prediction (P + K)^-1 G(home)", pred_pk[0] / MM, pred_pk[1] / MM, ""])
     write_tables(out, "static_sag", ["case", "sag l1 [mm]", "sag l2 [mm]", "gripper offset [mm]"], hold_rows,
@@ -72,6 +69,22 @@ def main(argv: list[str]) -> int:
     for name in ("gravity_feedforward", "static_sag"):
         print((out / f"{name}.md").read_text())
     return 0
+
+
+def hold_still(hold, d: Path, ff: bool) -> tuple[list, dict]:
+    """Run hold_home.toml with or without feed-forward: the table row (sags and gripper offset
+    [mm]) and the plant's link lengths over time (port -> values, with "time")."""
+    info = run(HOLD, d, [f"controller.gravity_feedforward={str(ff).lower()}"])
+    if info["returncode"] != 0:
+        raise SystemExit(f"hold ff={ff}: run failed: {info['stderr']}")
+    col = read_csv(d / "results.csv")
+    plant = {port: np.array(col[column(hold, PLANT, port)]) for port in PLANT.outputs}
+    # the controller's measured position at its first sample: where the gripper started
+    start = [col[column(hold, CONTROLLER, n)][0] for n in GRIPPER]
+    sag = np.array([plant["l1"][-1] - P.home_l1, plant["l2"][-1] - P.home_l2])
+    dx = np.hypot(*(plant[n][-1] - s for n, s in zip(GRIPPER, start)))
+    row = ["with FF" if ff else "without FF", sag[0] / MM, sag[1] / MM, dx / MM]
+    return row, {"time": np.array(col["time"]), **plant}
 
 
 def plot(out, rows, traces) -> None:
@@ -91,10 +104,9 @@ def plot(out, rows, traces) -> None:
     ax.grid(True, axis="y", which="both", alpha=0.3)
     ax.legend(fontsize=8)
     ax = axes[1]
-    for ff, col in traces.items():
-        t = np.array(col["time"])
-        for name, home, ls in (("plant.l1", P.home_l1, "-"), ("plant.l2", P.home_l2, "--")):
-            ax.plot(t, (np.array(col[name]) - home) / MM, ls, label=f"{name[6:]} {'with' if ff else 'without'} FF")
+    for ff, trace in traces.items():
+        for name, home, ls in (("l1", P.home_l1, "-"), ("l2", P.home_l2, "--")):
+            ax.plot(trace["time"], (trace[name] - home) / MM, ls, label=f"{name} {'with' if ff else 'without'} FF")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("link length - home [mm]")
     ax.set_title("holding still at home", fontsize=9)

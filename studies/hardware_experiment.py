@@ -20,19 +20,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
+from _common import SCENARIOS, load, read_csv, run
+
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from ckc_fmu.analysis.models import column, instance
+from ckc_fmu.core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
+
 SAMPLE_PERIOD = "0.3333333333333333"    # the report's 3 samples/s
 
 #: variant name -> (emulator profile, robot-server --param overrides)
+LAB = "lab (all assumptions)"
 VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "lab (all assumptions)": ("lab", ()),
+    LAB: ("lab", ()),
     "no Coulomb friction": ("lab", ("coulomb=0",)),
     "no backlash": ("lab", ("backlash=0",)),
     "exact sensors": ("lab", ("lvdt_noise=0", "adc_bits=30")),
@@ -50,19 +53,17 @@ REPORT = {
 
 
 def run_one(path: str, variant: str, out: Path) -> dict:
+    """One run of scenarios/<path>_hardware.toml against the variant's emulator: a table row."""
     profile, params = VARIANTS[variant]
-    cmd = [sys.executable, "-m", "ckc_fmu", "run", str(ROOT / "scenarios" / f"{path}_hardware.toml"),
-           "--with-server", profile, "--set", f"controller.sample_period={SAMPLE_PERIOD}",
-           "--out", str(out), "--quiet", *[f"--server-arg=--param={p}" for p in params]]
-    if variant != "lab (all assumptions)":
-        cmd.append("--no-plots")
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, cwd=ROOT,
-                       env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    info = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").is_file() else {}
-    row = {"path": path, "variant": variant, "exit": r.returncode, "completed": bool(info.get("completed"))}
-    if r.returncode != 0:
+    file = SCENARIOS / f"{path}_hardware.toml"
+    scenario = load(file)
+    sets = [f"{instance(scenario, CONTROLLER)}.sample_period={SAMPLE_PERIOD}"]
+    extra = ["--with-server", profile, *[f"--server-arg=--param={p}" for p in params]]
+    info = run(file, out, sets, extra, plots=variant == LAB)
+    row = {"path": path, "variant": variant, "exit": info["returncode"], "completed": bool(info.get("completed"))}
+    if info["returncode"] != 0:
         err = info.get("error")
-        row["error"] = err if isinstance(err, str) and err else (r.stderr.strip().splitlines() or ["?"])[-1]
+        row["error"] = err if isinstance(err, str) and err else (info["stderr"].splitlines() or ["?"])[-1]
         return row
     m = info["metrics"]
     row.update({k: m[k] for k in ("max_path_deviation_mm", "rms_path_deviation_mm", "max_tracking_error_mm",
@@ -70,25 +71,22 @@ def run_one(path: str, variant: str, out: Path) -> dict:
     if m.get("circle_fit"):
         row.update({k: m["circle_fit"][k] for k in ("centre_shift_x_mm", "centre_shift_y_mm",
                                                    "size_error_x_mm", "size_error_y_mm")})
-    row["length_ratio"] = length_ratio(out / "results.csv", *m["window"])
+    row["length_ratio"] = length_ratio(out / "results.csv", scenario, *m["window"])
     return row
 
 
-def length_ratio(csv: Path, t0: float, t1: float) -> float:
-    """Actual over desired path length in [t0, t1] from positions decimated to 10 Hz [1]."""
-    with open(csv) as fh:
-        names = fh.readline().strip().split(",")
-    data = np.loadtxt(csv, delimiter=",", skiprows=1)
-    col = {n: i for i, n in enumerate(names)}
-    t = data[:, col["time"]]
-    grid = np.arange(t0, t1, 0.1)
-    idx = np.searchsorted(t, grid)
+def length_ratio(csv: Path, scenario, t0: float, t1: float) -> float:
+    """Actual over desired path length in [t0, t1] from positions decimated to 10 Hz [1]:
+    the plant's gripper against the path's set-point (the scenario's [metrics] instances)."""
+    col = read_csv(csv)
+    t = np.array(col["time"])
+    idx = np.searchsorted(t, np.arange(t0, t1, 0.1))
     idx = idx[idx < len(t)]
 
-    def length(xn, yn):
-        x, y = data[idx, col[xn]], data[idx, col[yn]]
+    def length(role, ports) -> float:
+        x, y = (np.array(col[column(scenario, role, n)])[idx] for n in ports)
         return float(np.sum(np.hypot(np.diff(x), np.diff(y))))
-    return length("plant.x", "plant.y") / length("path.x_d", "path.y_d")
+    return length(PLANT, GRIPPER) / length(PATH, SETPOINT)
 
 
 def table(rows: list[dict]) -> str:
@@ -110,13 +108,17 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="results/experiment", help="output folder (default results/experiment)")
-    ap.add_argument("--paths", nargs="+", default=["line", "sinusoid", "circle"])
+    ap = argparse.ArgumentParser(prog="python studies/hardware_experiment.py",
+                                 description=" ".join(__doc__.split("\n\n")[0].split()))
+    ap.add_argument("--out", default="results/experiment", metavar="DIR",
+                    help="output folder (default results/experiment)")
+    ap.add_argument("--paths", nargs="+", default=["line", "sinusoid", "circle"],
+                    choices=("line", "sinusoid", "circle"), metavar="PATH",
+                    help="the paths to run: line, sinusoid, circle (default all three)")
     ap.add_argument("--variants", action="store_true", help="also run the one-assumption-off variants")
     a = ap.parse_args(argv)
-    out = Path(a.out)
-    names = list(VARIANTS) if a.variants else ["lab (all assumptions)"]
+    out = Path(a.out).resolve()   # the runs start in the repository's root
+    names = list(VARIANTS) if a.variants else [LAB]
     rows = []
     for path in a.paths:
         for v in names:

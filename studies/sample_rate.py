@@ -27,7 +27,7 @@ KS = (1, 2, 4, 5, 10, 16, 20, 21, 22, 40)
 
 
 def main(argv: list[str]) -> int:
-    out = out_dir("sample_rate", argv)
+    out = out_dir("sample_rate", argv, __doc__)
     f_star = D.slowest_stable_rate(D.REPORT_GAINS, *P.home, P)
     f_star_ff = D.slowest_stable_rate(D.REPORT_GAINS, *P.home, P, gravity_feedforward=True)
     rows = []
