@@ -77,9 +77,3 @@ def out_dir(study: str, argv: Sequence[str], doc: str) -> Path:
                     help=f"output folder (default results/studies/{study})")
     return ap.parse_args(list(argv)).out.resolve()
 
-
-def load(scenario: Path):
-    """The scenario (its [metrics] say which instances play path, controller and plant)."""
-    from ckc_fmu.cosim.scenario import load as load_scenario
-
-    return load_scenario(scenario)
