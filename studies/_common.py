@@ -77,3 +77,11 @@ def out_dir(study: str, argv: Sequence[str], doc: str) -> Path:
                     help=f"output folder (default results/studies/{study})")
     return ap.parse_args(list(argv)).out.resolve()
 
+
+def load(scenario: Path):
+    """The validated scenario (its [metrics] name the instances that play path, controller and
+    plant); model names resolve to the FMUs in the default build folder, built if missing."""
+    from ckc_fmu.cosim.scenario import load as load_scenario
+    from ckc_fmu.export.fmubuild import build_all
+
+    return load_scenario(scenario, resolve_model=lambda name, where: build_all(names=[name])[name])

@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from _common import SCENARIOS, out_dir, read_csv, run, write_tables
+from _common import SCENARIOS, load, out_dir, read_csv, run, write_tables
 
 import numpy as np
 
@@ -23,7 +23,6 @@ from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.core.params import REPORT as P
 from ckc_fmu.core.roles import CONTROLLER, GRIPPER, PLANT
 from ckc_fmu.core.units import MM
-from ckc_fmu.cosim.scenario import load
 
 PATHS = ("line", "sinusoid", "circle")
 HOLD = Path(__file__).resolve().parent / "hold_home.toml"

@@ -23,13 +23,12 @@ import json
 import sys
 from pathlib import Path
 
-from _common import SCENARIOS, read_csv, run
+from _common import SCENARIOS, load, read_csv, run
 
 import numpy as np
 
 from ckc_fmu.analysis.models import column, instance
 from ckc_fmu.core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
-from ckc_fmu.cosim.scenario import load
 
 SAMPLE_PERIOD = "0.3333333333333333"    # the report's 3 samples/s
 

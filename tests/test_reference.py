@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from export_helpers import scenario_with_built_fmus
 
 from ckc_fmu.analysis import reference
 from ckc_fmu.analysis.models import controller_of, parameter_values, path_spec_of
@@ -119,14 +120,15 @@ def test_the_path_and_plant_parameters_are_all_read():
 # ---------------------------------------------------------------------------------------------
 # a gain-scheduled run: the reference against the FMUs
 
-def test_gain_scheduled_line_matches_the_fmu_master():
+def test_gain_scheduled_line_matches_the_fmu_master(built_fmus, tmp_path):
     """The schedule of its own design poles (not the fixed gains') moves the gripper by
     millimetres; the FMU master and the reference agree to today's reference tolerance."""
+    line = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
     sched = ["controller.gain_schedule=true", "controller.schedule_wn1=40.0", "controller.schedule_wn2=45.0",
              "controller.schedule_zeta1=0.7", "controller.schedule_zeta2=0.8"]
-    s = scenario.load(LINE, Overrides(stop=4.0, sets=Overrides.parse_sets(sched)))
+    s = scenario.load(line, Overrides(stop=4.0, sets=Overrides.parse_sets(sched)))
     co, ref = master.simulate(s), reference.simulate(s)
-    fixed = reference.simulate(scenario.load(LINE, Overrides(stop=4.0)))
+    fixed = reference.simulate(scenario.load(line, Overrides(stop=4.0)))
 
     def dist(a, b):
         return np.hypot(a["plant.x"] - b["plant.x"], a["plant.y"] - b["plant.y"]).max()
