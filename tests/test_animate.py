@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ckc_fmu.export.fmubuild import resolve_model
+
 from conftest import ROOT, run_cli
 
 SCENARIOS = ROOT / "scenarios"
@@ -46,7 +48,7 @@ def recorded(tmp: Path, name: str, source: str = "line", file: str = "no/such/sc
 
     out = tmp / name
     shutil.copytree(tmp / source, out, dirs_exist_ok=True)
-    s = scenario.load(tmp / "scenarios" / "line.toml")
+    s = scenario.load(tmp / "scenarios" / "line.toml", resolve_model=resolve_model)
     comps = {c.name: {"model": c.model, "fmu": str(c.fmu),
                       "parameters": {n: c.parameter(n) for n, v in c.variables.items() if v.causality == "parameter"}}
              for c in s.components}
@@ -62,7 +64,7 @@ def recorded(tmp: Path, name: str, source: str = "line", file: str = "no/such/sc
 def scene_of(folder: Path, fps=25.0, speed=1.0):
     from ckc_fmu.analysis import animate, rundir
 
-    run = rundir.load(folder)
+    run = rundir.load(folder, resolve_model)
     return run, animate.Scene(run, animate.frame_rows(run.time, fps, speed), None, speed)
 
 
@@ -214,6 +216,8 @@ def test_an_older_run_whose_scenario_file_is_gone_is_refused(work, tmp_path):
     shutil.copytree(work / "line", folder)
     info = json.loads((folder / "metrics.json").read_text())
     info["file"] = "gone/elsewhere.toml"
+    info.pop("components", None)   # as written before runs recorded their components
+    info.pop("roles", None)
     (folder / "metrics.json").write_text(json.dumps(info))
     _one_line_error(ckc_fmu("animate", folder, cwd=work), "metrics.json", "components", "gone/elsewhere.toml")
 

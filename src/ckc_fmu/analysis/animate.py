@@ -135,12 +135,12 @@ def animate(run, out: Path, fps: float = 25.0, speed: float = 1.0, trail: Option
     return Animation(out, fmt, scene.count, delay, scene.size, scene.kinematics_gap)
 
 
-def animate_run(run_dir, out_file=None, **opts) -> Animation:
+def animate_run(run_dir, out_file=None, resolve_model=None, **opts) -> Animation:
     """Animate the run folder ``run_dir`` into ``out_file`` (default ``run_dir/animation.gif``);
     ``opts``: fps, speed, trail as for :func:`animate`. For ``ckc-fmu run --animate``."""
     from .rundir import load
 
-    run = load(run_dir)
+    run = load(run_dir, resolve_model)
     return animate(run, Path(out_file) if out_file else Path(run_dir) / "animation.gif", **opts)
 
 

@@ -75,8 +75,10 @@ class Run:
         return self.folder.name or str(self.folder)
 
 
-def load(folder) -> Run:
-    """Read a run folder (see the module docstring); InputError naming what is missing."""
+def load(folder, resolve_model=None) -> Run:
+    """Read a run folder (see the module docstring); InputError naming what is missing.
+    ``resolve_model`` (see :func:`ckc_fmu.cosim.scenario.load`) is needed only for an older
+    run whose metrics.json has no components: its scenario file is loaded then."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(f"{folder}: not a run folder (no such folder)")
@@ -85,7 +87,7 @@ def load(folder) -> Run:
         raise InputError(f"{folder}: not a run folder (no {' and no '.join(missing)})")
     info = _read_json(folder / "metrics.json")
     columns, data = read_csv(folder / "results.csv")
-    components, roles, source = _components_and_roles(folder, info)
+    components, roles, source = _components_and_roles(folder, info, resolve_model)
     plant = roles.get(PLANT.name)
     lacking = [f"{plant}.{n}" for n in PLANT.outputs if f"{plant}.{n}" not in columns]
     if plant is None or lacking:
@@ -119,17 +121,17 @@ def read_csv(path: Path) -> tuple[tuple[str, ...], np.ndarray]:
     return header, data
 
 
-def _components_and_roles(folder: Path, info: dict) -> tuple[dict, dict, str]:
+def _components_and_roles(folder: Path, info: dict, resolve_model) -> tuple[dict, dict, str]:
     """(components, roles, source) from metrics.json, else from the scenario file it names."""
     comps, roles = info.get("components"), info.get("roles")
     if isinstance(comps, dict) and isinstance(roles, dict):
         return ({inst: {"model": c.get("model"), "parameters": dict(c.get("parameters") or {})}
                  for inst, c in comps.items()},
                 {r: roles.get(r) for r in ROLES}, f"{folder / 'metrics.json'} (components, roles)")
-    return _from_scenario(folder, info.get("file"))
+    return _from_scenario(folder, info.get("file"), resolve_model)
 
 
-def _from_scenario(folder: Path, file) -> tuple[dict, dict, str]:
+def _from_scenario(folder: Path, file, resolve_model) -> tuple[dict, dict, str]:
     """Components and roles of the scenario file an older run names (its start values)."""
     from ..cosim import scenario
 
@@ -141,7 +143,7 @@ def _from_scenario(folder: Path, file) -> tuple[dict, dict, str]:
     if path is None:
         raise InputError(f"{where}: no 'components' and 'roles', and its scenario file {file} is not found")
     try:
-        s = scenario.load(path)
+        s = scenario.load(path, resolve_model=resolve_model)
     except CkcError as exc:
         raise InputError(f"{where}: no 'components' and 'roles', and its scenario file {file} does not "
                          f"load: {exc}") from None

@@ -44,12 +44,13 @@ def writable(path: Path, option: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     from ..analysis import animate, rundir
+    from ..export.fmubuild import resolve_model
 
     out = Path(args.out) if args.out else Path(args.run_dir) / "animation.gif"
     if args.trail is not None and not args.trail >= 0:
         raise InputError(f"--trail {args.trail!r}: expected a duration >= 0 s")
     animate.format_of(out)
-    run_ = rundir.load(args.run_dir)
+    run_ = rundir.load(args.run_dir, resolve_model)
     writable(out, "-o")
     a = animate.animate(run_, out, fps=args.fps, speed=args.speed, trail=args.trail)
     played = a.frames * a.delay_ms / 1000.0

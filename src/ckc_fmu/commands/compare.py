@@ -39,6 +39,7 @@ def labels_of(text, folders) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from ..analysis import compare, rundir
+    from ..export.fmubuild import resolve_model
 
     if len(args.run_dirs) < 2:
         raise InputError(f"{args.run_dirs[0]}: compare needs at least two run folders")
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".png":
         raise InputError(f"-o {out}: unknown figure format {out.suffix or '(no suffix)'!r}; expected .png")
     labels = labels_of(args.labels, args.run_dirs)
-    runs = [rundir.load(f) for f in args.run_dirs]
+    runs = [rundir.load(f, resolve_model) for f in args.run_dirs]
     writable(out, "-o")
     writable(out.with_suffix(".md"), "-o")
     png, md, table = compare.compare(runs, labels, out)
