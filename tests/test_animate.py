@@ -234,3 +234,16 @@ def test_a_hardware_backed_run_animates_with_the_controllers_robot_constants(wor
     check_drawn_geometry(run, scene, REPORT)
     p = ckc_fmu("animate", "hw", cwd=work)
     assert p.returncode == 0, p.stderr
+
+
+def test_run_animate_writes_the_gif_beside_the_results_even_when_the_guard_stops_the_run(work):
+    from PIL import Image
+
+    from ckc_fmu.analysis import animate
+
+    for scenario, status, out in (("scenarios/line.toml", 0, "ran"), ("scenarios/line_3sps.toml", 1, "fell")):
+        p = ckc_fmu("run", scenario, "--stop", 0.6, "--out", out, "--no-plots", "--animate", cwd=work)
+        assert p.returncode == status, p.stderr
+        t = np.loadtxt(work / out / "results.csv", delimiter=",", skiprows=1)[:, 0]
+        with Image.open(work / out / "animation.gif") as im:   # ckc-fmu animate's defaults: 25 fps, x1
+            assert im.n_frames == len(animate.frame_rows(t, 25.0, 1.0)) > 1

@@ -37,6 +37,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--log-level", choices=LOG_LEVELS,
                     help="lowest FMU log status printed (default: the file's, else warning)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    ap.add_argument("--animate", action="store_true",
+                    help="also write animation.gif of the mechanism into the output folder (ckc-fmu animate)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
     ap.add_argument("--with-server", nargs="?", const="ideal", choices=("ideal", "lab"), metavar="PROFILE",
                     help="start a local emulator robot server (profile ideal or lab, default ideal) for the run "
@@ -125,6 +127,8 @@ def execute(scenario, args: argparse.Namespace) -> int:
         (out / "metrics.json").write_text(json.dumps(info, indent=2) + "\n")
         if isinstance(failure, KeyboardInterrupt):
             raise failure
+        if result is not None and len(result.data) > 1:
+            _animation(args, out)  # a run stopped by the guard shows the arm falling away
         rows = 0 if result is None else result.data.shape[0]
         raise RunError(f"{failure} (wrote {rows} recorded rows to {out / 'results.csv'})") from None
     info["wall_time_s"] = result.wall_time
@@ -142,8 +146,19 @@ def execute(scenario, args: argparse.Namespace) -> int:
         from ..analysis.plots import plot_all
 
         written = plot_all(result, scenario, out, m)
+    written += _animation(args, out)
     _summary(ex, result, info, m, out, written)
     return 0
+
+
+def _animation(args, out: Path) -> list[Path]:
+    """With --animate: out/animation.gif of the recorded run (ckc-fmu animate's defaults)."""
+    if not getattr(args, "animate", False):
+        return []
+    from ..analysis.animate import animate_run
+    from ..export.fmubuild import resolve_model
+
+    return [animate_run(out, out / "animation.gif", resolve_model).path]
 
 
 def _summary(ex, result, info: dict, m, out: Path, written) -> None:
