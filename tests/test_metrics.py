@@ -77,3 +77,20 @@ def test_window_before_the_run_ends_falls_back_to_the_whole_run_with_a_note():
     assert m.notes and "before the tracking window" in m.notes[0]
     assert m.window == (0.0, pytest.approx(t[-1])) and m.samples == t.size
     assert m.max_tracking_error_mm == 0.0
+
+
+def test_a_run_that_ends_before_the_tracking_window_has_no_velocity_ratio_and_no_circle_fit():
+    """The set-point starts from rest: a ratio to its speed during the approach would be any
+    number (it was 9.7e6 % for a 10 ms run); and 1 s of a circle is no ellipse to fit."""
+    from ckc_fmu.analysis.metrics import table
+
+    for kind in ("line", "circle"):
+        traj = Trajectory(PathSpec(kind=kind), REPORT)
+        t = np.arange(0.0, 1.0, 1e-3)
+        xd, yd, vxd, vyd = _desired(traj, t)
+        m = compute(t, xd + 1 * MM, yd, xd, yd, vxd + 1e-4, vyd, vxd, vyd, 0 * t, 0 * t, traj, settling_time=1.0)
+        assert math.isnan(m.velocity_ratio) and "before the tracking window" in m.notes[0]
+        assert m.samples == t.size and m.max_tracking_error_mm == pytest.approx(1.0, abs=1e-9)  # the whole run
+        assert "n/a (no tracking window)" in table(m)
+        if kind == "circle":
+            assert m.circle_fit is None and any(n.startswith("no circle fit") for n in m.notes)

@@ -29,7 +29,7 @@ from typing import Optional
 import numpy as np
 
 from ..core.errors import CkcError
-from ..core.kinematics import jacobian
+from ..core.kinematics import jacobian, jacobian_checked, q_squared
 from ..core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
 from ..core.units import MM
 from .models import component, outputs, robot_of, trajectory_of
@@ -129,11 +129,17 @@ def compute(t: np.ndarray, x: np.ndarray, y: np.ndarray, x_d: np.ndarray, y_d: n
     err = np.hypot(xs - np.asarray(x_d)[sel], ys - np.asarray(y_d)[sel])
     speed = np.hypot(np.asarray(vx)[sel], np.asarray(vy)[sel])
     speed_d = np.hypot(np.asarray(vx_d)[sel], np.asarray(vy_d)[sel])
-    ratio = float(speed.mean() / speed_d.mean()) if speed_d.mean() > 0 else math.nan
+    # a ratio to a path speed the set-point has not reached (no window) says nothing
+    ratio = float(speed.mean() / speed_d.mean()) if speed_d.mean() > 0 and not notes else math.nan
     fit = None
-    if trajectory.kind == "circle":
-        fit = circle_fit(xs, ys, trajectory)
-        if fit.get("coverage_turns", 1.0) < 0.9:
+    if trajectory.kind == "circle" and notes:
+        notes.append("no circle fit: it is made over the tracking window")
+    elif trajectory.kind == "circle":
+        try:
+            fit = circle_fit(xs, ys, trajectory)
+        except ValueError as exc:  # too short a stretch of the circle to fit an ellipse to
+            notes.append(f"no circle fit: {exc}")
+        if fit is not None and fit.get("coverage_turns", 1.0) < 0.9:
             notes.append(f"the tracking window covers {fit['coverage_turns']:.2f} turns of the circle: "
                          "the fit is less certain than over a full lap")
     return Metrics(t_approach=t_a, settling_time=float(settling_time), window=(float(w0), float(w1)),
@@ -172,8 +178,15 @@ def cartesian_velocity(result, scenario) -> tuple[np.ndarray, np.ndarray]:
     robot = robot_of(component(scenario, PLANT))
     plant = outputs(result, scenario, PLANT)
     l1d, l2d = plant["l1_dot"], plant["l2_dot"]
-    j = np.array([jacobian(a, b, robot, stroke=False) for a, b in zip(plant["l1"], plant["l2"])])
-    return j[:, 0] * l1d + j[:, 1] * l2d, j[:, 2] * l1d + j[:, 3] * l2d
+    l1, l2 = plant["l1"], plant["l2"]
+    qq = q_squared(l1, l2, robot.d)
+    q = np.sqrt(np.maximum(qq, 0.0))
+    if not (np.all(qq > 0.0) and np.all(l1 > 0.0) and np.all(l2 > 0.0)
+            and np.all(q / (2.0 * robot.d) >= robot.min_depth)):  # the core's checks name the first bad sample
+        for a, b in zip(l1, l2):
+            jacobian(a, b, robot, stroke=False)
+    j11, j12, j21, j22 = jacobian_checked(l1, l2, q, robot.d)  # the core's formula, elementwise
+    return j11 * l1d + j12 * l2d, j21 * l1d + j22 * l2d
 
 
 def table(m: Metrics) -> str:
@@ -183,7 +196,8 @@ def table(m: Metrics) -> str:
             ("max path deviation", f"{m.max_path_deviation_mm:.3f} mm"),
             ("rms path deviation", f"{m.rms_path_deviation_mm:.3f} mm"),
             ("max tracking error", f"{m.max_tracking_error_mm:.3f} mm (to the moving set-point)"),
-            ("velocity ratio", f"{m.velocity_ratio * 100:.1f} % of desired path speed"),
+            ("velocity ratio", f"{m.velocity_ratio * 100:.1f} % of desired path speed"
+                               if math.isfinite(m.velocity_ratio) else "n/a (no tracking window)"),
             ("peak forces", f"F1 {m.peak_F1_N:.2f} N, F2 {m.peak_F2_N:.2f} N")]
     if m.circle_fit:
         c = m.circle_fit

@@ -124,7 +124,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
             info["timing"] = result.timing
     if failure is not None:
         info["error"] = str(failure) if not isinstance(failure, KeyboardInterrupt) else "interrupted (Ctrl-C)"
-        (out / "metrics.json").write_text(json.dumps(info, indent=2) + "\n")
+        _write_json(out / "metrics.json", info)
         if isinstance(failure, KeyboardInterrupt):
             raise failure
         if result is not None and len(result.data) > 1:
@@ -140,7 +140,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
 
         m = from_result(result, scenario)
         info["metrics"] = m.as_dict()
-    (out / "metrics.json").write_text(json.dumps(info, indent=2) + "\n")
+    _write_json(out / "metrics.json", info)
     written = []
     if not getattr(args, "no_plots", False):
         from ..analysis.plots import plot_all
@@ -149,6 +149,21 @@ def execute(scenario, args: argparse.Namespace) -> int:
     written += _animation(args, out)
     _summary(ex, result, info, m, out, written)
     return 0
+
+
+def _write_json(path: Path, info: dict) -> None:
+    """Strict JSON (a number that is not finite, e.g. the velocity ratio of a run without a
+    tracking window, is written as null)."""
+    def plain(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        return v
+
+    path.write_text(json.dumps(plain(info), indent=2, allow_nan=False) + "\n")
 
 
 def _animation(args, out: Path) -> list[Path]:
@@ -180,13 +195,9 @@ def _summary(ex, result, info: dict, m, out: Path, written) -> None:
 
 def what_ran(scenario) -> dict:
     """metrics.json's record of what ran: ``components`` (instance -> model, FMU path and every
-    parameter's value: the scenario's, else the model description's start; null for a start
-    that is not a finite number, e.g. NaN for "not set", which JSON cannot spell) and
+    parameter's value: the scenario's, else the model description's start; written as null
+    where it is not a finite number, e.g. NaN for "not set", which JSON cannot spell) and
     ``roles`` (role -> instance or null)."""
-    def plain(v):
-        return None if isinstance(v, float) and not math.isfinite(v) else v
-
-    return {"components": {c.name: {"model": c.model, "fmu": str(c.fmu),
-                                    "parameters": {n: plain(v) for n, v in c.parameter_values().items()}}
+    return {"components": {c.name: {"model": c.model, "fmu": str(c.fmu), "parameters": c.parameter_values()}
                            for c in scenario.components},
             "roles": scenario.metrics.by_role()}

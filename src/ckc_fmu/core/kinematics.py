@@ -21,7 +21,9 @@ from .errors import SingularConfigurationError, StrokeLimitError, UnreachableErr
 from .params import RobotParams
 
 
-def _q_squared(l1: float, l2: float, d: float) -> float:
+def q_squared(l1: float, l2: float, d: float) -> float:
+    """q^2 = 4 d^2 l1^2 - B2^2 [m^4] (eq. 8, corrected), B2 = l1^2 - l2^2 + d^2; positive
+    where the links meet. Plain arithmetic: works elementwise on arrays too."""
     b2 = l1 * l1 - l2 * l2 + d * d
     return 4.0 * d * d * l1 * l1 - b2 * b2
 
@@ -35,7 +37,7 @@ def check_lengths(l1: float, l2: float, p: RobotParams, stroke: bool = True) -> 
     """
     if not (l1 > 0.0 and l2 > 0.0):  # also catches NaN
         raise UnreachableError(f"link lengths must be positive, got l1={l1!r} m, l2={l2!r} m", l1=l1, l2=l2)
-    qq = _q_squared(l1, l2, p.d)
+    qq = q_squared(l1, l2, p.d)
     if qq <= 0.0:
         raise UnreachableError(
             f"configuration l1={l1:.6g} m, l2={l2:.6g} m is unreachable: the links cannot meet "
