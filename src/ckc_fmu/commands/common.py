@@ -67,9 +67,10 @@ def load_scenario(text: str, overrides: Overrides = Overrides()) -> Scenario:
     """The validated scenario a SCENARIO argument names: a TOML file, an SSP archive (.ssp) or
     a bundled scenario's name (``line``); model names are built on demand. InputError on bad input."""
     from ..cosim.scenario import find_scenario, load
-    from ..export.ssp import is_ssp, load_ssp
     from ..export.fmubuild import resolve_model
 
-    if is_ssp(text):
+    if str(text).lower().endswith(".ssp"):  # ssp.is_ssp, without importing the SSP module for TOML runs
+        from ..export.ssp import load_ssp
+
         return load_ssp(text, overrides)
     return load(find_scenario(text), overrides, resolve_model=resolve_model)

@@ -241,22 +241,34 @@ class ScenarioSpec:
 # model descriptions
 
 def describe_fmu(path: Path) -> tuple[str, str, dict[str, VariableInfo]]:
-    """(modelName, guid, variables by name) from an FMU's modelDescription.xml (no binary loaded)."""
+    """(modelName, guid, variables by name) from an FMU's modelDescription.xml (no binary
+    loaded); kept between runs by the file's content hash (:mod:`.fmucache`)."""
+    from . import fmucache
+
+    data = fmucache.cached_description(path)
+    if data is None:
+        data = _read_description(path)
+        fmucache.store_description(path, data)
+    return data["model"], data["guid"], {v[0]: VariableInfo(v[0], v[1], v[2], v[3], v[4], v[5],
+                                                            None if v[6] is None else tuple(v[6]))
+                                         for v in data["variables"]}
+
+
+def _read_description(path: Path) -> dict:
+    """What describe_fmu keeps of a model description, as JSON-able data."""
     from fmpy import read_model_description
 
     md = read_model_description(str(path))
     if md.coSimulation is None:
         raise InputError(f"{path}: the FMU does not support FMI 2.0 co-simulation")
-    deps: dict[str, Optional[tuple[str, ...]]] = {}
+    deps: dict[str, Optional[list[str]]] = {}
     for u in md.outputs:
-        deps[u.variable.name] = None if u.dependencies is None else tuple(
-            d.name for d in u.dependencies if d.causality == "input")
-    variables = {}
-    for v in md.modelVariables:
-        variables[v.name] = VariableInfo(v.name, int(v.valueReference), v.type, v.causality or "local",
-                                         v.variability or "continuous",
-                                         None if v.start is None else str(v.start), deps.get(v.name))
-    return md.modelName, md.guid, variables
+        deps[u.variable.name] = None if u.dependencies is None else [
+            d.name for d in u.dependencies if d.causality == "input"]
+    return {"model": md.modelName, "guid": md.guid,
+            "variables": [[v.name, int(v.valueReference), v.type, v.causality or "local",
+                           v.variability or "continuous", None if v.start is None else str(v.start),
+                           deps.get(v.name)] for v in md.modelVariables]}
 
 
 def parse_start(var: VariableInfo) -> Value:

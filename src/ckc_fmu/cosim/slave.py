@@ -124,7 +124,12 @@ class Slave:
 
 
 class FmuSlave(Slave):
-    """An FMI 2.0 co-simulation FMU instance through fmpy (one unzip per instance)."""
+    """An FMI 2.0 co-simulation FMU instance through fmpy, loaded from the extraction cache
+    (:mod:`.fmucache`; unzipped once per FMU file, not per run) or, with
+    ``private_extraction``, from its own unzipped copy."""
+
+    #: extract into this instance's own folder instead of the shared cache (:mod:`.fmucache`)
+    private_extraction = False
 
     def __init__(self, name: str, fmu: Path, guid: str) -> None:
         self.name = name
@@ -132,22 +137,34 @@ class FmuSlave(Slave):
         self.guid = guid
         self._fmu = None
         self._unzipped: Optional[str] = None
+        self._extraction = None
         self._instantiated = False
         self._callbacks = None
+
+    def _extract(self) -> tuple[str, str]:
+        """(unzip folder, model identifier): the shared cached extraction, or a private one."""
+        if not self.private_extraction:
+            from .fmucache import extraction
+
+            self._extraction = extraction(self.fmu)
+            return str(self._extraction.folder), self._extraction.model_identifier
+        from fmpy import extract, read_model_description
+
+        self._unzipped = extract(str(self.fmu))
+        md = read_model_description(str(Path(self._unzipped) / "modelDescription.xml"), validate=False)
+        return self._unzipped, md.coSimulation.modelIdentifier
 
     def _check(self, what: str, status: int) -> None:
         if failed(status):
             raise RunError(f"{self.name}: {what} returned {status_name(status)}")
 
     def instantiate(self, log: LogSink) -> None:
-        from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackAllocateMemoryTYPE, \
             fmi2CallbackFreeMemoryTYPE
         from fmpy.fmi1 import calloc, free
         from fmpy.logging import addLoggerProxy
 
-        md = read_model_description(str(self.fmu))
-        self._unzipped = extract(str(self.fmu))
+        folder, model_identifier = self._extract()
         name = self.name
         # fmpy's native logger proxy (it formats the variadic message) keeps ONE Python logger
         # for the whole process: every instance gets the same callback, which routes each
@@ -159,8 +176,8 @@ class FmuSlave(Slave):
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(cb))
         self._callbacks = cb  # keep the C structure alive as long as the instance
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipped,
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self._fmu = FMU2Slave(guid=self.guid, unzipDirectory=folder, modelIdentifier=model_identifier,
+                              instanceName=name)
         try:
             self._fmu.instantiate(callbacks=cb, loggingOn=True)
         except Exception as exc:
@@ -211,7 +228,8 @@ class FmuSlave(Slave):
         self._call("fmi2Terminate")
 
     def free(self) -> None:
-        """fmi2FreeInstance, unload the library and remove the unzipped copy (idempotent)."""
+        """fmi2FreeInstance, unload the library, remove a private unzipped copy or let go of
+        the cached one (idempotent)."""
         import shutil
 
         try:
@@ -230,6 +248,9 @@ class FmuSlave(Slave):
             if self._unzipped:
                 shutil.rmtree(self._unzipped, ignore_errors=True)
                 self._unzipped = None
+            if self._extraction is not None:  # the cached extraction stays for the next run
+                self._extraction.release()
+                self._extraction = None
 
 
 def make_fmu_slaves(components: Sequence) -> list[FmuSlave]:

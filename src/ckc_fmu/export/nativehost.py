@@ -130,8 +130,20 @@ def discover_python() -> PythonRuntime:
     for d in [*site.getsitepackages(), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]:
         if d not in dirs and os.path.isdir(d):
             dirs.append(d)
-    return PythonRuntime(executable=sys.executable, version=version, libpython=lib, soname=soname,
+    return PythonRuntime(executable=_executable(version), version=version, libpython=lib, soname=soname,
                          include_dir=include, site_dirs=tuple(dirs), shared=shared)
+
+
+def _executable(version: str) -> str:
+    """sys.executable under one name: ``python``, ``python3`` and ``python3.11`` of one folder
+    that are the same interpreter are one executable for the shim (the ``ckc-fmu`` script runs
+    ``python3``, ``python -m ckc_fmu`` runs ``python``; the FMU built by one is the other's)."""
+    exe = Path(sys.executable)
+    for name in (f"python{version}", "python3", "python"):
+        candidate = exe.with_name(name)
+        if candidate.exists() and os.path.realpath(candidate) == os.path.realpath(exe):
+            return str(candidate)
+    return str(exe)
 
 
 def find_compiler() -> str | None:

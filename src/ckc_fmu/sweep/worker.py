@@ -43,6 +43,8 @@ class PooledSlave(FmuSlave):
     """An FMU instance that outlives a run: ``free()`` keeps it, the next ``instantiate()``
     resets it (fmi2Reset) and routes its log to the new run's sink; :meth:`close` frees it."""
 
+    private_extraction = True  # each worker process extracts its own copy, never shared
+
     def __init__(self, name: str, fmu: Path, guid: str) -> None:
         super().__init__(name, fmu, guid)
         self.runs = 0
