@@ -3,6 +3,7 @@ import ast
 import dataclasses
 import os
 import shutil
+import sys
 import zipfile
 
 import pytest
@@ -255,3 +256,22 @@ def test_docs_port_tables_are_generated_from_the_interface_tables():
     assert fmubuild.render_docs(text) == text, "run: python -c 'from ckc_fmu.export.fmubuild import update_docs; update_docs()'"
     for name in ("CkcPlant", "CartesianPD", "PathGenerator"):
         assert interfaces.markdown(interfaces.get(name)) in text
+
+
+def test_a_build_after_loading_fmus_in_this_process_uses_the_installed_pythonfmu(built_fmus, tmp_path):
+    """A loaded FMU puts its embedded pythonfmu (no binaries) and its vendored package into
+    sys.modules; a later build in the same process must still make a complete FMU."""
+    from ckc_fmu.cosim.slave import FmuSlave, LogSink
+
+    guid = read_model_description(str(built_fmus["CkcPlant"])).guid
+    s = FmuSlave("plant", built_fmus["CkcPlant"], guid)
+    s.instantiate(LogSink(level=5))
+    try:
+        assert any(m.startswith(fmubuild.CORE_PREFIX) for m in sys.modules)
+        path, built = fmubuild.build_one(interfaces.CKC_PLANT, tmp_path, force=True)
+    finally:
+        s.free()
+    assert built
+    with zipfile.ZipFile(path) as zf:
+        assert "binaries/linux64/CkcPlant.so" in zf.namelist()
+    assert fmubuild.validate_fmu(path, interfaces.CKC_PLANT) == []

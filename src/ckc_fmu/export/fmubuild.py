@@ -155,14 +155,12 @@ def _sources(interface: Interface) -> dict[str, str]:
 
 def build_hash(interface: Interface) -> str:
     """sha256 over everything that determines the FMU's contents."""
-    import pythonfmu
-
     h = hashlib.sha256()
     parts = _sources(interface)
     parts["table"] = repr(interface)
     parts["builder"] = Path(__file__).read_text()
     parts["archive"] = Path(archive.__file__).read_text()  # the XML spelling of start values
-    parts["pythonfmu"] = pythonfmu.__version__
+    parts["pythonfmu"] = _pythonfmu_version()
     from .nativehost import fingerprint  # the native-host shim step (ckc_fmu.export.nativehost)
 
     parts["nativehost"] = fingerprint()
@@ -180,17 +178,14 @@ STAMP = ".{}.stamp.json"  # beside the FMU in its build folder
 def _input_files(interface: Interface) -> list[Path]:
     """Every file whose contents enter :func:`build_hash` (and pythonfmu's version file and
     binaries, which stand for its version)."""
-    import importlib.util
 
     from . import nativehost
 
     files = [FMU_SOURCES / interface.script, FMU_SOURCES / GLUE, Path(__file__), Path(archive.__file__),
              Path(nativehost.__file__), Path(nativehost.__file__).parent / "native" / nativehost.SHIM_SOURCE]
     files += [_module_file(name) for name in core_closure(interface.core_modules)]
-    spec = importlib.util.find_spec("pythonfmu")
-    if spec is not None and spec.origin:
-        root = Path(spec.origin).parent
-        files += sorted(f for f in [root / "_version.py", *root.glob("resources/binaries/*/*")] if f.is_file())
+    root = installed_pythonfmu()
+    files += sorted(f for f in [root / "_version.py", *root.glob("resources/binaries/*/*")] if f.is_file())
     return files
 
 
@@ -382,20 +377,44 @@ def complete_model_description(xml: bytes, interface: Interface) -> bytes:
 # ------------------------------------------------------------------------------------------
 # build
 
-def _run_pythonfmu(script: Path, pkg_dir: Path, dest: Path, interface: Interface) -> Path:
-    from pythonfmu import FmuBuilder
+def installed_pythonfmu() -> Path:
+    """The installed pythonfmu package folder. Not ``import pythonfmu``: once an FMU has been
+    loaded in this process, that name is the copy embedded in the FMU's resources (without
+    the binaries a build needs)."""
+    import importlib.metadata
 
+    return Path(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu")).resolve()
+
+
+def _pythonfmu_version() -> str:
+    import importlib.metadata
+
+    return importlib.metadata.version("pythonfmu")
+
+
+def _run_pythonfmu(script: Path, pkg_dir: Path, dest: Path, interface: Interface) -> Path:
     saved_path = list(sys.path)
-    before = set(sys.modules)
+
+    def staged_or_pythonfmu(name: str) -> bool:
+        return name.split(".")[0] == "pythonfmu" or name.startswith(CORE_PREFIX) or name == script.stem
+
+    # build with the installed pythonfmu and a fresh import of the staged script, whatever FMUs
+    # (their embedded pythonfmu, their vendored packages) this process has loaded before
+    embedded = {k: m for k, m in sys.modules.items() if staged_or_pythonfmu(k)}
+    for name in embedded:
+        del sys.modules[name]
+    sys.path.insert(0, str(installed_pythonfmu().parent))
     try:
+        from pythonfmu import FmuBuilder
+
         return FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg_dir],
                                     canGetAndSetFMUstate=interface.can_get_and_set_state,
                                     canSerializeFMUstate=interface.can_get_and_set_state)
     finally:
         sys.path[:] = saved_path
-        for name in set(sys.modules) - before:  # the staged script and its vendored package
-            if name.startswith(CORE_PREFIX) or name == script.stem:
-                del sys.modules[name]
+        for name in [k for k in sys.modules if staged_or_pythonfmu(k)]:
+            del sys.modules[name]
+        sys.modules.update(embedded)
         importlib.invalidate_caches()
 
 
@@ -413,10 +432,8 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
         stage.mkdir()
         script, pkg_dir, package = _stage(interface, digest, stage)
         raw = _run_pythonfmu(script, pkg_dir, tmp / f"{interface.model_name}.fmu", interface)
-        import pythonfmu
-
         info = {"model": interface.model_name, "hash": digest, "core_package": package,
-                "script_module": script.stem, "pythonfmu": pythonfmu.__version__, "ckc_fmu": __version__}
+                "script_module": script.stem, "pythonfmu": _pythonfmu_version(), "ckc_fmu": __version__}
         from .nativehost import make_native_loadable
 
         with validated_replace(target, lambda f: validate_fmu(f, interface),
