@@ -9,15 +9,18 @@ for step k (an integer counter) and publishes the sample the server returns: in
 It never invents values: a time-out after the retry policy (``timeout`` per attempt,
 ``retries`` extra attempts), a refused or malformed exchange, a server-side fault or a
 watchdog trip makes the step fail with an FMI error whose logged message names the
-server address; the outputs then read NaN. fmi2Terminate ends the session (BYE) and
-logs the link statistics. The FMU cannot save and restore its state (a real robot cannot
+server address; the outputs then read NaN. A safety stop of the server's envelope fails the
+step the same way, naming the limit. With ``key_file`` every datagram is authenticated
+(HMAC-SHA256); a wrong key fails at initialization with "authentication failed".
+fmi2Terminate ends the session (BYE) and logs the link statistics. The FMU cannot save and restore its state (a real robot cannot
 be rolled back).
 """
 from fmu_glue import TableSlave
 from pythonfmu.enums import Fmi2Status
 
+from ckc_fmu.hardware.auth import load_key
 from ckc_fmu.hardware.client import RobotClient
-from ckc_fmu.hardware.protocol import ROBOT_FIELDS
+from ckc_fmu.hardware.protocol import ENVELOPE_FIELDS, ROBOT_FIELDS
 from ckc_fmu.core.interfaces import HARDWARE_PLANT
 
 
@@ -28,13 +31,18 @@ class HardwarePlant(TableSlave):
         v = self.values
         self.client = None
         self.k = 0
+        key_file = v["key_file"].strip()
+        key = load_key(key_file) if key_file else None
         client = RobotClient(v["host"], v["port"], timeout=v["timeout"], retries=v["retries"], mode=v["timing"],
-                             step=1e-3, watchdog=v["watchdog"], reset=v["reset"])
+                             step=1e-3, watchdog=v["watchdog"], reset=v["reset"], key=key,
+                             key_name=f"key file {key_file}", spin=v["spin"])
         w = client.connect()
         self.client = client
         robot = ", ".join(f"{n}={x:g}" for n, x in zip(ROBOT_FIELDS, w.robot))
+        envelope = ", ".join(f"{n}={x:g}" for n, x in zip(ENVELOPE_FIELDS, w.envelope))
         self.log(f"{self.instance_name}: session with robot server {client.address} ({w.backend}, "
-                 f"{v['timing']}, sample rate {w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}",
+                 f"{v['timing']}, {'authenticated' if key else 'unauthenticated'}, sample rate "
+                 f"{w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}; safety envelope: {envelope}",
                  Fmi2Status.ok)
         t, l1, l2, v1, v2, x, y = w.sample
         self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
@@ -50,7 +58,8 @@ class HardwarePlant(TableSlave):
             st = client.stats()
             self.log(f"{self.instance_name}: robot link {client.address}: {st['requests']} exchanges, "
                      f"{st['retransmissions']} retransmissions, {st['timeouts']} time-outs, "
-                     f"{st['stale_replies']} stale and {st['malformed_replies']} malformed replies dropped, "
+                     f"{st['stale_replies']} stale, {st['malformed_replies']} malformed and "
+                     f"{st['unauthenticated_replies']} unauthenticated replies dropped, "
                      f"round trip mean {1e3 * st['rtt_mean_s']:.3f} ms, max {1e3 * st['rtt_max_s']:.3f} ms",
                      Fmi2Status.ok)
             client.close()

@@ -135,7 +135,7 @@ def test_lockstep_step_gap_is_a_bad_request():
 def _raw(c, data, timeout=2.0):
     c.sock.settimeout(timeout)
     c.sock.send(data)
-    return P.decode(c.sock.recv(2048))
+    return P.decode(c.sock.recv(2048), c.session_key)
 
 
 # ------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ import signal
 import sys
 
 from ..core.errors import InputError
+from ..hardware.envelope import DEFAULT_MAX_FORCE, DEFAULT_MAX_SPEED, DEFAULT_STROKE_MARGIN
 from .common import output_file
 
 
@@ -34,6 +35,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--drop-rate", type=float, default=0.0,
                     help="fault injection: drop this fraction of received and of sent datagrams (default 0)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the fault-injection RNG (default 0)")
+    ap.add_argument("--key-file", metavar="FILE",
+                    help="pre-shared key (>= 16 bytes): authenticate every datagram with HMAC-SHA256 "
+                         "(docs/protocol.md); required to bind a non-loopback --host")
+    ap.add_argument("--max-force", type=float, default=DEFAULT_MAX_FORCE, metavar="N",
+                    help=f"safety envelope: saturate commanded forces to +-N newtons (default {DEFAULT_MAX_FORCE:g})")
+    ap.add_argument("--stroke", metavar="MIN,MAX",
+                    help=f"safety envelope: soft stroke limits in m; leaving them stops the robot (default: "
+                         f"{1e3 * DEFAULT_STROKE_MARGIN:g} mm inside the robot's end stops)")
+    ap.add_argument("--max-speed", type=float, default=DEFAULT_MAX_SPEED, metavar="V",
+                    help=f"safety envelope: a link rate above V m/s stops the robot (default {DEFAULT_MAX_SPEED:g})")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                    help="run the server at SCHED_FIFO priority N with locked memory (1..99; default 0: off); "
+                         "if the OS refuses, one warning and the server runs on")
+    ap.add_argument("--cpus", metavar="LIST", help="pin the server to these CPUs, e.g. 1 or 0-1 (default: any)")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until stopped)")
     ap.add_argument("--stats", metavar="FILE", help="write the server's counters as JSON to FILE on exit")
     ap.add_argument("--quiet", action="store_true", help="log only warnings and errors")
@@ -86,7 +101,64 @@ def make_driver(backend: str, profile: str, params: list[str]):
     return driver
 
 
+def make_envelope(args: argparse.Namespace, params):
+    """The safety envelope of ``--max-force``, ``--stroke``, ``--max-speed`` (InputError naming the option)."""
+    from ..hardware.envelope import Envelope
+    env = Envelope.default(params)
+    lo, hi = env.stroke_min, env.stroke_max
+    if args.stroke:
+        try:
+            lo, hi = (float(x) for x in args.stroke.split(","))
+        except ValueError:
+            raise InputError(f"--stroke {args.stroke!r}: expected MIN,MAX in m, e.g. 0.71,1.09") from None
+    try:
+        return Envelope(args.max_force, lo, hi, args.max_speed)
+    except ValueError as exc:
+        raise InputError(f"--max-force / --stroke / --max-speed: {exc}") from None
+
+
+def load_server_key(path):
+    """The key of ``--key-file`` (None without one; InputError naming the file)."""
+    if not path:
+        return None
+    from ..hardware.auth import KeyFileError, load_key
+    try:
+        return load_key(path)
+    except KeyFileError as exc:
+        raise InputError(f"--key-file: {exc}") from None
+
+
+def scheduling(args: argparse.Namespace):
+    """The checked ``--rt-priority`` and ``--cpus`` (InputError naming them)."""
+    from ..hardware.realtime import check_priority, parse_cpus
+    try:
+        return check_priority(args.rt_priority), (parse_cpus(args.cpus) if args.cpus else None)
+    except ValueError as exc:
+        raise InputError(f"--rt-priority / --cpus: {exc}") from None
+
+
+def apply_scheduling(priority: int, cpus) -> None:
+    """Ask the OS for the scheduling; one warning on stderr for what it refuses."""
+    from ..hardware.realtime import apply_rt_priority
+    for warning in apply_rt_priority(priority, cpus):
+        print(f"robot-server: warning: {warning}", file=sys.stderr, flush=True)
+
+
+def _write_stats(args: argparse.Namespace, stats: dict) -> None:
+    if args.stats:
+        try:
+            with open(args.stats, "w") as fh:
+                json.dump(stats, fh, indent=1)
+        except OSError as exc:
+            raise InputError(f"--stats {args.stats}: cannot write the counters ({exc.strerror or exc})") from None
+    if not args.quiet:
+        print("robot-server stopped: " + ", ".join(f"{k} {v}" for k, v in stats.items()
+                                                   if isinstance(v, int) and not isinstance(v, bool)), flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..hardware.envelope import describe
+    from ..hardware.realtime import current_policy
     from ..hardware.server import RobotServer
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr,
@@ -97,11 +169,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--duration {args.duration}: expected a positive finite time in s")
     if args.stats:
         output_file(args.stats, "--stats")
+    key = load_server_key(args.key_file)
+    priority, cpus = scheduling(args)
     driver = make_driver(args.backend, args.profile, args.param)
+    envelope = make_envelope(args, driver.params)
     modes = ("lockstep", "realtime") if args.timing == "any" else (args.timing,)
     try:
         server = RobotServer(driver, host=args.host, port=args.port, watchdog=args.watchdog, modes=modes,
-                             drop_rate=args.drop_rate, seed=args.seed)
+                             drop_rate=args.drop_rate, seed=args.seed, key=key, envelope=envelope)
     except OSError as exc:
         raise InputError(f"--host {args.host} --port {args.port}: cannot bind ({exc})") from None
     except ValueError as exc:
@@ -112,20 +187,15 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    apply_scheduling(priority, cpus)
     host, port = server.address
     print(f"robot-server listening on {host}:{port} (backend {driver.name}, timing {', '.join(modes)}, "
-          f"watchdog {args.watchdog:g} s)", flush=True)
+          f"watchdog {args.watchdog:g} s, {'authenticated' if key else 'unauthenticated'}; envelope: "
+          f"{describe(envelope)}; scheduling {current_policy()})", flush=True)
     try:
         server.serve(duration=args.duration)
     finally:
         stats = server.stats()
-        if args.stats:
-            try:
-                with open(args.stats, "w") as fh:
-                    json.dump(stats, fh, indent=1)
-            except OSError as exc:
-                raise InputError(f"--stats {args.stats}: cannot write the counters ({exc.strerror or exc})") from None
-        if not args.quiet:
-            print("robot-server stopped: " + ", ".join(f"{k} {v}" for k, v in stats.items()
-                                                       if isinstance(v, int)), flush=True)
+        stats["scheduling"] = current_policy()
+        _write_stats(args, stats)
     return 0

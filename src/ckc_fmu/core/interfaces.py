@@ -357,7 +357,7 @@ HARDWARE_PLANT = register(make_interface(
     "The manipulator behind a robot I/O server (a lab's data-acquisition bridge or the bundled emulator): "
     "each communication step sends F1, F2 over UDP and returns the measured lengths, rates and x, y",
     "hardware_plant.py",
-    ("hardware.client", "hardware.protocol"),
+    ("hardware.client", "hardware.protocol", "hardware.auth"),
     plant_ports() + (
         _p("host", None, "127.0.0.1", "robot I/O server address (IPv4 or host name)", "String"),
         _p("port", None, 50870, "robot I/O server UDP port", "Integer"),
@@ -369,6 +369,9 @@ HARDWARE_PLANT = register(make_interface(
                                  "forces to zero; 0 = the server's default"),
         _p("reset", None, True, "ask an emulator to start from its initial state (hardware ignores it)",
            "Boolean"),
+        _p("key_file", None, "", "file of the pre-shared key of an authenticated robot server (its --key-file); "
+                                 "empty = unauthenticated link (loopback servers only)", "String"),
+        _p("spin", "s", 0.0, "busy-poll budget of each reply wait [s] before blocking (0 = block at once)"),
     ),
     default_experiment=(0.0, 5.0, 1e-3),
     can_get_and_set_state=False,

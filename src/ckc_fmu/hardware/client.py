@@ -13,11 +13,18 @@ parameters set it):
 * after ``retries + 1`` unanswered attempts the client raises :class:`LinkTimeout`
   naming the address, the request and the total time waited (bounded by
   ``(retries + 1) * timeout``). A refused datagram (ICMP port unreachable: nothing listens)
-  raises :class:`LinkRefused` at once. An ERROR reply, or a SAMPLE flagged WATCHDOG or FAULT,
-  raises :class:`ServerFault`. Nothing is ever made up: every value returned came from
-  the server in a reply to this very request.
+  raises :class:`LinkRefused` at once. An ERROR reply, or a SAMPLE flagged WATCHDOG, FAULT or
+  STOPPED, raises :class:`ServerFault`. Nothing is ever made up: every value returned came
+  from the server in a reply to this very request.
+* with a ``key``, every datagram is tagged (:mod:`.auth`) and replies that do not verify
+  are dropped and counted (``unauthenticated_replies``), except during the handshake: a
+  reply to the HELLO that does not authenticate (another key, or a server without one, or a
+  client without a key against a keyed server) raises :class:`AuthenticationFailed` at once,
+  and a reply of another protocol version raises :class:`LinkError` naming both versions.
+* ``spin`` [s] > 0: before each blocking wait the reply is polled for, busily, up to that
+  long (a bounded spin budget that saves a scheduler wake-up per round trip).
 
-Imports only the standard library and :mod:`.protocol` (vendored into the FMU).
+Imports only the standard library, :mod:`.protocol` and :mod:`.auth` (vendored into the FMU).
 """
 from __future__ import annotations
 
@@ -26,6 +33,7 @@ import socket
 import time
 from typing import Callable, Optional
 
+from . import auth
 from . import protocol as P
 
 
@@ -41,6 +49,10 @@ class LinkRefused(LinkError):
     """Nothing listens at the server address (ICMP port unreachable)."""
 
 
+class AuthenticationFailed(LinkError):
+    """The handshake failed authentication (the message says which side lacks or differs in the key)."""
+
+
 class ServerFault(LinkError):
     """The server answered with an error, a fault, or a watchdog trip."""
 
@@ -54,12 +66,15 @@ class RobotClient:
 
     host : str; port : int; timeout : float [s] per attempt; retries : int (extra attempts);
     mode : 'lockstep' | 'realtime'; step : float [s] (nominal communication step, sent in the
-    HELLO); watchdog : float [s] (0 = the server's default); reset : ask an emulator to reset.
+    HELLO); watchdog : float [s] (0 = the server's default); reset : ask an emulator to reset;
+    key : the pre-shared key (bytes, see :func:`~.auth.load_key`) or None; key_name : how to
+    name it in messages (its file); spin : busy-poll budget per wait [s] (0: block at once).
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout: float = 1.0, retries: int = 3,
                  mode: str = "lockstep", step: float = 1e-3, watchdog: float = 0.0, reset: bool = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, key: Optional[bytes] = None, key_name: str = "",
+                 spin: float = 0.0) -> None:
         if not (isinstance(port, int) and 0 < port < 65536):
             raise ValueError(f"robot server port must be an integer in 1..65535, got {port!r}")
         if not (timeout > 0.0 and math.isfinite(timeout)):
@@ -70,12 +85,16 @@ class RobotClient:
             raise ValueError(f"step must be a positive time in s, got {step!r}")
         if not (watchdog >= 0.0 and math.isfinite(watchdog)):
             raise ValueError(f"watchdog must be a non-negative time in s, got {watchdog!r}")
+        if not (0.0 <= spin < timeout):
+            raise ValueError(f"spin budget must be a time in s in [0, timeout), got {spin!r}")
         self.host, self.port = str(host), int(port)
         self.timeout, self.retries = float(timeout), int(retries)
         self.mode = P.mode_code(mode)
         self.step, self.watchdog, self.reset = float(step), float(watchdog), bool(reset)
         self.clock = clock
+        self.key, self.key_name, self.spin = key, key_name or "the key", float(spin)
         self.session = 0
+        self.session_key: Optional[bytes] = None
         self.welcome: Optional[P.Welcome] = None
         self.last: Optional[P.Sample] = None
         self._seq = 0
@@ -86,6 +105,7 @@ class RobotClient:
         self.timeouts = 0
         self.stale_replies = 0
         self.malformed_replies = 0
+        self.unauthenticated_replies = 0
         self.rtt_last = math.nan
         self.rtt_max = 0.0
         self.rtt_sum = 0.0
@@ -97,6 +117,7 @@ class RobotClient:
     def stats(self) -> dict:
         return {"requests": self.requests, "retransmissions": self.retransmissions, "timeouts": self.timeouts,
                 "stale_replies": self.stale_replies, "malformed_replies": self.malformed_replies,
+                "unauthenticated_replies": self.unauthenticated_replies,
                 "rtt_max_s": self.rtt_max, "rtt_mean_s": self.rtt_sum / self.requests if self.requests else 0.0}
 
     # -- session ----------------------------------------------------------------------------
@@ -114,10 +135,13 @@ class RobotClient:
             sock.close()
             raise LinkError(f"robot server address {self.address}: {exc}") from None
         self.sock = sock
+        nonce = auth.new_nonce()
         head, msg = self._request("HELLO", lambda seq: P.encode_hello(seq, self.clock(), self.mode, self.step,
-                                                                      self.watchdog, self.reset),
-                                  expect=P.MsgType.WELCOME, any_session=True)
+                                                                      self.watchdog, self.reset, nonce, self.key),
+                                  expect=P.MsgType.WELCOME, any_session=True, key=self.key, nonce=nonce)
         self.session = head.session
+        if self.key is not None:
+            self.session_key = auth.session_key(self.key, nonce, msg.server_nonce, head.session)
         self.welcome = msg
         return msg
 
@@ -125,10 +149,14 @@ class RobotClient:
         """Send the forces f1, f2 [N] for step k of size h [s]; return the server's sample."""
         if self.sock is None or self.welcome is None:
             raise LinkError(f"robot server {self.address}: no session (connect first)")
-        sid = self.session
+        sid, key = self.session, self.session_key
         head, msg = self._request(f"COMMAND for step {k}",
-                                  lambda seq: P.encode_command(sid, seq, self.clock(), k, h, f1, f2),
-                                  expect=P.MsgType.SAMPLE, k=k)
+                                  lambda seq: P.encode_command(sid, seq, self.clock(), k, h, f1, f2, key),
+                                  expect=P.MsgType.SAMPLE, k=k, key=key)
+        if head.flags & P.Flag.STOPPED:
+            raise ServerFault(f"robot server {self.address}: safety stop, {P.describe_stop(msg.stop)}; the robot's "
+                              f"forces were set to zero (reply to step {k} at robot time {msg.t:.6g} s; a new "
+                              f"session re-arms)")
         if head.flags & P.Flag.WATCHDOG:
             raise ServerFault(f"robot server {self.address}: the watchdog tripped (no command for more than "
                               f"{self.welcome.watchdog:g} s); the robot's forces were set to zero "
@@ -145,12 +173,13 @@ class RobotClient:
         if self.session:
             try:
                 self._seq = (self._seq + 1) & 0xFFFFFFFF
-                self.sock.send(P.encode_bye(self.session, self._seq, self.clock()))
+                self.sock.send(P.encode_bye(self.session, self._seq, self.clock(), key=self.session_key))
             except OSError:
                 pass
         self.sock.close()
         self.sock = None
         self.session = 0
+        self.session_key = None
 
     def __enter__(self) -> "RobotClient":
         self.connect()
@@ -161,8 +190,7 @@ class RobotClient:
 
     # -- the request/response loop ------------------------------------------------------------
     def _request(self, what: str, make: Callable[[int], bytes], expect: int, any_session: bool = False,
-                 k: Optional[int] = None):
-        sock = self.sock
+                 k: Optional[int] = None, key: Optional[bytes] = None, nonce: Optional[bytes] = None):
         seqs = set()
         t_first = self.clock()
         for attempt in range(self.retries + 1):
@@ -173,37 +201,22 @@ class RobotClient:
                 self.retransmissions += 1
             t_sent = self.clock()
             try:
-                sock.send(make(seq))
+                self.sock.send(make(seq))
             except ConnectionRefusedError:
                 raise self._refused(what) from None
             except OSError as exc:
                 raise LinkError(f"robot server {self.address}: cannot send {what}: {exc}") from None
             deadline = t_sent + self.timeout
             while True:
-                left = deadline - self.clock()
-                if left <= 0.0:
+                data = self._receive(what, deadline)
+                if data is None:
                     break
-                sock.settimeout(left)
-                try:
-                    data = sock.recv(P.MAX_DATAGRAM + 1)
-                except socket.timeout:
-                    break
-                except ConnectionRefusedError:
-                    raise self._refused(what) from None
-                except OSError as exc:
-                    raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
-                try:
-                    head, msg = P.decode(data)
-                except P.ProtocolError:
-                    self.malformed_replies += 1
+                reply = self._screen(data, seqs, what, any_session, key, nonce is not None)
+                if reply is None:
                     continue
-                if head.seq not in seqs or not (any_session or head.session == self.session):
-                    self.stale_replies += 1
-                    continue
-                if head.type == P.MsgType.ERROR:
-                    name = P.ERROR_NAMES.get(msg.code, str(msg.code))
-                    raise ServerFault(f"robot server {self.address} refused {what} ({name}): {msg.text}", msg.code)
-                if head.type != expect or (k is not None and msg.k != k):
+                head, msg = reply
+                if head.type != expect or (k is not None and msg.k != k) or \
+                        (nonce is not None and msg.client_nonce != nonce):
                     self.stale_replies += 1
                     continue
                 rtt = self.clock() - t_sent
@@ -214,8 +227,78 @@ class RobotClient:
                 return head, msg
             self.timeouts += 1
         waited = self.clock() - t_first
+        hint = (" (a robot server of protocol version 1 drops version-2 datagrams without a word)"
+                if nonce is not None else "")
         raise LinkTimeout(f"no reply from robot server at {self.address} to {what}: {self.retries + 1} attempt(s) "
-                          f"of {self.timeout:g} s each went unanswered ({waited:.3g} s)")
+                          f"of {self.timeout:g} s each went unanswered ({waited:.3g} s){hint}")
+
+    def _receive(self, what: str, deadline: float) -> Optional[bytes]:
+        """The next datagram before ``deadline`` (spinning first, up to the spin budget), or None."""
+        sock = self.sock
+        if self.spin > 0.0:
+            sock.setblocking(False)
+            spin_end = min(deadline, self.clock() + self.spin)
+            try:
+                while self.clock() < spin_end:
+                    try:
+                        return sock.recv(P.MAX_DATAGRAM + 1)
+                    except BlockingIOError:
+                        continue
+                    except ConnectionRefusedError:
+                        raise self._refused(what) from None
+                    except OSError as exc:
+                        raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
+            finally:
+                sock.setblocking(True)
+        left = deadline - self.clock()
+        if left <= 0.0:
+            return None
+        sock.settimeout(left)
+        try:
+            return sock.recv(P.MAX_DATAGRAM + 1)
+        except socket.timeout:
+            return None
+        except ConnectionRefusedError:
+            raise self._refused(what) from None
+        except OSError as exc:
+            raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
+
+    def _screen(self, data: bytes, seqs: set, what: str, any_session: bool, key: Optional[bytes],
+                handshake: bool):
+        """The decoded reply if it answers this request and authenticates; None (counted) otherwise."""
+        try:
+            head, msg = P.decode(data, key)
+        except P.AuthError as exc:
+            if handshake and exc.header.seq in seqs:
+                raise self._auth_failed(exc) from None
+            self.unauthenticated_replies += 1
+            return None
+        except P.VersionError as exc:
+            if handshake and exc.header.seq in seqs:
+                raise LinkError(f"robot server at {self.address} speaks protocol version {exc.version}, this client "
+                                f"version {P.VERSION}: use the same ckc-fmu version on both sides") from None
+            self.malformed_replies += 1
+            return None
+        except P.ProtocolError:
+            self.malformed_replies += 1
+            return None
+        if head.seq not in seqs or not (any_session or head.session == self.session):
+            self.stale_replies += 1
+            return None
+        if head.type == P.MsgType.ERROR:
+            name = P.ERROR_NAMES.get(msg.code, str(msg.code))
+            raise ServerFault(f"robot server {self.address} refused {what} ({name}): {msg.text}", msg.code)
+        return head, msg
+
+    def _auth_failed(self, exc: "P.AuthError") -> AuthenticationFailed:
+        if self.key is None:
+            why = "the server requires a key and this client has none (HardwarePlant parameter key_file)"
+        elif exc.carried == P.AUTH_NONE:
+            why = (f"the server has no key (started without --key-file) but this client has {self.key_name}; "
+                   f"refusing an unauthenticated link")
+        else:
+            why = f"the server's reply does not verify with {self.key_name}: the keys differ"
+        return AuthenticationFailed(f"authentication failed with robot server at {self.address}: {why}")
 
     def _refused(self, what: str) -> LinkError:
         return LinkRefused(f"no robot server at {self.address}: {what} was refused (nothing listens on that "

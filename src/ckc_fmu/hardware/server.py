@@ -22,9 +22,21 @@ place without locks. Policies (``docs/protocol.md``):
   the WATCHDOG flag and the forces stay zero until a new session.
 * **Faults.** An exception from the driver (a fault) zeroes the forces, latches the fault
   and answers this and every later command of the session with ERROR ``fault``.
+* **Authentication** (with a key). Every datagram carries an HMAC tag (:mod:`.auth`); one
+  that does not verify is *unauthenticated*, one whose seq is not above the last accepted
+  one of its session is *replayed*, and so is a HELLO nonce seen before. Both are dropped
+  and counted; only a HELLO that fails gets an answer (ERROR ``auth_failed``, at most one
+  per 10 ms), so that a wrong key is reported, not a time-out. Without a key the server binds
+  loopback addresses only.
+* **Safety envelope** (:mod:`.envelope`). Forces are saturated before the driver sees them;
+  a measurement outside the soft stroke or above the speed limit latches a *stop*: forces
+  zero, flag STOPPED and the cause in every later answer, until a new session.
+* **Accounting.** Every datagram read is ``received`` and lands in exactly one of
+  ``injected_drops, malformed, unauthenticated, replayed, foreign, stale, accepted``.
 """
 from __future__ import annotations
 
+import ipaddress
 import json
 import logging
 import math
@@ -32,16 +44,23 @@ import random
 import select
 import socket
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Optional
 
 from ..core.kinematics import forward
+from . import auth
 from . import protocol as P
 from .driver import Reading, RobotDriver
+from .envelope import Envelope
 
 log = logging.getLogger("ckc_fmu.hardware.server")
 
-COUNTERS = P.COUNTER_FIELDS + ("commands", "sessions", "faults", "replies")
+VERDICTS = ("injected_drops", "malformed", "unauthenticated", "replayed", "foreign", "stale", "accepted")
+COUNTERS = P.COUNTER_FIELDS + ("received", "accepted", "commands", "sessions", "faults", "replies", "stops",
+                               "saturated")
+ANSWER_PERIOD = 0.01        # [s] at most one answer per this time to a HELLO that fails authentication
+NONCE_MEMORY = 4096         # HELLO nonces remembered against replays
 
 
 @dataclass
@@ -53,6 +72,9 @@ class Session:
     watchdog: float
     hello_seq: int
     hello_stamp: float
+    nonce: bytes = b""
+    key: Optional[bytes] = None         # the session key (None: unauthenticated link)
+    last_seq: int = 0                   # the latest accepted client seq (authenticated links)
     welcome: bytes = b""
     last_k: int = -1
     last_sample: Optional[P.Sample] = None
@@ -60,11 +82,12 @@ class Session:
     started: bool = False
     tripped: bool = False
     fault: str = ""
+    stop: Optional[tuple] = None        # the latched safety stop (code, axis, value, limit)
     closed: bool = False
 
     @property
     def live(self) -> bool:
-        return not (self.closed or self.tripped or self.fault)
+        return not (self.closed or self.tripped or self.fault or self.stop)
 
     @property
     def flags(self) -> int:
@@ -73,28 +96,44 @@ class Session:
             f |= P.Flag.WATCHDOG
         if self.fault:
             f |= P.Flag.FAULT
+        if self.stop:
+            f |= P.Flag.STOPPED
         return f
+
+
+def is_loopback(host: str) -> bool:
+    """True if ``host`` names (or resolves to) a loopback address."""
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return False
 
 
 class RobotServer:
     """Serve one :class:`~ckc_fmu.hardware.driver.RobotDriver` over UDP.
 
-    host, port : bind address (port 0 = an ephemeral port; see :attr:`address`);
+    host, port : bind address (port 0 = an ephemeral port; see :attr:`address`); without a
+    ``key`` only a loopback host is accepted (ValueError otherwise);
     watchdog : default watchdog time [s] (a HELLO may ask for another, > 0);
     modes : timing modes offered (``'lockstep'``, ``'realtime'``);
     drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
     datagram (seeded by ``seed``); poll : longest wait of the loop while a real-time session runs [s]
     (the emulator also catches up with the clock on every read and write, so this only bounds
-    how much physics one catch-up computes).
+    how much physics one catch-up computes); key : the pre-shared key (bytes) or None;
+    envelope : the safety :class:`~ckc_fmu.hardware.envelope.Envelope` (None: no limits).
     """
 
     def __init__(self, driver: RobotDriver, host: str = "127.0.0.1", port: int = 0, watchdog: float = 1.0,
                  modes: tuple[str, ...] = ("lockstep", "realtime"), drop_rate: float = 0.0, seed: int = 0,
-                 poll: float = 5e-3, clock: Callable[[], float] = time.monotonic) -> None:
+                 poll: float = 5e-3, clock: Callable[[], float] = time.monotonic, key: Optional[bytes] = None,
+                 envelope: Optional[Envelope] = None) -> None:
         if not (watchdog > 0.0 and math.isfinite(watchdog)):
             raise ValueError(f"watchdog must be a positive time in s, got {watchdog!r}")
         if not (0.0 <= drop_rate < 1.0):
             raise ValueError(f"drop rate must be in [0, 1), got {drop_rate!r}")
+        if key is None and not is_loopback(host):
+            raise ValueError(f"--host {host}: without a key (--key-file) the robot server binds only loopback "
+                             f"addresses, since anyone who reaches the port could command forces")
         self.driver = driver
         self.watchdog = float(watchdog)
         self.modes = tuple(P.mode_code(m) for m in modes)
@@ -107,8 +146,13 @@ class RobotServer:
         self.sid_rng = random.Random()
         self.poll_period = float(poll)
         self.clock = clock
+        self.key = key
+        self.envelope = envelope or Envelope()
         self.counters = {name: 0 for name in COUNTERS}
+        self.forces = (0.0, 0.0)            # the forces last written to the driver [N]
         self.session: Optional[Session] = None
+        self._nonces: deque = deque(maxlen=NONCE_MEMORY)
+        self._answer_at = -math.inf
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, int(port)))
         self.sock.setblocking(False)
@@ -131,7 +175,7 @@ class RobotServer:
             self.close()
 
     def tick(self) -> None:
-        """One pass of the loop: wait briefly for datagrams, handle them, run the watchdog."""
+        """One pass of the loop: wait briefly for datagrams, handle them, run the watchdog and the envelope."""
         s = self.session
         realtime = s is not None and s.live and s.mode == P.REALTIME
         wait = self.poll_period if realtime else 0.005
@@ -153,6 +197,7 @@ class RobotServer:
         if s is not None and s.live and s.mode == P.REALTIME and s.started:
             try:
                 self.driver.poll()
+                self._guard(s, self.driver.read())
             except Exception as exc:  # a driver fault never kills the server
                 self._fault(s, exc)
 
@@ -160,7 +205,7 @@ class RobotServer:
         s = self.session
         if s is not None and not s.closed:
             self._send(P.encode_error(s.id, 0, self._robot_time(), s.flags, P.ErrorCode.SHUTDOWN,
-                                      "robot server is shutting down"), s.peer, inject=False)
+                                      "robot server is shutting down", s.key), s.peer, inject=False)
         self._zero()
         try:
             self.driver.close()
@@ -171,6 +216,10 @@ class RobotServer:
         out = dict(self.counters)
         out["address"] = f"{self.address[0]}:{self.address[1]}"
         out["backend"] = self.driver.name
+        out["authenticated"] = self.key is not None
+        out["forces"] = list(self.forces)
+        s = self.session
+        out["stop"] = P.describe_stop(s.stop) if s is not None and s.stop else ""
         return out
 
     def write_stats(self, path: str) -> None:
@@ -179,98 +228,172 @@ class RobotServer:
 
     # -- datagrams ------------------------------------------------------------------------
     def handle(self, data: bytes, addr) -> None:
+        """Account for one received datagram and act on it if it is acceptable."""
+        self.counters["received"] += 1
         if self.drop_rate and self.rng.random() < self.drop_rate:
             self.counters["injected_drops"] += 1
             return
+        verdict = self._accept(data, addr)
+        self.counters[verdict] += 1
+
+    def _accept(self, data: bytes, addr) -> str:
+        """The verdict on one datagram (a :data:`VERDICTS` name), acting on it if 'accepted'."""
         try:
-            head, msg = P.decode(data)
+            head = P.peek(data)
+        except P.VersionError as exc:
+            self._answer_version(exc, addr)
+            return "malformed"
         except P.ProtocolError as exc:
-            self.counters["malformed"] += 1
             log.debug("malformed datagram from %s: %s", addr, exc)
-            return
+            return "malformed"
         if head.type == P.MsgType.HELLO:
-            self._hello(head, msg, addr)
-            return
-        if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE):
-            self.counters["malformed"] += 1     # server-to-client types sent to the server
-            return
+            return self._hello_datagram(data, addr)
         s = self.session
-        if s is None or s.closed or addr != s.peer or head.session != s.id:
-            self.counters["foreign"] += 1
-            return
+        if s is None or s.closed or head.session != s.id:
+            return "foreign"
+        try:
+            head, msg = P.decode(data, s.key)
+        except P.AuthError:
+            return "unauthenticated"
+        except P.ProtocolError:
+            return "malformed"
+        if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE):
+            return "malformed"                  # server-to-client types sent to the server
+        if addr != s.peer:
+            return "foreign"
+        if s.key is not None:
+            if head.seq <= s.last_seq:
+                return "replayed"
+            s.last_seq = head.seq
         if head.type == P.MsgType.BYE:
             s.closed = True
             self._zero()
-            self._send(P.encode_bye(s.id, head.seq, self._robot_time(), s.flags), addr)
-            return
+            self._send(P.encode_bye(s.id, head.seq, self._robot_time(), s.flags, s.key), addr)
+            return "accepted"
+        if not s.fault and (msg.k < s.last_k or msg.k < 0):
+            return "stale"
         self._command(s, head, msg, addr)
+        return "accepted"
 
-    def _hello(self, head: P.Header, hello: P.Hello, addr) -> None:
+    def _hello_datagram(self, data: bytes, addr) -> str:
+        try:
+            head, hello = P.decode(data, self.key)
+        except P.AuthError as exc:
+            self._answer_auth(exc, addr)
+            return "unauthenticated"
+        except P.ProtocolError:
+            return "malformed"
+        return self._hello(head, hello, addr)
+
+    def _answer_allowed(self) -> bool:
+        now = self.clock()
+        if now < self._answer_at:
+            return False
+        self._answer_at = now + ANSWER_PERIOD
+        return True
+
+    def _answer_auth(self, exc: P.AuthError, addr) -> None:
+        if not self._answer_allowed():
+            return
+        if self.key is None:
+            text = "robot server has no key (started without --key-file): it cannot authenticate this HELLO"
+        elif exc.carried == P.AUTH_NONE:
+            text = "robot server requires authentication: give the client the server's key (key_file)"
+        else:
+            text = "HELLO does not authenticate with the robot server's key (the keys differ)"
+        self._send(P.encode_error(0, exc.header.seq, self._robot_time(), 0, P.ErrorCode.AUTH_FAILED, text, self.key),
+                   addr)
+
+    def _answer_version(self, exc: P.VersionError, addr) -> None:
+        if exc.header.type != P.MsgType.HELLO or exc.version >= P.VERSION or not self._answer_allowed():
+            return
+        self._send(P.encode_legacy_error(exc.header.seq, P.ErrorCode.UNSUPPORTED,
+                                         f"robot server speaks protocol version {P.VERSION}, this client version "
+                                         f"{exc.version}: use the same ckc-fmu version on both sides"), addr)
+
+    def _refuse_hello(self, head: P.Header, addr, code: int, text: str) -> str:
+        self._send(P.encode_error(0, head.seq, self._robot_time(), 0, code, text, self.key), addr)
+        return "accepted"
+
+    def _hello(self, head: P.Header, hello: P.Hello, addr) -> str:
         s = self.session
-        if s is not None and s.peer == addr and not s.started and not s.closed and s.welcome:
+        if (s is not None and s.peer == addr and not s.started and not s.closed and s.welcome
+                and (self.key is None or hello.nonce == s.nonce)):
             # a retransmitted HELLO (its WELCOME was lost or is late): the same WELCOME again, so
             # that whichever copy arrives names the one session
             self.counters["duplicate"] += 1
             self._send(s.welcome, addr)
-            return
+            return "accepted"
+        if self.key is not None and hello.nonce in self._nonces:
+            return "replayed"
         if s is not None and s.live and s.peer != addr:
-            self._send(P.encode_error(0, head.seq, self._robot_time(), 0, P.ErrorCode.BUSY,
-                                      f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active"), addr)
-            return
+            return self._refuse_hello(head, addr, P.ErrorCode.BUSY,
+                                      f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active")
         if hello.mode not in self.modes:
-            self._send(P.encode_error(0, head.seq, self._robot_time(), 0, P.ErrorCode.UNSUPPORTED,
+            return self._refuse_hello(head, addr, P.ErrorCode.UNSUPPORTED,
                                       f"timing mode {P.MODE_NAMES[hello.mode]} is not offered by backend "
-                                      f"{self.driver.name} (offered: {', '.join(P.MODE_NAMES[m] for m in self.modes)})"),
-                       addr)
-            return
+                                      f"{self.driver.name} (offered: "
+                                      f"{', '.join(P.MODE_NAMES[m] for m in self.modes)})")
         if not (hello.step > 0.0 and math.isfinite(hello.step)) or not (hello.watchdog >= 0.0
                                                                          and math.isfinite(hello.watchdog)):
-            self._send(P.encode_error(0, head.seq, self._robot_time(), 0, P.ErrorCode.BAD_REQUEST,
+            return self._refuse_hello(head, addr, P.ErrorCode.BAD_REQUEST,
                                       f"HELLO needs a positive step and a non-negative watchdog, "
-                                      f"got step={hello.step!r} s, watchdog={hello.watchdog!r} s"), addr)
-            return
-        if s is not None and not s.closed:
+                                      f"got step={hello.step!r} s, watchdog={hello.watchdog!r} s")
+        self._open_session(head, hello, addr)
+        return "accepted"
+
+    def _open_session(self, head: P.Header, hello: P.Hello, addr) -> None:
+        if self.session is not None and not self.session.closed:
             self._zero()
         sid = self.sid_rng.randrange(1, 2 ** 32)
-        s = Session(sid, addr, hello.mode, hello.step, hello.watchdog or self.watchdog, head.seq, head.stamp)
+        s = Session(sid, addr, hello.mode, hello.step, hello.watchdog or self.watchdog, head.seq, head.stamp,
+                    nonce=hello.nonce, last_seq=head.seq)
+        server_nonce = auth.new_nonce()
+        if self.key is not None:
+            s.key = auth.session_key(self.key, hello.nonce, server_nonce, sid)
+            self._nonces.append(hello.nonce)
         self.session = s
         self.counters["sessions"] += 1
         try:
             if hello.reset:
                 self.driver.reset()
-            self.driver.write(0.0, 0.0)
+            self._write(0.0, 0.0)
             if hasattr(self.driver, "begin"):
                 self.driver.begin(hello.mode == P.REALTIME)
             sample = self._sample(-1, self.driver.read(), 0.0, 0.0)
         except Exception as exc:
             self._fault(s, exc)
-            self._send(P.encode_error(sid, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault), addr)
+            self._send(P.encode_error(sid, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault,
+                                      self.key), addr)
             return
         s.last_sample = sample
-        p = self.driver.params
-        w = P.Welcome(hello.mode, self.driver.lockstep, float(self.driver.sample_rate), s.watchdog,
-                      float(self.driver.max_step), tuple(float(getattr(p, n)) for n in P.ROBOT_FIELDS),
-                      self.driver.name, (sample.t, sample.l1, sample.l2, sample.l1_dot, sample.l2_dot,
-                                         sample.x, sample.y))
-        s.welcome = P.encode_welcome(sid, head.seq, sample.t, s.flags, w)
-        log.info("session %08x with %s:%s, %s, step %g s, watchdog %g s", sid, addr[0], addr[1],
-                 P.MODE_NAMES[hello.mode], hello.step, s.watchdog)
+        s.welcome = P.encode_welcome(sid, head.seq, sample.t, s.flags, self._welcome(s, sample, server_nonce),
+                                     self.key)
+        log.info("session %08x with %s:%s, %s, step %g s, watchdog %g s, %s", sid, addr[0], addr[1],
+                 P.MODE_NAMES[hello.mode], hello.step, s.watchdog,
+                 "authenticated" if self.key is not None else "unauthenticated")
         self._send(s.welcome, addr)
 
+    def _welcome(self, s: Session, sample: P.Sample, server_nonce: bytes) -> P.Welcome:
+        p = self.driver.params
+        return P.Welcome(s.mode, self.driver.lockstep, float(self.driver.sample_rate), s.watchdog,
+                         float(self.driver.max_step), tuple(float(getattr(p, n)) for n in P.ROBOT_FIELDS),
+                         self.driver.name, (sample.t, sample.l1, sample.l2, sample.l1_dot, sample.l2_dot,
+                                            sample.x, sample.y), self.envelope.wire, s.nonce, server_nonce)
+
+    def _error(self, s: Session, seq: int, code: int, text: str, addr) -> None:
+        self._send(P.encode_error(s.id, seq, self._robot_time(), s.flags, code, text, s.key), addr)
+
     def _command(self, s: Session, head: P.Header, cmd: P.Command, addr) -> None:
-        now = self.clock()
         if s.fault:
-            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault), addr)
-            return
-        if cmd.k < s.last_k or cmd.k < 0:
-            self.counters["stale"] += 1
+            self._error(s, head.seq, P.ErrorCode.FAULT, s.fault, addr)
             return
         if not (cmd.h > 0.0 and math.isfinite(cmd.h) and math.isfinite(cmd.f1) and math.isfinite(cmd.f2)):
-            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.BAD_REQUEST,
-                                      f"COMMAND k={cmd.k} needs a positive finite h and finite forces, got "
-                                      f"h={cmd.h!r} s, F1={cmd.f1!r} N, F2={cmd.f2!r} N"), addr)
+            self._error(s, head.seq, P.ErrorCode.BAD_REQUEST,
+                        f"COMMAND k={cmd.k} needs a positive finite h and finite forces, got "
+                        f"h={cmd.h!r} s, F1={cmd.f1!r} N, F2={cmd.f2!r} N", addr)
             return
-        s.last_command = now
+        s.last_command = self.clock()
         s.started = True
         self.counters["commands"] += 1
         if cmd.k == s.last_k:
@@ -279,23 +402,45 @@ class RobotServer:
                 self._reply(s, head.seq, s.last_sample, addr, extra=P.Flag.DUPLICATE)
                 return
         elif s.mode == P.LOCKSTEP and cmd.k != s.last_k + 1:
-            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.BAD_REQUEST,
-                                      f"lock-step COMMAND for step {cmd.k} after step {s.last_k}: steps must "
-                                      f"follow one another"), addr)
+            self._error(s, head.seq, P.ErrorCode.BAD_REQUEST, f"lock-step COMMAND for step {cmd.k} after step "
+                        f"{s.last_k}: steps must follow one another", addr)
             return
-        f1, f2 = (0.0, 0.0) if s.tripped else (cmd.f1, cmd.f2)
         try:
-            self.driver.write(f1, f2)
-            if s.mode == P.LOCKSTEP:
-                self.driver.step(cmd.h)
-            sample = self._sample(cmd.k, self.driver.read(), f1, f2)
+            sample, extra = self._apply(s, cmd)
         except Exception as exc:
             self._fault(s, exc)
-            self._send(P.encode_error(s.id, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault), addr)
+            self._error(s, head.seq, P.ErrorCode.FAULT, s.fault, addr)
             return
         s.last_k = cmd.k
         s.last_sample = sample
-        self._reply(s, head.seq, sample, addr)
+        self._reply(s, head.seq, sample, addr, extra)
+
+    def _apply(self, s: Session, cmd: P.Command) -> tuple[P.Sample, int]:
+        """Hold the command's forces (saturated; zero once tripped or stopped), advance, read, check."""
+        if s.stop:                      # latched: the robot is held at zero force, nothing advances
+            r = self.driver.read()
+            return self._sample(cmd.k, r, 0.0, 0.0), 0
+        f1, f2 = (0.0, 0.0) if s.tripped else (cmd.f1, cmd.f2)
+        f1, f2, saturated = self.envelope.saturate(f1, f2)
+        self.counters["saturated"] += saturated
+        self._write(f1, f2)
+        if s.mode == P.LOCKSTEP:
+            self.driver.step(cmd.h)
+        r = self.driver.read()
+        if self._guard(s, r):
+            f1, f2 = 0.0, 0.0
+        return self._sample(cmd.k, r, f1, f2), P.Flag.SATURATED if saturated else 0
+
+    def _guard(self, s: Session, r: Reading) -> bool:
+        """Check a reading against the envelope; latch a stop (forces zero) on a crossing."""
+        stop = self.envelope.check(r)
+        if stop is None:
+            return False
+        s.stop = stop
+        self.counters["stops"] += 1
+        self._zero()
+        log.error("session %08x: safety stop, %s: forces set to zero", s.id, P.describe_stop(stop))
+        return True
 
     # -- helpers --------------------------------------------------------------------------
     def _sample(self, k: int, r: Reading, f1: float, f2: float) -> P.Sample:
@@ -305,9 +450,10 @@ class RobotServer:
     def _reply(self, s: Session, seq: int, sample: P.Sample, addr, extra: int = 0) -> None:
         c = self.counters
         sample = P.Sample(sample.k, sample.t, sample.l1, sample.l2, sample.l1_dot, sample.l2_dot, sample.x,
-                          sample.y, sample.f1, sample.f2, tuple(c[n] for n in P.COUNTER_FIELDS))
+                          sample.y, sample.f1, sample.f2, tuple(c[n] for n in P.COUNTER_FIELDS),
+                          s.stop or P.NO_STOP)
         self.counters["replies"] += 1
-        self._send(P.encode_sample(s.id, seq, sample.t, s.flags | extra, sample), addr)
+        self._send(P.encode_sample(s.id, seq, sample.t, s.flags | extra, sample, s.key), addr)
 
     def _send(self, data: bytes, addr, inject: bool = True) -> None:
         if inject and self.drop_rate and self.rng.random() < self.drop_rate:
@@ -324,9 +470,13 @@ class RobotServer:
         except Exception:
             return 0.0
 
+    def _write(self, f1: float, f2: float) -> None:
+        self.driver.write(f1, f2)
+        self.forces = (f1, f2)
+
     def _zero(self) -> None:
         try:
-            self.driver.write(0.0, 0.0)
+            self._write(0.0, 0.0)
         except Exception as exc:  # never kills the server, but a failed zero-force write must be seen
             log.error("cannot set the forces to zero: %s: %s", type(exc).__name__, exc)
 

@@ -1,0 +1,188 @@
+"""Authentication and replay protection of the robot link (docs/protocol.md, threat model).
+
+Loopback only; every wait is bounded by the client's retry policy or a socket time-out."""
+import socket
+import struct
+import threading
+import zlib
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli
+from ckc_fmu.hardware import auth, protocol as P
+from ckc_fmu.hardware.client import AuthenticationFailed, LinkError, RobotClient
+from ckc_fmu.hardware.emulator import make_emulator
+from ckc_fmu.hardware.server import RobotServer
+from test_hardware_server import _raw, client, run_steps, serving
+
+KEY = b"a-test-key-of-32-bytes-0123456789"
+OTHER = b"another-key-of-32-bytes-98765432"
+
+
+def raw_socket(srv):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(0.3)
+    s.connect(("127.0.0.1", srv.address[1]))
+    return s
+
+
+def silent(sock) -> bool:
+    """True if nothing comes back within the socket's time-out."""
+    try:
+        sock.recv(2048)
+    except socket.timeout:
+        return True
+    return False
+
+
+def test_authenticated_lockstep_is_bit_identical_to_the_unauthenticated_link():
+    forces = lambda k: (-5.0 - 1e-3 * k, -4.0 + 2e-3 * k)
+    with serving() as srv, client(srv) as c:
+        plain = run_steps(c, 300, forces=forces)
+    with serving(key=KEY) as srv, client(srv, key=KEY) as c:
+        signed = run_steps(c, 300, forces=forces)
+        assert c.stats()["unauthenticated_replies"] == 0 and srv.counters["unauthenticated"] == 0
+    assert [s[:10] for s in (tuple(vars(x).values()) for x in signed)] == \
+        [s[:10] for s in (tuple(vars(x).values()) for x in plain)]
+
+
+def test_authenticated_run_of_line_hardware_reproduces_line_bit_for_bit(tmp_path):
+    key = tmp_path / "robot.key"
+    key.write_text(KEY.hex() + "\n")
+    common = ("--stop", "0.5", "--no-plots", "--quiet")
+    sim = run_cli("run", str(ROOT / "scenarios" / "line.toml"), "--out", str(tmp_path / "sim"), *common, timeout=120)
+    hw = run_cli("run", str(ROOT / "scenarios" / "line_hardware.toml"), "--with-server",
+                 f"--server-arg=--key-file={key}", "--set", f"plant.key_file={key}", "--out", str(tmp_path / "hw"),
+                 *common, timeout=120)
+    assert sim.returncode == 0 and hw.returncode == 0, hw.stderr
+    a = np.loadtxt(tmp_path / "sim" / "results.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "hw" / "results.csv", delimiter=",", skiprows=1)
+    assert a.shape == b.shape == (501, 15) and np.array_equal(a, b)
+
+
+def test_wrong_key_fails_the_handshake_saying_authentication_failed():
+    with serving(key=KEY) as srv:
+        with pytest.raises(AuthenticationFailed, match="authentication failed.*keys differ"):
+            client(srv, key=OTHER, key_name="key file other.key", timeout=5.0).connect()
+        assert srv.counters["unauthenticated"] == 1 and srv.counters["sessions"] == 0
+
+
+def test_no_key_against_a_keyed_server_and_a_key_against_a_keyless_one():
+    with serving(key=KEY) as srv:
+        with pytest.raises(AuthenticationFailed, match="requires a key and this client has none"):
+            client(srv, timeout=5.0).connect()
+    with serving() as srv:
+        with pytest.raises(AuthenticationFailed, match="server has no key"):
+            client(srv, key=KEY, timeout=5.0).connect()
+        assert srv.counters["sessions"] == 0
+
+
+def test_wrong_key_through_ckc_fmu_run_exits_1_saying_authentication_failed(tmp_path):
+    (tmp_path / "server.key").write_bytes(KEY)
+    (tmp_path / "client.key").write_bytes(OTHER)
+    r = run_cli("run", str(ROOT / "scenarios" / "line_hardware.toml"), "--with-server",
+                f"--server-arg=--key-file={tmp_path / 'server.key'}", "--set",
+                f"plant.key_file={tmp_path / 'client.key'}", "--stop", "0.1", "--out", str(tmp_path / "o"),
+                "--no-plots", "--quiet", timeout=120)
+    assert r.returncode == 1 and "authentication failed" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_replayed_and_forged_commands_are_dropped_counted_and_change_nothing():
+    emu = make_emulator("ideal")
+    with serving(emu, key=KEY) as srv, client(srv, key=KEY) as c:
+        run_steps(c, 5)
+        c._seq += 1
+        replay = P.encode_command(c.session, c._seq, 0.0, 5, 1e-3, -5.0, -4.0, key=c.session_key)
+        head, s = _raw(c, replay)                                          # step 5, as the client sends it
+        assert s.k == 5 and (emu.f1, emu.f2) == (-5.0, -4.0)
+        c.sock.settimeout(0.3)
+        for _ in range(3):
+            c.sock.send(replay)                                           # the very datagram again
+        assert silent(c.sock)
+        forged = P.encode_command(c.session, c._seq + 100, 0.0, 6, 1e-3, 90.0, 90.0, key=OTHER)
+        plain = P.encode_command(c.session, c._seq + 101, 0.0, 6, 1e-3, 90.0, 90.0)
+        flipped = bytearray(P.encode_command(c.session, c._seq + 102, 0.0, 6, 1e-3, 90.0, 90.0, key=c.session_key))
+        flipped[45] ^= 0x40                                                # one bit of F1
+        for data in (forged, plain, bytes(flipped)):
+            c.sock.send(data)
+        assert silent(c.sock) and (emu.f1, emu.f2) == (-5.0, -4.0)       # no force, no answer
+        s = c.exchange(6, 1e-3, -5.5, -4.5)
+        assert s.counter("replayed") == 3 and s.counter("unauthenticated") == 3
+        assert (s.f1, s.f2) == (-5.5, -4.5) and s.counter("stale") == 0
+
+
+def test_reordered_command_is_refused_as_a_replay():
+    with serving(key=KEY) as srv, client(srv, key=KEY) as c:
+        run_steps(c, 3)
+        sid, key, seq = c.session, c.session_key, c._seq
+        early = P.encode_command(sid, seq + 1, 0.0, 3, 1e-3, 1.0, 1.0, key=key)
+        head, s = _raw(c, P.encode_command(sid, seq + 2, 0.0, 3, 1e-3, 0.0, 0.0, key=key))
+        assert s.k == 3 and (s.f1, s.f2) == (0.0, 0.0)
+        c.sock.settimeout(0.3)
+        c.sock.send(early)                                                 # the older seq arrives after
+        assert silent(c.sock) and srv.counters["replayed"] == 1
+
+
+def test_a_recorded_hello_cannot_open_a_session_again():
+    with serving(key=KEY) as srv, raw_socket(srv) as s:
+        hello = P.encode_hello(1, 0.0, P.LOCKSTEP, 1e-3, nonce=b"n" * 16, key=KEY)
+        s.send(hello)
+        head, w = P.decode(s.recv(2048), KEY)
+        assert head.type == P.MsgType.WELCOME and w.client_nonce == b"n" * 16
+        s.send(P.encode_command(head.session, 2, 0.0, 0, 1e-3, 0.0, 0.0,
+                                key=auth.session_key(KEY, w.client_nonce, w.server_nonce, head.session)))
+        assert P.decode(s.recv(2048), auth.session_key(KEY, b"n" * 16, w.server_nonce, head.session))[1].k == 0
+        s.send(hello)                                                      # replayed after the session started
+        assert silent(s) and srv.counters["replayed"] == 1 and srv.counters["sessions"] == 1
+
+
+def test_an_old_client_gets_a_version_error_it_can_read():
+    with serving() as srv, raw_socket(srv) as s:
+        v1 = struct.pack("!4sBBHIId", b"CKCR", 1, P.MsgType.HELLO, 0, 0, 9, 0.0) + struct.pack("!BB2xdd", 0, 1,
+                                                                                                1e-3, 0.0)
+        s.send(v1 + struct.pack("!I", zlib.crc32(v1)))
+        data = s.recv(2048)
+    magic, version, mtype, _, _, seq, _ = struct.unpack_from("!4sBBHIId", data)
+    assert (magic, version, mtype, seq) == (b"CKCR", 1, P.MsgType.ERROR, 9)
+    assert int.from_bytes(data[-4:], "big") == zlib.crc32(data[:-4])       # a valid version-1 datagram
+    code, n = struct.unpack_from("!HH", data, 24)
+    assert code == P.ErrorCode.UNSUPPORTED and b"protocol version 2" in data[28:28 + n]
+
+
+def test_a_newer_server_is_named_by_its_version():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as fake:
+        fake.bind(("127.0.0.1", 0))
+        fake.settimeout(5.0)
+        c = RobotClient("127.0.0.1", fake.getsockname()[1], timeout=5.0, retries=0)
+        th = threading.Thread(target=lambda: _answer_as_version_3(fake), daemon=True)
+        th.start()
+        with pytest.raises(LinkError, match="protocol version 3, this client version 2"):
+            c.connect()
+        th.join(5.0)
+        c.close()
+
+
+def _answer_as_version_3(sock):
+    data, addr = sock.recvfrom(2048)
+    seq = P.peek(data).seq
+    head = struct.pack("!4sBBHIIdB3x", b"CKCR", 3, P.MsgType.WELCOME, 0, 1, seq, 0.0, 0)
+    sock.sendto(head + struct.pack("!I", zlib.crc32(head)), addr)
+
+
+def test_non_loopback_bind_without_a_key_is_bad_input(cli, tmp_path):
+    with pytest.raises(ValueError, match="only loopback"):
+        RobotServer(make_emulator("ideal"), host="0.0.0.0", port=0)
+    r = cli("robot-server", "--host", "0.0.0.0", "--port", "0", "--duration", "0.1", timeout=30)
+    assert r.returncode == 2 and "--host 0.0.0.0" in r.stderr and "--key-file" in r.stderr
+    assert "Traceback" not in r.stderr
+    (tmp_path / "short.key").write_text("tooshort\n")
+    r = cli("robot-server", "--port", "0", "--duration", "0.1", "--key-file", str(tmp_path / "short.key"), timeout=30)
+    assert r.returncode == 2 and "at least 16 bytes" in r.stderr
+
+
+def test_key_file_is_its_bytes_without_trailing_white_space(tmp_path):
+    (tmp_path / "k").write_bytes(b"0123456789abcdef0123\r\n")
+    assert auth.load_key(str(tmp_path / "k")) == b"0123456789abcdef0123"
+    with pytest.raises(auth.KeyFileError, match="cannot read"):
+        auth.load_key(str(tmp_path / "missing"))
