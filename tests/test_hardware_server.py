@@ -283,3 +283,54 @@ def test_robot_server_serves_and_reports_its_counters(cli, tmp_path):
     import json
     st = json.loads((tmp_path / "s.json").read_text())
     assert st["sessions"] == 0 and st["backend"] == "emulator/ideal" and st["address"].startswith("127.0.0.1:")
+
+
+# ------------------------------------------------------------------------------------------
+# real-time scheduling and the client's spin budget
+
+def test_spin_budget_changes_no_value():
+    with serving() as srv, client(srv) as c:
+        plain = run_steps(c, 50)
+    with serving() as srv, client(srv, spin=2e-3) as c:
+        spun = run_steps(c, 50)
+    assert [(s.t, s.l1, s.l2, s.l1_dot, s.l2_dot) for s in spun] == [(s.t, s.l1, s.l2, s.l1_dot, s.l2_dot)
+                                                                     for s in plain]
+    with pytest.raises(ValueError, match="spin budget"):
+        RobotClient("127.0.0.1", 1, timeout=0.1, spin=0.5)
+
+
+def test_refused_real_time_scheduling_is_one_warning(monkeypatch):
+    from ckc_fmu.hardware import realtime
+
+    def refuse(*args):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(realtime.os, "sched_setscheduler", refuse)
+    monkeypatch.setattr(realtime, "_lock_memory", lambda: "Cannot allocate memory")
+    warnings = realtime.apply_rt_priority(50)
+    assert len(warnings) == 1
+    assert "SCHED_FIFO priority 50: Operation not permitted" in warnings[0] and "mlockall" in warnings[0]
+    assert "goes on" in warnings[0]
+    assert realtime.apply_rt_priority(0) == []
+    with pytest.raises(ValueError, match="1..99"):
+        realtime.apply_rt_priority(100)
+
+
+def test_cpu_lists():
+    from ckc_fmu.hardware.realtime import parse_cpus
+    assert parse_cpus("1") == {1} and parse_cpus("0-2,5") == {0, 1, 2, 5}
+    for bad in ("a", "3-1", "-1", ""):
+        with pytest.raises(ValueError, match="CPU list"):
+            parse_cpus(bad)
+
+
+def test_robot_server_rt_priority_is_applied_or_warned(cli, tmp_path):
+    r = cli("robot-server", "--port", "0", "--duration", "0.2", "--rt-priority", "10", "--cpus", "0",
+            "--stats", str(tmp_path / "s.json"), timeout=30)
+    assert r.returncode == 0 and "Traceback" not in r.stderr
+    import json
+    sched = json.loads((tmp_path / "s.json").read_text())["scheduling"]
+    # granted (root / CAP_SYS_NICE): the server ran at fifo 10; refused: exactly one warning saying so
+    assert sched == "fifo 10" or r.stderr.count("real-time scheduling refused") == 1
+    r = cli("robot-server", "--port", "0", "--duration", "0.1", "--rt-priority", "150", timeout=30)
+    assert r.returncode == 2 and "--rt-priority" in r.stderr
