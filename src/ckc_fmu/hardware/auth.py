@@ -14,6 +14,7 @@ Imports only the standard library (vendored into the HardwarePlant FMU).
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import hmac
 import secrets
@@ -52,9 +53,41 @@ def session_key(key: bytes, client_nonce: bytes, server_nonce: bytes, session: i
     return hmac.new(key, msg, hashlib.sha256).digest()
 
 
+class Signer:
+    """HMAC-SHA256 (RFC 2104) under one key, with the key's two padded blocks hashed once.
+
+    Per datagram this costs two SHA-256 continuations instead of a fresh ``hmac.new`` (about
+    half the time: the link's tag is on every datagram, four per round trip)."""
+
+    def __init__(self, key: bytes) -> None:
+        if len(key) > _BLOCK:
+            key = hashlib.sha256(key).digest()
+        padded = key.ljust(_BLOCK, b"\0")
+        self._inner = hashlib.sha256(padded.translate(_IPAD))
+        self._outer = hashlib.sha256(padded.translate(_OPAD))
+
+    def tag(self, data: bytes) -> bytes:
+        inner = self._inner.copy()
+        inner.update(data)
+        outer = self._outer.copy()
+        outer.update(inner.digest())
+        return outer.digest()[:TAG_SIZE]
+
+
+_BLOCK = 64
+_IPAD = bytes(b ^ 0x36 for b in range(256))
+_OPAD = bytes(b ^ 0x5C for b in range(256))
+
+
+@functools.lru_cache(maxsize=16)
+def signer(key: bytes) -> Signer:
+    """The :class:`Signer` of ``key`` (cached: a link uses one key and one session key at a time)."""
+    return Signer(key)
+
+
 def tag(key: bytes, data: bytes) -> bytes:
     """The truncated HMAC-SHA256 of ``data`` under ``key``."""
-    return hmac.new(key, data, hashlib.sha256).digest()[:TAG_SIZE]
+    return signer(key).tag(data)
 
 
 def verify(key: bytes, data: bytes, mac: bytes) -> bool:
