@@ -48,12 +48,16 @@ def run(scenario: str, out: Path, *args: str, priority: int = 0) -> dict:
     cmd = [*head, "run", str(ROOT / "scenarios" / scenario), "--out", str(out), "--no-plots", "--quiet", *args]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT,
                        env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    if r.returncode != 0:
+    metrics = out / "metrics.json"
+    if r.returncode != 0 and not (r.returncode == 1 and metrics.exists()):
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
     for line in r.stderr.splitlines():
         if "warning" in line:
             print(f"  ({line.strip()})")
-    return json.loads((out / "metrics.json").read_text())
+    m = json.loads(metrics.read_text())
+    if r.returncode:                    # e.g. a safety stop when a loaded machine lets the loop diverge
+        m["stopped"] = next((ln for ln in r.stderr.splitlines() if "run failed" in ln), "run failed")
+    return m
 
 
 @contextmanager
@@ -83,6 +87,9 @@ def show(label: str, m: dict) -> float:
     print(f"  {label:<34} misses {tm['deadline_misses']:>5} of {tm['steps']} = {miss:6.3f} %   latency p50 "
           f"{tm['step_latency_p50_s'] * 1e6:4.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:5.0f} us, "
           f"max {tm['step_latency_max_s'] * 1e6:6.0f} us")
+    if "stopped" in m:
+        why = m["stopped"]
+        print(f"  {'':<34} the run did not complete: {why[why.find('safety stop'):][:110] if 'safety stop' in why else why[:110]}")
     return miss
 
 
@@ -124,43 +131,59 @@ def _block(client, k0: int, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def hmac_cost(exchanges: int, rounds: int = 5) -> None:
+def network_round_trips(exchanges: int, rounds: int) -> tuple[float, float]:
+    """Mean time of one lock-step exchange [s] per block, without and with a key, blocks alternating (ABBA)."""
     from ckc_fmu.hardware import auth
     from ckc_fmu.hardware.client import RobotClient
     with tempfile.TemporaryDirectory() as tmp:
         key_file = os.path.join(tmp, "bench.key")
         Path(key_file).write_text(os.urandom(32).hex())
-        key = auth.load_key(key_file)
         procs = [_server(None), _server(key_file)]
         try:
             clients = [RobotClient("127.0.0.1", procs[0][1], timeout=2.0),
-                       RobotClient("127.0.0.1", procs[1][1], timeout=2.0, key=key)]
+                       RobotClient("127.0.0.1", procs[1][1], timeout=2.0, key=auth.load_key(key_file))]
             for c in clients:
                 c.connect()
                 _block(c, 0, 200)                                        # warm up
             means = [[], []]
             for r in range(rounds):
-                for i, c in enumerate(clients):
-                    means[i].append(_block(c, 200 + r * exchanges, exchanges))
+                for i in ((0, 1) if r % 2 == 0 else (1, 0)):
+                    means[i].append(_block(clients[i], 200 + r * exchanges, exchanges))
             for c in clients:
                 c.close()
         finally:
             for proc, _ in procs:
                 proc.terminate()
                 proc.wait(5)
-    plain, keyed = statistics.median(means[0]), statistics.median(means[1])
-    msg = os.urandom(76)
-    n = 20000
+    return means[0], means[1]
+
+
+def codec_round_trip(key, n: int = 20000) -> float:
+    """CPU time [s] of the four codec calls of one round trip (encode and decode COMMAND and SAMPLE)."""
+    from ckc_fmu.hardware import protocol as P
+    sample = P.Sample(1, 1e-3, 0.838, 0.859, 0.0, 0.0, 0.344, -0.764, -5.5, -4.5, (0,) * 8)
     t0 = time.perf_counter()
-    for _ in range(n):
-        auth.verify(key, msg, auth.tag(key, msg))
-    per_pair = (time.perf_counter() - t0) / n
-    print(f"authentication, lock-step round trip over loopback ({rounds} alternating blocks of {exchanges}, medians):")
-    print(f"  without key   {plain * 1e6:7.1f} us per round trip")
-    print(f"  with key      {keyed * 1e6:7.1f} us per round trip")
-    print(f"  ratio         {keyed / plain:.3f}  (HMAC cost {100.0 * (keyed - plain) / plain:+.1f} % of the round trip)")
-    print(f"  HMAC alone    {2 * per_pair * 1e6:.1f} us per round trip (2 tags + 2 verifications of "
-          f"{len(msg)}-byte datagrams)")
+    for seq in range(n):
+        P.decode(P.encode_command(7, seq, 0.0, 1, 1e-3, -5.5, -4.5, key), key)
+        P.decode(P.encode_sample(7, seq, 1e-3, 0, sample, key), key)
+    return (time.perf_counter() - t0) / n
+
+
+def hmac_cost(exchanges: int, rounds: int = 20) -> None:
+    plain_blocks, keyed_blocks = network_round_trips(exchanges, rounds)
+    key = os.urandom(32)
+    codec = [codec_round_trip(k, 5000) for _ in range(5) for k in (None, key)]
+    codec_plain, codec_keyed = min(codec[0::2]), min(codec[1::2])
+    extra = codec_keyed - codec_plain
+    print(f"authentication, lock-step round trip over loopback ({rounds} alternating blocks of {exchanges}):")
+    for name, pick in (("median", statistics.median), ("best", min)):
+        plain, keyed = pick(plain_blocks), pick(keyed_blocks)
+        print(f"  {name + ' block':<13} without key {plain * 1e6:6.1f} us, with key {keyed * 1e6:6.1f} us per round trip: "
+              f"ratio {keyed / plain:.3f} ({100.0 * (keyed - plain) / plain:+.1f} %)")
+    plain = min(plain_blocks)
+    print(f"  codec alone   {codec_plain * 1e6:.1f} us without, {codec_keyed * 1e6:.1f} us with key per round trip "
+          f"(encode + decode of COMMAND and SAMPLE, best of 5): the HMAC adds {extra * 1e6:.1f} us = "
+          f"{100.0 * extra / plain:.1f} % of the best unkeyed round trip")
 
 
 def main() -> None:
@@ -168,7 +191,7 @@ def main() -> None:
     ap.add_argument("--stop", type=float, default=10.0, help="simulated (= wall) seconds of each real-time run")
     ap.add_argument("--step", type=float, default=1e-3, help="communication step [s]")
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the 'with priority' runs")
-    ap.add_argument("--exchanges", type=int, default=2000, help="round trips per block of the HMAC measurement")
+    ap.add_argument("--exchanges", type=int, default=250, help="round trips per block of the HMAC measurement")
     a = ap.parse_args()
     common = ("--stop", f"{a.stop:g}", "--step", f"{a.step:g}")
     print(f"cpu count: {os.cpu_count()}, load average (1, 5, 15 min) before: "
