@@ -16,10 +16,11 @@ Runs, measured in one invocation, as a user would:
 3. the hardware scenario in lock-step without pacing, and ``line.toml``: the real-time
    factor of each and their ratio = the cost of the network hop per step;
 4. the round trip of one lock-step exchange with a keyed and an unkeyed ``robot-server``
-   (alternating blocks), and the HMAC computations alone: the cost of authentication.
+   (alternating blocks; median and best block), and the codec with and without the HMAC
+   alone (encode + decode of COMMAND and SAMPLE, no network): the cost of authentication.
 
 Not a test: nothing is asserted. Usage: ``python benchmarks/bench_realtime.py [--stop 10]
-[--priority 50] [--exchanges 2000]``.
+[--priority 50] [--repeat 2] [--exchanges 250]``.
 """
 from __future__ import annotations
 
@@ -93,22 +94,29 @@ def show(label: str, m: dict) -> float:
     return miss
 
 
-def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float) -> None:
+def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat: int) -> None:
     rt = ("--with-server", "--realtime", "--set", "plant.timing=realtime", *common)
-    print(f"real time, {common[3]} s step, {stop:g} s, loopback, ideal emulator in real-time mode:")
-    res = {}
-    for competing in (False, True):
-        for prio in (0, priority):
-            name = f"{'competing' if competing else 'quiet'}, {'priority ' + str(prio) if prio else 'no priority'}"
-            if competing:
-                with competitor(stop + 60.0):
-                    m = run("line_hardware.toml", tmp / name.replace(", ", "_"), *rt, priority=prio)
-            else:
-                m = run("line_hardware.toml", tmp / name.replace(", ", "_"), *rt, priority=prio)
-            res[name] = show(name, m)
+    print(f"real time, {common[3]} s step, {stop:g} s, loopback, ideal emulator in real-time mode "
+          f"({repeat} interleaved repetitions of each configuration):")
+    pooled: dict[str, list[int]] = {}
+    for rep in range(repeat):
+        for competing in (False, True):
+            for prio in (0, priority):
+                name = f"{'competing' if competing else 'quiet'}, {'priority ' + str(prio) if prio else 'no priority'}"
+                out = tmp / f"{name.replace(', ', '_').replace(' ', '-')}_{rep}"
+                if competing:
+                    with competitor(stop + 60.0):
+                        m = run("line_hardware.toml", out, *rt, priority=prio)
+                else:
+                    m = run("line_hardware.toml", out, *rt, priority=prio)
+                show(f"{name} #{rep + 1}", m)
+                tot = pooled.setdefault(name, [0, 0])
+                tot[0] += m["timing"]["deadline_misses"]
+                tot[1] += m["timing"]["steps"]
+    rate = {n: 100.0 * a / b for n, (a, b) in pooled.items()}
     for load in ("quiet", "competing"):
-        a, b = res[f"{load}, no priority"], res[f"{load}, priority {priority}"]
-        print(f"  {load}: miss rate without / with priority = {a:.3f} % / {b:.3f} %"
+        a, b = rate[f"{load}, no priority"], rate[f"{load}, priority {priority}"]
+        print(f"  {load}, all repetitions: miss rate without / with priority = {a:.3f} % / {b:.3f} %"
               + (f" = {a / b:.1f}x" if b > 0 else " (no miss with priority)"))
     base = run("line.toml", tmp / "base", "--realtime", *common)
     print("baseline, line.toml (CkcPlant in process) paced the same way, no priority:")
@@ -191,6 +199,7 @@ def main() -> None:
     ap.add_argument("--stop", type=float, default=10.0, help="simulated (= wall) seconds of each real-time run")
     ap.add_argument("--step", type=float, default=1e-3, help="communication step [s]")
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the 'with priority' runs")
+    ap.add_argument("--repeat", type=int, default=2, help="interleaved repetitions of each real-time configuration")
     ap.add_argument("--exchanges", type=int, default=250, help="round trips per block of the HMAC measurement")
     a = ap.parse_args()
     common = ("--stop", f"{a.stop:g}", "--step", f"{a.step:g}")
@@ -198,7 +207,7 @@ def main() -> None:
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        realtime_matrix(tmp, common, a.priority, a.stop)
+        realtime_matrix(tmp, common, a.priority, a.stop, a.repeat)
         ls = run("line_hardware.toml", tmp / "ls", "--with-server", *common)
         sim = run("line.toml", tmp / "sim", *common)
     print(f"load average (1, 5, 15 min) after the runs: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
