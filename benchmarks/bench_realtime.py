@@ -124,7 +124,7 @@ def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat
 
 
 def _server(key_file: str | None):
-    cmd = [sys.executable, "-m", "ckc_fmu", "robot-server", "--port", "0", "--quiet"]
+    cmd = [sys.executable, "-m", "ckc_fmu", "robot-server", "--port", "0", "--quiet", *SERVER_CPU]
     if key_file:
         cmd += ["--key-file", key_file]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
@@ -139,7 +139,12 @@ def _block(client, k0: int, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def network_round_trips(exchanges: int, rounds: int) -> tuple[float, float]:
+#: the client and both servers on CPU 1: the same placement for both configurations, so that
+#: the comparison is not one of where the scheduler happened to put each process
+SERVER_CPU = ("--cpus", "1") if (os.cpu_count() or 1) >= 2 else ()
+
+
+def network_round_trips(exchanges: int, rounds: int) -> tuple[list, list]:
     """Mean time of one lock-step exchange [s] per block, without and with a key, blocks alternating (ABBA)."""
     from ckc_fmu.hardware import auth
     from ckc_fmu.hardware.client import RobotClient
@@ -178,12 +183,19 @@ def codec_round_trip(key, n: int = 20000) -> float:
 
 
 def hmac_cost(exchanges: int, rounds: int = 20) -> None:
-    plain_blocks, keyed_blocks = network_round_trips(exchanges, rounds)
+    before = os.sched_getaffinity(0)
+    if SERVER_CPU:
+        os.sched_setaffinity(0, {1})
+    try:
+        plain_blocks, keyed_blocks = network_round_trips(exchanges, rounds)
+    finally:
+        os.sched_setaffinity(0, before)
     key = os.urandom(32)
     codec = [codec_round_trip(k, 5000) for _ in range(5) for k in (None, key)]
     codec_plain, codec_keyed = min(codec[0::2]), min(codec[1::2])
     extra = codec_keyed - codec_plain
-    print(f"authentication, lock-step round trip over loopback ({rounds} alternating blocks of {exchanges}):")
+    print(f"authentication, lock-step round trip over loopback ({rounds} alternating blocks of {exchanges}"
+          f"{', client and servers on CPU 1' if SERVER_CPU else ''}):")
     for name, pick in (("median", statistics.median), ("best", min)):
         plain, keyed = pick(plain_blocks), pick(keyed_blocks)
         print(f"  {name + ' block':<13} without key {plain * 1e6:6.1f} us, with key {keyed * 1e6:6.1f} us per round trip: "
