@@ -1,79 +1,234 @@
-"""Benchmark: the hardware-backed line in real time at a 1 ms step over loopback.
+"""Benchmark: the hardware-backed line in real time at a 1 ms step over loopback, with and
+without real-time priority, quiet and against a competing CPU-bound process; and the cost of
+the link's authentication per round trip.
 
 Runs, measured in one invocation, as a user would:
 
 1. ``ckc-fmu run scenarios/line_hardware.toml --with-server --realtime --set plant.timing=realtime``
    for ``--stop`` seconds (default 10): the master paces the steps to the wall clock, the
-   emulator (ideal profile) runs against the wall clock; prints the deadline-miss rate
-   (target below 1 % on a 2-core machine) and the step latency p50 / p99 / max from
-   ``metrics.json``;
+   emulator (ideal profile) runs against the wall clock; deadline-miss rate and step latency
+   p50 / p99 / max from ``metrics.json``. Four times: without and with real-time priority
+   (the master's process through ``ckc_fmu.hardware.realtime.apply_rt_priority``, the server
+   with ``--rt-priority``), each on the quiet machine and with one CPU-bound process competing
+   (started before the run and stopped after it by this benchmark, bounded in time);
 2. ``line.toml`` (CkcPlant in process) paced the same way: the baseline miss rate of this
-   machine without the network hop (other load on the machine shows here too);
+   machine without the network hop;
 3. the hardware scenario in lock-step without pacing, and ``line.toml``: the real-time
-   factor of each and their ratio = the cost of the network hop per step.
+   factor of each and their ratio = the cost of the network hop per step;
+4. the round trip of one lock-step exchange with a keyed and an unkeyed ``robot-server``
+   (alternating blocks; median and best block), and the codec with and without the HMAC
+   alone (encode + decode of COMMAND and SAMPLE, no network): the cost of authentication.
 
-Not a test: nothing is asserted. Usage: ``python benchmarks/bench_realtime.py [--stop 10]``.
+Not a test: nothing is asserted. Usage: ``python benchmarks/bench_realtime.py [--stop 10]
+[--priority 50] [--repeat 2] [--exchanges 250]``.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+_WITH_PRIORITY = ("import sys\nfrom ckc_fmu.hardware.realtime import apply_rt_priority\n"
+                  "for w in apply_rt_priority(int(sys.argv[1])): print('warning:', w, file=sys.stderr)\n"
+                  "from ckc_fmu.cli import main\nsys.exit(main(sys.argv[2:]))")
 
-def run(scenario: str, out: Path, *args: str) -> dict:
-    cmd = [sys.executable, "-m", "ckc_fmu", "run", str(ROOT / "scenarios" / scenario), "--out", str(out),
-           "--no-plots", "--quiet", *args]
+
+def run(scenario: str, out: Path, *args: str, priority: int = 0) -> dict:
+    head = [sys.executable, "-c", _WITH_PRIORITY, str(priority)] if priority else [sys.executable, "-m", "ckc_fmu"]
+    if priority and "--with-server" in args:
+        args = (*args, f"--server-arg=--rt-priority={priority}")
+    cmd = [*head, "run", str(ROOT / "scenarios" / scenario), "--out", str(out), "--no-plots", "--quiet", *args]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT,
                        env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    if r.returncode != 0:
+    metrics = out / "metrics.json"
+    if r.returncode != 0 and not (r.returncode == 1 and metrics.exists()):
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
-    return json.loads((out / "metrics.json").read_text())
+    for line in r.stderr.splitlines():
+        if "warning" in line:
+            print(f"  ({line.strip()})")
+    m = json.loads(metrics.read_text())
+    if r.returncode:                    # e.g. a safety stop when a loaded machine lets the loop diverge
+        m["stopped"] = next((ln for ln in r.stderr.splitlines() if "run failed" in ln), "run failed")
+    return m
+
+
+@contextmanager
+def competitor(seconds: float):
+    """One CPU-bound process (a busy loop that ends by itself after ``seconds``), stopped on exit."""
+    code = f"import time\nend = time.monotonic() + {seconds:g}\nwhile time.monotonic() < end:\n    pass\n"
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        time.sleep(0.2)
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def timing(m: dict) -> tuple[float, dict]:
+    tm = m["timing"]
+    return 100.0 * tm["deadline_misses"] / tm["steps"], tm
+
+
+def show(label: str, m: dict) -> float:
+    miss, tm = timing(m)
+    print(f"  {label:<34} misses {tm['deadline_misses']:>5} of {tm['steps']} = {miss:6.3f} %   latency p50 "
+          f"{tm['step_latency_p50_s'] * 1e6:4.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:5.0f} us, "
+          f"max {tm['step_latency_max_s'] * 1e6:6.0f} us")
+    if "stopped" in m:
+        why = m["stopped"]
+        print(f"  {'':<34} the run did not complete: {why[why.find('safety stop'):][:110] if 'safety stop' in why else why[:110]}")
+    return miss
+
+
+def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat: int) -> None:
+    rt = ("--with-server", "--realtime", "--set", "plant.timing=realtime", *common)
+    print(f"real time, {common[3]} s step, {stop:g} s, loopback, ideal emulator in real-time mode "
+          f"({repeat} interleaved repetitions of each configuration):")
+    pooled: dict[str, list[int]] = {}
+    for rep in range(repeat):
+        for competing in (False, True):
+            for prio in (0, priority):
+                name = f"{'competing' if competing else 'quiet'}, {'priority ' + str(prio) if prio else 'no priority'}"
+                out = tmp / f"{name.replace(', ', '_').replace(' ', '-')}_{rep}"
+                if competing:
+                    with competitor(stop + 60.0):
+                        m = run("line_hardware.toml", out, *rt, priority=prio)
+                else:
+                    m = run("line_hardware.toml", out, *rt, priority=prio)
+                show(f"{name} #{rep + 1}", m)
+                tot = pooled.setdefault(name, [0, 0])
+                tot[0] += m["timing"]["deadline_misses"]
+                tot[1] += m["timing"]["steps"]
+    rate = {n: 100.0 * a / b for n, (a, b) in pooled.items()}
+    for load in ("quiet", "competing"):
+        a, b = rate[f"{load}, no priority"], rate[f"{load}, priority {priority}"]
+        print(f"  {load}, all repetitions: miss rate without / with priority = {a:.3f} % / {b:.3f} %"
+              + (f" = {a / b:.1f}x" if b > 0 else " (no miss with priority)"))
+    base = run("line.toml", tmp / "base", "--realtime", *common)
+    print("baseline, line.toml (CkcPlant in process) paced the same way, no priority:")
+    show("quiet, no priority", base)
+
+
+def _server(key_file: str | None):
+    cmd = [sys.executable, "-m", "ckc_fmu", "robot-server", "--port", "0", "--quiet", *SERVER_CPU]
+    if key_file:
+        cmd += ["--key-file", key_file]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    return proc, int(line.split("listening on 127.0.0.1:")[1].split()[0])
+
+
+def _block(client, k0: int, n: int) -> float:
+    t0 = time.perf_counter()
+    for k in range(k0, k0 + n):
+        client.exchange(k, 1e-3, -5.5, -4.5)
+    return (time.perf_counter() - t0) / n
+
+
+#: the client and both servers on CPU 1: the same placement for both configurations, so that
+#: the comparison is not one of where the scheduler happened to put each process
+SERVER_CPU = ("--cpus", "1") if (os.cpu_count() or 1) >= 2 else ()
+
+
+def network_round_trips(exchanges: int, rounds: int) -> tuple[list, list]:
+    """Mean time of one lock-step exchange [s] per block, without and with a key, blocks alternating (ABBA)."""
+    from ckc_fmu.hardware import auth
+    from ckc_fmu.hardware.client import RobotClient
+    with tempfile.TemporaryDirectory() as tmp:
+        key_file = os.path.join(tmp, "bench.key")
+        Path(key_file).write_text(os.urandom(32).hex())
+        procs = [_server(None), _server(key_file)]
+        try:
+            clients = [RobotClient("127.0.0.1", procs[0][1], timeout=2.0),
+                       RobotClient("127.0.0.1", procs[1][1], timeout=2.0, key=auth.load_key(key_file))]
+            for c in clients:
+                c.connect()
+                _block(c, 0, 200)                                        # warm up
+            means = [[], []]
+            for r in range(rounds):
+                for i in ((0, 1) if r % 2 == 0 else (1, 0)):
+                    means[i].append(_block(clients[i], 200 + r * exchanges, exchanges))
+            for c in clients:
+                c.close()
+        finally:
+            for proc, _ in procs:
+                proc.terminate()
+                proc.wait(5)
+    return means[0], means[1]
+
+
+def codec_round_trip(key, n: int = 20000) -> float:
+    """CPU time [s] of the four codec calls of one round trip (encode and decode COMMAND and SAMPLE)."""
+    from ckc_fmu.hardware import protocol as P
+    sample = P.Sample(1, 1e-3, 0.838, 0.859, 0.0, 0.0, 0.344, -0.764, -5.5, -4.5, (0,) * 8)
+    t0 = time.perf_counter()
+    for seq in range(n):
+        P.decode(P.encode_command(7, seq, 0.0, 1, 1e-3, -5.5, -4.5, key), key)
+        P.decode(P.encode_sample(7, seq, 1e-3, 0, sample, key), key)
+    return (time.perf_counter() - t0) / n
+
+
+def hmac_cost(exchanges: int, rounds: int = 20) -> None:
+    before = os.sched_getaffinity(0)
+    if SERVER_CPU:
+        os.sched_setaffinity(0, {1})
+    try:
+        plain_blocks, keyed_blocks = network_round_trips(exchanges, rounds)
+    finally:
+        os.sched_setaffinity(0, before)
+    key = os.urandom(32)
+    codec = [codec_round_trip(k, 5000) for _ in range(5) for k in (None, key)]
+    codec_plain, codec_keyed = min(codec[0::2]), min(codec[1::2])
+    extra = codec_keyed - codec_plain
+    print(f"authentication, lock-step round trip over loopback ({rounds} alternating blocks of {exchanges}"
+          f"{', client and servers on CPU 1' if SERVER_CPU else ''}):")
+    for name, pick in (("median", statistics.median), ("best", min)):
+        plain, keyed = pick(plain_blocks), pick(keyed_blocks)
+        print(f"  {name + ' block':<13} without key {plain * 1e6:6.1f} us, with key {keyed * 1e6:6.1f} us per round trip: "
+              f"ratio {keyed / plain:.3f} ({100.0 * (keyed - plain) / plain:+.1f} %)")
+    plain = min(plain_blocks)
+    print(f"  codec alone   {codec_plain * 1e6:.1f} us without, {codec_keyed * 1e6:.1f} us with key per round trip "
+          f"(encode + decode of COMMAND and SAMPLE, best of 5): the HMAC adds {extra * 1e6:.1f} us = "
+          f"{100.0 * extra / plain:.1f} % of the best unkeyed round trip")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--stop", type=float, default=10.0, help="simulated (= wall) seconds of the real-time run")
+    ap.add_argument("--stop", type=float, default=10.0, help="simulated (= wall) seconds of each real-time run")
     ap.add_argument("--step", type=float, default=1e-3, help="communication step [s]")
+    ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the 'with priority' runs")
+    ap.add_argument("--repeat", type=int, default=2, help="interleaved repetitions of each real-time configuration")
+    ap.add_argument("--exchanges", type=int, default=250, help="round trips per block of the HMAC measurement")
     a = ap.parse_args()
     common = ("--stop", f"{a.stop:g}", "--step", f"{a.step:g}")
+    print(f"cpu count: {os.cpu_count()}, load average (1, 5, 15 min) before: "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        rt = run("line_hardware.toml", tmp / "rt", "--with-server", "--realtime", "--set", "plant.timing=realtime",
-                 *common)
-        base = run("line.toml", tmp / "base", "--realtime", *common)
+        realtime_matrix(tmp, common, a.priority, a.stop, a.repeat)
         ls = run("line_hardware.toml", tmp / "ls", "--with-server", *common)
         sim = run("line.toml", tmp / "sim", *common)
-    tm = rt["timing"]
-    steps = tm["steps"]
-    miss = tm["deadline_misses"]
-    print(f"cpu count: {os.cpu_count()}")
-    print(f"real time, {a.step * 1e3:g} ms step, {a.stop:g} s, loopback, ideal emulator in real-time mode:")
-    print(f"  deadline misses     {miss} of {steps} steps = {100.0 * miss / steps:.3f} %  (target < 1 %)")
-    print(f"  step latency        p50 {tm['step_latency_p50_s'] * 1e6:.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:.0f} us, "
-          f"max {tm['step_latency_max_s'] * 1e6:.0f} us")
-    print(f"  wall time           {rt['wall_time_s']:.3f} s for {a.stop:g} s simulated")
-    srv = rt.get("robot_server", {})
-    print(f"  server              {srv.get('commands')} commands, {srv.get('duplicate')} duplicates, "
-          f"{srv.get('watchdog_trips')} watchdog trips")
-    bt = base["timing"]
-    print("baseline, line.toml (CkcPlant in process) paced the same way:")
-    print(f"  deadline misses     {bt['deadline_misses']} of {bt['steps']} steps = "
-          f"{100.0 * bt['deadline_misses'] / bt['steps']:.3f} %")
-    print(f"  step latency        p50 {bt['step_latency_p50_s'] * 1e6:.0f} us, p99 {bt['step_latency_p99_s'] * 1e6:.0f} us, "
-          f"max {bt['step_latency_max_s'] * 1e6:.0f} us")
     print(f"load average (1, 5, 15 min) after the runs: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print("unpaced (as fast as possible):")
     print(f"  HardwarePlant lock-step  {ls['real_time_factor']:.2f}x real time")
     print(f"  CkcPlant in process      {sim['real_time_factor']:.2f}x real time")
     print(f"  ratio                    {sim['real_time_factor'] / ls['real_time_factor']:.1f}x "
           f"(cost of one UDP round trip per step)")
+    hmac_cost(a.exchanges)
 
 
 if __name__ == "__main__":
