@@ -169,3 +169,17 @@ def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path):
     assert info["completed"] is False and "interrupted" in info["error"]
     data = np.loadtxt(tmp_path / "out" / "results.csv", delimiter=",", skiprows=1)
     assert 200 <= data.shape[0] < 45000 and np.isfinite(data).all()
+
+
+def test_rt_priority_is_applied_or_warned_and_a_bad_one_is_bad_input(tmp_path):
+    p = ckc_fmu("run", str(SCENARIOS / "line.toml"), "--stop", "0.05", "--rt-priority", "200", "--no-plots",
+                "--out", str(tmp_path / "bad"), cwd=tmp_path)
+    assert p.returncode == 2 and "--rt-priority 200" in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "bad").exists()
+    p = ckc_fmu("run", str(SCENARIOS / "line.toml"), "--stop", "0.05", "--rt-priority", "10", "--no-plots",
+                "--out", str(tmp_path / "ok"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr   # granted (root) or refused with a warning: the run goes on
+    import os
+    if os.geteuid() != 0:
+        assert "warning" in p.stderr
+    assert (tmp_path / "ok" / "results.csv").is_file()

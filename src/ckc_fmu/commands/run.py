@@ -46,18 +46,39 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--server-arg", action="append", default=[], metavar="ARG",
                     help="extra 'ckc-fmu robot-server' argument for --with-server, e.g. "
                          "--server-arg=--drop-rate=0.2 (repeatable)")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                    help="real-time scheduling: SCHED_FIFO priority N (1..99) and locked memory for this "
+                         "process (one warning if the OS refuses; the run goes on); --with-server passes it "
+                         "to the server it starts. Default 0: off")
 
 
 def run(args: argparse.Namespace) -> int:
+    _realtime_priority(args)
     if getattr(args, "with_server", None):
         from ..hardware.launch import ServerRun, run_with_server
 
+        rt = (f"--rt-priority={args.rt_priority}",) if args.rt_priority else ()
         return run_with_server(ServerRun(
-            profile=args.with_server, server_args=tuple(args.server_arg or ()),
+            profile=args.with_server, server_args=tuple(args.server_arg or ()) + rt,
             load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets)),
             execute=lambda scenario: execute(scenario, args),
             out_dir=lambda scenario: out_dir(args, scenario)))
     return execute(load_scenario(args.scenario, scenario_overrides(args)), args)
+
+
+def _realtime_priority(args: argparse.Namespace) -> None:
+    """--rt-priority N: SCHED_FIFO and mlockall for this process (warnings, not errors, when refused)."""
+    if not getattr(args, "rt_priority", 0):
+        return
+    from ..core.errors import InputError
+    from ..hardware.realtime import apply_rt_priority
+
+    try:
+        warnings = apply_rt_priority(args.rt_priority)
+    except ValueError as exc:
+        raise InputError(f"--rt-priority {args.rt_priority}: {exc}") from None
+    for w in warnings:
+        print(f"ckc-fmu run: warning: {w}", file=sys.stderr, flush=True)
 
 
 def out_dir(args: argparse.Namespace, scenario) -> Path:
