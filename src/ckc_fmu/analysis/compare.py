@@ -30,6 +30,8 @@ from ..core.units import MM
 #: rows taken from metrics.json's top level, in table order
 RUN_KEYS = ("scenario", "algorithm", "step_s", "completed", "wall_time_s", "real_time_factor")
 #: metrics.json ``metrics`` keys that are not results (bookkeeping of the window)
+#: metrics that are tables (flattened into table.key rows when present)
+_TABLES = ("circle_fit",)
 _SKIP = ("notes",)
 MISSING = "—"
 
@@ -72,7 +74,7 @@ def flat_metrics(info: dict) -> dict:
             continue
         if isinstance(v, dict):
             out.update({f"{k}.{kk}": vv for kk, vv in v.items() if isinstance(vv, (int, float))})
-        else:
+        elif k not in _TABLES:  # a metric without a value (null: e.g. no tracking window) is a cell
             out[k] = v
     return out
 
@@ -81,7 +83,7 @@ def table(runs: Sequence) -> list[tuple[str, list[str]]]:
     """(row name, one cell per run) for the run keys and the union of the runs' metrics."""
     rows = [(k, [cell(r.info.get(k)) for r in runs]) for k in RUN_KEYS]
     metrics = [flat_metrics(r.info) for r in runs]
-    names = list(dict.fromkeys(k for m in metrics for k, v in m.items() if v is not None))
+    names = list(dict.fromkeys(k for m in metrics for k in m))
     rows += [(f"metrics.{k}", [cell(m.get(k)) for m in metrics]) for k in names]
     timing = [r.info.get("timing") or {} for r in runs]
     names = list(dict.fromkeys(k for tm in timing for k, v in tm.items() if isinstance(v, (int, float))))
