@@ -1,22 +1,32 @@
 """Benchmark of the co-simulation master (not a test): ``python benchmarks/bench_master.py``.
 
-Measured in one run, each the best of ``--repeat`` interleaved runs (the machine is shared):
+Measured in one run, interleaved (each the best of ``--repeat``; the machine is shared):
 
-1. co-simulation of ``scenarios/line.toml`` (three pythonfmu FMUs, 1 ms communication
-   step, Gauss-Seidel): wall time per simulated second, and the real-time factor;
-2. the same closed loop monolithic, without FMI, two ways: the test reference
-   (``ckc_fmu.analysis.reference``, scipy DOP853 at rtol 1e-10 between communication points) and a
-   plain loop calling the same core objects the FMUs call (Trajectory, CartesianPD, the
-   plant's RK4 ``integrator.advance``): the cost of the models alone;
-3. the FMI floor: three trivial FMUs with the same ports, step and master
-   (``benchmarks/floor``): what FMI + pythonfmu + this master cost per step.
+1. **end to end**, as a user waits for it: ``ckc-fmu run scenarios/line.toml`` with and
+   without plots (8 s), the same over 20 s with plots, and the fixed cost of a run
+   (``--stop 0.01``, with and without plots) beside ``python -c "import numpy, fmpy.fmi2"``
+   (the imports no run can avoid);
+2. **libcosim end to end** on the same FMUs: the line exported as SSP (Jacobi, 20 s) run by
+   ``benchmarks/libcosim_run.py`` (libcosimpy: load + simulate + a file observer of every
+   variable) against our whole 20 s run with its CSV and plots;
+3. **the step loop**: the co-simulation of ``scenarios/line.toml`` in process (three
+   pythonfmu FMUs, 1 ms step, Gauss-Seidel and Jacobi) per step and as a real-time factor;
+4. **the FMI floor**: three trivial FMUs with the same ports, step and master
+   (``benchmarks/floor``): what FMI + pythonfmu + this master cost per step;
+5. the same closed loop monolithic, without FMI: the test reference (scipy DOP853 at
+   rtol 1e-10) and a plain loop calling the same core objects the FMUs call.
 
-Targets (2-core machine): >= 10x faster than real time at 1 ms; within 2x of the floor.
+Targets (issue 12, this 2-core machine): end to end >= 2.5x faster than libcosim end to end;
+fixed cost of a run with plots <= 3x the unavoidable imports; co-simulation <= 1.5x the
+FMI floor and >= 15x real time at 1 ms.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -52,10 +62,62 @@ def plain_loop(s, stop: float) -> float:
     return time.perf_counter() - w0
 
 
+def wall(cmd: list[str]) -> float:
+    """Wall time [s] of one command (output discarded; a failure stops the benchmark)."""
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    return time.perf_counter() - t0
+
+
+def commands(tmp: Path, ssp: Path) -> dict[str, list[str]]:
+    """The end-to-end commands, by name."""
+    py, line = sys.executable, str(ROOT / "scenarios" / "line.toml")
+    run = [py, "-m", "ckc_fmu", "run", line, "--quiet"]
+    return {"imports": [py, "-c", "import numpy, fmpy.fmi2"],
+            "fixed": run + ["--stop", "0.01", "--out", str(tmp / "fixed")],
+            "fixed, no plots": run + ["--stop", "0.01", "--no-plots", "--out", str(tmp / "fixed_np")],
+            "line 8 s": run + ["--out", str(tmp / "l8")],
+            "line 8 s, no plots": run + ["--no-plots", "--out", str(tmp / "l8np")],
+            "line 20 s": run + ["--stop", "20", "--out", str(tmp / "l20")],
+            "libcosim 20 s": [py, str(HERE / "libcosim_run.py"), str(ssp), "20", str(tmp / "libcosim")]}
+
+
+def end_to_end(repeat: int) -> dict[str, float]:
+    """Best wall time of each command of :func:`commands`, interleaved."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        ssp = tmp / "line20.ssp"
+        subprocess.run([sys.executable, "-m", "ckc_fmu", "export-ssp", str(ROOT / "scenarios" / "line.toml"),
+                        "--stop", "20", "--algorithm", "jacobi", "-o", str(ssp)], check=True,
+                       stdout=subprocess.DEVNULL, cwd=ROOT)
+        cmds = commands(tmp, ssp)
+        for cmd in cmds.values():  # warm: FMUs built, caches filled, files in the page cache
+            (tmp / "libcosim").mkdir(exist_ok=True)
+            wall(cmd)
+        best = {k: float("inf") for k in cmds}
+        for _ in range(repeat):
+            for k, cmd in cmds.items():
+                best[k] = min(best[k], wall(cmd))
+    return best
+
+
+def print_end_to_end(e: dict[str, float]) -> None:
+    print("end to end (whole commands, best of the interleaved repeats):")
+    for k, v in e.items():
+        print(f"  {k:<24} {v:6.2f} s")
+    print(f"  libcosim 20 s / ours 20 s with CSV and plots        {e['libcosim 20 s'] / e['line 20 s']:5.2f}x"
+          "   (target >= 2.5)")
+    print(f"  fixed cost with plots / imports                      {e['fixed'] / e['imports']:5.2f}x   (target <= 3)")
+    print(f"  fixed cost without plots / imports                   {e['fixed, no plots'] / e['imports']:5.2f}x")
+    print(f"  plots' share of the 8 s line                         "
+          f"{(e['line 8 s'] - e['line 8 s, no plots']) / e['line 8 s'] * 100:5.1f} %")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop", type=float, default=8.0, help="simulated time per run [s] (default 8, line.toml)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per measurement; the best counts")
+    ap.add_argument("--skip-end-to-end", action="store_true", help="only the in-process measurements")
     args = ap.parse_args()
 
     from build_floor import build_floor
@@ -98,11 +160,14 @@ def main() -> int:
           f"{T / t_floor:6.1f}x faster than real time   {t_floor / steps * 1e6:6.1f} us/step")
     print(f"  monolithic, plain Python/RK4   {t_plain / T * 1e3:8.1f} ms wall per simulated s")
     print(f"  monolithic reference (scipy)   {t_ref / T * 1e3:8.1f} ms wall per simulated s")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("ratios:")
-    print(f"  co-simulation / FMI floor            {t_cosim / t_floor:5.2f}   (target <= 2)")
+    print(f"  co-simulation / FMI floor            {t_cosim / t_floor:5.2f}   (target <= 1.5)")
     print(f"  co-simulation / monolithic reference {t_cosim / t_ref:5.2f}")
     print(f"  co-simulation / monolithic plain     {t_cosim / t_plain:5.2f}")
-    print(f"  real-time factor                     {T / t_cosim:5.1f}   (target >= 10)")
+    print(f"  real-time factor                     {T / t_cosim:5.1f}   (target >= 15)")
+    if not args.skip_end_to_end:
+        print_end_to_end(end_to_end(args.repeat))
     return 0
 
 

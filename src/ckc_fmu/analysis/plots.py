@@ -96,7 +96,7 @@ def _path_xy(plt, run: _Run):
     a1.set_title(f"{run.title}: path in the x-y plane")
     a1.legend(fontsize=8, loc="best")
     _zoom(a2, run)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.075, right=0.985, bottom=0.1, top=0.93, wspace=0.25)  # fixed: no layout pass
     return fig
 
 
@@ -138,7 +138,7 @@ def _deviation(plt, run: _Run):
                                                   if m is not None else ""))
     ax.grid(True, lw=0.4)
     ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.12, top=0.92)
     return fig
 
 
@@ -155,7 +155,7 @@ def _velocity(plt, run: _Run):
         ax.legend(fontsize=8, loc="best")
     axes[0].set_title(f"{run.title}: desired and actual velocity components")
     axes[1].set_xlabel("time [s]")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.985, bottom=0.08, top=0.94, hspace=0.08)
     return fig
 
 
@@ -170,7 +170,7 @@ def _forces(plt, run: _Run):
     ax.set_title(f"{run.title}: actuator forces")
     ax.grid(True, lw=0.4)
     ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.12, top=0.92)
     return fig
 
 
