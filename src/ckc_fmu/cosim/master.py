@@ -104,7 +104,7 @@ class Observer:
     def observe(self, t: float, values: np.ndarray) -> np.ndarray:
         row = self.rows[self.n]
         row[0] = t
-        np.take(values, self.index, out=row[1:])
+        values.take(self.index, out=row[1:])
         self.n += 1
         return row
 
@@ -119,7 +119,8 @@ class Observer:
 @dataclass
 class _Group:
     """One fmi2GetReal / fmi2SetReal call: a slave's call, a vr array, its length, a value buffer
-    (for gets: a view into the value slots; for sets: its own buffer plus the slot indices to gather)."""
+    (for gets, and for sets whose sources are consecutive slots: a view into the value slots;
+    for other sets: its own buffer plus the slot indices ``src`` to gather into it)."""
 
     slave: Slave
     what: str
@@ -234,10 +235,13 @@ class _Plan:
             return None
         comp_vars = self._components[inst].variables
         n = len(names)
+        vr = _vr_array([comp_vars[v].vr for v in names])
+        slots = [self.slot[self.source[(inst, v)]] for v in names]
+        if slots == list(range(slots[0], slots[0] + n)):  # the sources' slots in a row: set from them
+            return _Group(self.slaves[inst], "fmi2SetReal", vr, n, (c_double * n).from_buffer(self.values, slots[0] * 8))
         buf = (c_double * n)()
-        src = np.array([self.slot[self.source[(inst, v)]] for v in names], dtype=np.intp)
-        return _Group(self.slaves[inst], "fmi2SetReal", _vr_array([comp_vars[v].vr for v in names]), n, buf,
-                      src, np.frombuffer(buf, dtype=np.float64))
+        return _Group(self.slaves[inst], "fmi2SetReal", vr, n, buf, np.array(slots, dtype=np.intp),
+                      np.frombuffer(buf, dtype=np.float64))
 
     def build(self, algorithm: str) -> tuple[list[_Group], list[_Group]]:
         """(evaluate, before_step) call lists for the algorithm: ``evaluate`` brings the value slots
@@ -382,9 +386,8 @@ class _Run:
     def bind(self) -> tuple[list, list, list]:
         """The loop's calls (evaluate, before_step, doStep) bound to the slaves' hot calls, which
         exist only once the slaves are instantiated (an FmuSlave binds them in instantiate)."""
-        ev = [(g.slave.get_real if g.src is None else g.slave.set_real, g.vr, g.n, g.buf, g.src, g.npbuf, g)
-              for g in self.evaluate]
-        bf = [(g.slave.set_real, g.vr, g.n, g.buf, g.src, g.npbuf, g) for g in self.before]
+        ev = [(_call_of(g), g.vr, g.n, g.buf, g.src, g.npbuf, g) for g in self.evaluate]
+        bf = [(_call_of(g), g.vr, g.n, g.buf, g.src, g.npbuf, g) for g in self.before]
         return ev, bf, [(s.do_step, s.name) for s in self.slaves]
 
     def loop(self, pacing: Optional[Pacing], progress: Optional[Callable[[float, float], None]],
@@ -397,7 +400,7 @@ class _Run:
         ev, bf, do_steps = self.bind()
         values, guard = self.plan.np_values, self.guard
         observe, every = self.observer.observe, self.observer.every
-        take, perf, succeeded = np.take, _clock, fmi2Warning  # a status above fmi2Warning failed
+        take, perf, succeeded = values.take, _clock, fmi2Warning  # a status above fmi2Warning failed
         paced = pacing is not None
         n_errors = log.errors
         w0 = perf()
@@ -414,7 +417,7 @@ class _Run:
                     ts = wait(k)
                 for call, vr, n, buf, src, npbuf, g in ev:    # get outputs / set inputs at t_k
                     if src is not None:
-                        take(values, src, out=npbuf)
+                        take(src, out=npbuf)
                     if call(vr, n, buf) > succeeded:
                         _fail(g, t, log)
                 if log.errors != n_errors:  # an FMU logged an error without failing the call
@@ -426,7 +429,8 @@ class _Run:
                 if k == n_steps:
                     break
                 for call, vr, n, buf, src, npbuf, g in bf:    # the other inputs
-                    take(values, src, out=npbuf)
+                    if src is not None:
+                        take(src, out=npbuf)
                     if call(vr, n, buf) > succeeded:
                         _fail(g, t, log)
                 for step, name in do_steps:                   # doStep t_k -> t_k+1
@@ -543,12 +547,14 @@ def _run_groups(evaluate: Sequence[_Group], before: Sequence[_Group], values: np
     """One pass of get/set calls outside the loop (the initialization exchange)."""
     for g in list(evaluate) + list(before):
         if g.src is not None:
-            np.take(values, g.src, out=g.npbuf)
-            status = g.slave.set_real(g.vr, g.n, g.buf)
-        else:
-            status = g.slave.get_real(g.vr, g.n, g.buf)
-        if failed(status):
+            values.take(g.src, out=g.npbuf)
+        if failed(_call_of(g)(g.vr, g.n, g.buf)):
             _fail(g, t, log)
+
+
+def _call_of(g: _Group):
+    """The slave's bound fmi2GetReal or fmi2SetReal of a group (they exist after instantiate)."""
+    return g.slave.get_real if g.what == "fmi2GetReal" else g.slave.set_real
 
 
 def _fail(g: _Group, t: float, log: LogSink):

@@ -15,6 +15,7 @@ Python stand-ins (no FMU). FMU log messages go to a :class:`LogSink` with the in
 from __future__ import annotations
 
 import sys
+from functools import partial
 from ctypes import byref, c_double, c_int, c_uint, c_char_p
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -186,10 +187,11 @@ class FmuSlave(Slave):
         self._instantiated = True
         f, c = self._fmu._functions, self._fmu.component
         raw_get, raw_set, raw_step = f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"]
-        # bound once: the loop calls these with ctypes arrays and gets the fmi2Status as an int
-        self.get_real = lambda vr, n, out: raw_get(c, vr, n, out)
-        self.set_real = lambda vr, n, val: raw_set(c, vr, n, val)
-        self.do_step = lambda t, h, flag: raw_step(c, t, h, flag)
+        # bound once (partial: no Python frame per call): the loop calls these with ctypes arrays
+        # and gets the fmi2Status as an int
+        self.get_real = partial(raw_get, c)
+        self.set_real = partial(raw_set, c)
+        self.do_step = partial(raw_step, c)
         self._raw = f
 
     def _call(self, fname: str, *args) -> None:
