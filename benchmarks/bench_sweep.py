@@ -75,7 +75,8 @@ def fresh_run_overhead(stop: float, out: Path) -> tuple[float, float]:
     """(overhead [s], loop time [s]) of one fresh ``ckc-fmu run line --stop STOP --no-plots``."""
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "ckc_fmu", "run", str(ROOT / "scenarios" / "line.toml"), "--stop",
-                    str(stop), "--no-plots", "--quiet", "--out", str(out)], check=True, cwd=ROOT)
+                    str(stop), "--no-plots", "--quiet", "--out", str(out)], check=True, cwd=ROOT,
+                   stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     loop = json.loads((out / "metrics.json").read_text())["wall_time_s"]
     return wall - loop, loop
@@ -85,9 +86,17 @@ def sweep_wall(sweep, prepared, out: Path, client) -> tuple[float, dict]:
     from ckc_fmu.sweep import execute
     from ckc_fmu.sweep.table import RunTable
 
+    from ckc_fmu.sweep import worker
+
     out.mkdir(parents=True, exist_ok=True)
     table = RunTable(out, sweep, resume=False)
-    client.run(lambda: None)  # workers up and connected
+    # every worker extracts and instantiates its FMUs once, before the clock starts: a long
+    # sweep pays that once per worker, which a dozen runs would overstate
+    blobs = {d: p.read_bytes() for d, p in prepared.files.items()}
+    warm = [client.submit(worker.run_one, 0, prepared.scenarios[0], blobs, prepared.digests, False,
+                          workers=[w], pure=False, allow_other_workers=False)
+            for w in client.scheduler_info()["workers"]]
+    client.gather(warm)
     t0 = time.perf_counter()
     execute.execute(sweep, prepared, table, client, None, lambda *a: None)
     return time.perf_counter() - t0, table.rows
