@@ -1,242 +1,56 @@
-"""Shared FMI glue of the ckc-fmu adapters: a pythonfmu slave driven by an interface table.
+"""FMI 2.0 glue of the ckc-fmu adapters: a pythonfmu slave driven by an interface table.
 
 This file is not imported from the source tree. The build (``ckc_fmu.export.fmubuild``) copies it
 into each FMU's vendored core package (``ckc_core_<hash>/fmu_glue.py``) next to the core
-modules, which it imports relatively; the FMU scripts import it as ``fmu_glue`` and the
-build rewrites that import to the vendored package.
+modules and the version-neutral half of the glue (``fmu_table.py``, :class:`TableLogic`:
+variables from the table, errors, state), which it imports relatively; the FMU scripts
+import it as ``fmu_glue`` and the build rewrites that import to the vendored package.
 
-What it does for every adapter:
-
-* registers one FMI variable per row of the adapter's interface table (values live in
-  ``self.values``; outputs are read from ``self.out`` after the adapter's ``refresh``);
-* turns every error of the core into an FMI error, never a Python exception escaping to
-  pythonfmu's C wrapper (which would report fmi2Fatal and destroy the instance): the
-  message is logged through the FMI logger with status error, outputs read as NaN, and
-  this and every later ``fmi2DoStep`` returns fmi2Discard (pythonfmu 0.7.0 maps a refused
-  step to fmi2Discard and has no way to return fmi2Error);
-* saves and restores the complete state (variable values, the adapter's core state, the
-  time and the error flag) for fmi2GetFMUstate / fmi2SetFMUstate, JSON-serialisable.
-
+FMI 2.0 specifics: pythonfmu 0.7.0 maps a refused step to fmi2Discard and has no way to
+return fmi2Error, so a failed instance discards this and every later ``fmi2DoStep``.
 pythonfmu forwards log messages only when the instance was created with loggingOn = true
 (fmpy: ``instantiate(loggingOn=True)`` / ``simulate_fmu(debug_logging=True)``).
 """
 from __future__ import annotations
 
-import math
-
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .core.errors import INVALID_PARAMETER, CkcError
+from .fmu_table import TableLogic
 
 _KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-class TableSlave(Fmi2Slave):
-    """Base class of the adapters. Subclasses set ``interface`` and implement
-    ``initialize()`` (build the core objects from ``self.values``; raise on bad parameters),
-    ``step(t, h)`` (advance from t to t + h [s]), optionally ``refresh()`` (update
-    ``self.out`` before outputs are read) and ``core_state()`` / ``set_core_state(s)``.
-    """
+class TableSlave(TableLogic, Fmi2Slave):
+    """Base class of the adapters (see :class:`TableLogic` for the hooks they implement)."""
 
-    interface = None  # the ckc_fmu.core.interfaces.Interface of the FMU
-    #: answer output reads in Initialization Mode by a trial initialize() (see _preview);
-    #: only for adapters whose initialize() has no side effects
-    preview_outputs = False
+    FMI = "fmi2"
+    STATUS_OK, STATUS_WARNING, STATUS_ERROR = Fmi2Status.ok, Fmi2Status.warning, Fmi2Status.error
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        table = type(self).interface
-        self.description = table.description
-        self.version = table.version
-        self.values = {}
-        self.out = {}
-        self.time = 0.0
-        self.start_time = 0.0
-        self.initialized = False
-        self.error = None          # message of the error that stopped the instance
-        self._warned = set()
-        # outputs that depend on no input are computable from the parameters alone: such an
-        # adapter (plant, path) answers output reads in Initialization Mode too (see _preview)
-        # (opt-in: initialize() must then be free of side effects, unlike a network session)
-        self._outputs_from_parameters = type(self).preview_outputs and all(
-            v.depends == () for v in table.variables if v.causality == "output")
-        self._preview_of = None
-        self._stale = True         # inputs, time or state changed since the last refresh()
-        for v in table.variables:
-            var = _KIND[v.type](v.name, causality=getattr(Fmi2Causality, v.causality),
-                                variability=getattr(Fmi2Variability, v.variability),
-                                description=v.description,
-                                getter=self._getter(v), setter=self._setter(v))
-            if v.causality == "output":
-                self.out[v.name] = 0.0
-            else:
-                self.values[v.name] = v.start
-            self.register_variable(var, nested=False)
-        # value reference -> getter / setter of the Real variables, for the fast paths below
-        self._real_get = {vr: var.getter for vr, var in self.vars.items() if isinstance(var, Real)}
-        self._real_set = {vr: var.setter for vr, var in self.vars.items()
-                          if isinstance(var, Real) and var.setter is not None}
+        self._init_table()
 
-    # ------------------------------------------------------------------ variable access
-    def _getter(self, v):
-        name = v.name
-        if v.causality != "output":
-            return lambda: self.values[name]
+    def _declare(self, v, getter, setter):
+        return _KIND[v.type](v.name, causality=getattr(Fmi2Causality, v.causality),
+                             variability=getattr(Fmi2Variability, v.variability),
+                             description=v.description, getter=getter, setter=setter)
 
-        def get():
-            if self.initialized:
-                if self._stale and self.error is None:
-                    self._stale = False  # one refresh per change of inputs, time or state
-                    try:
-                        self.refresh()
-                    except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
-                        self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
-                                  f"{_describe(exc)}")
-            elif self._outputs_from_parameters and self.error is None:
-                self._preview()
-            return self.out[name]
-        return get
-
-    def _setter(self, v):
-        name, conv, causality = v.name, _CONVERT[v.type], v.causality
-
-        def set_(value):
-            if causality == "parameter" and self.initialized:
-                self.warn(f"parameter {name} is fixed: the change to {value!r} after initialization is ignored")
-                return
-            self.values[name] = conv(value)
-            self._stale = True
-        return set_
+    @staticmethod
+    def _is_real(var):
+        return isinstance(var, Real)
 
     def get_real(self, vrs):
-        """fmi2GetReal: pythonfmu's generic version type-checks every reference on every call;
-        the master calls this thousands of times a second, so look the getters up directly."""
-        get = self._real_get
-        try:
-            return [get[vr]() for vr in vrs]
-        except KeyError:
-            return super().get_real(vrs)  # raises pythonfmu's own error for a non-Real reference
+        """fmi2GetReal through the fast path (:meth:`TableLogic._get_reals`)."""
+        return self._get_reals(vrs, super().get_real)
 
     def set_real(self, vrs, values):
-        """fmi2SetReal, the fast path of :meth:`get_real`'s kind."""
-        put = self._real_set
-        try:
-            for vr, value in zip(vrs, values):
-                put[vr](value)
-        except KeyError:
-            super().set_real(vrs, values)
+        """fmi2SetReal through the fast path."""
+        self._set_reals(vrs, values, super().set_real)
 
-    # ------------------------------------------------------------------ FMI life cycle
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = float(start_time)
         self.time = float(start_time)
 
-    def exit_initialization_mode(self):
-        try:
-            self.initialize()
-        except ValueError as exc:  # ParameterError, ConfigurationError, RobotParams' checks
-            self.fail(f"{self.instance_name}: {INVALID_PARAMETER} {_describe(exc)}")
-            return
-        except Exception as exc:  # noqa: BLE001 - e.g. a hardware link that cannot be opened
-            self.fail(f"{self.instance_name}: initialization failed: {_describe(exc)}")
-            return
-        self.initialized = True
-        self._stale = True
-
     def do_step(self, current_time, step_size):
-        if self.error is None and not self.initialized:
-            self.fail(f"{self.instance_name}: fmi2DoStep before fmi2ExitInitializationMode")
-        if self.error is not None:
-            self.log(self.error, Fmi2Status.error)
-            return False
-        self.time = float(current_time)
-        try:
-            self.step(self.time, float(step_size))
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"{self.instance_name}: step from t={current_time:.9g} s by {step_size:.6g} s "
-                      f"failed: {_describe(exc)}")
-            return False
-        self.time = float(current_time) + float(step_size)
-        self._stale = True
-        return True
-
-    def _preview(self):
-        """Outputs read in Initialization Mode (FMI 2.0: outputs with initial="calculated" may
-        be read after fmi2EnterInitializationMode; hosts such as libcosim propagate them to
-        the connected inputs before fmi2ExitInitializationMode). For an adapter whose outputs
-        depend on no input, a trial initialize() from the current parameter values computes
-        them (again only when a value changed). A failure leaves the outputs as they are: it
-        is reported by fmi2ExitInitializationMode."""
-        key = repr(sorted(self.values.items()))
-        if key == self._preview_of:
-            return
-        self._preview_of = key
-        try:
-            self.initialize()
-        except Exception:  # noqa: BLE001 - reported at fmi2ExitInitializationMode
-            pass
-
-    # ------------------------------------------------------------------ adapter hooks
-    def initialize(self):
-        raise NotImplementedError
-
-    def step(self, t, h):
-        raise NotImplementedError
-
-    def refresh(self):
-        pass
-
-    def core_state(self):
-        return None
-
-    def set_core_state(self, state):
-        pass
-
-    # ------------------------------------------------------------------ errors and warnings
-    def fail(self, message):
-        """Stop the instance with an FMI error: log it, outputs NaN, later steps discarded."""
-        if self.error is None:
-            self.error = message
-            for name in self.out:
-                self.out[name] = math.nan
-        self.log(message, Fmi2Status.error)
-
-    def warn(self, message, once_key=None):
-        key = once_key or message
-        if key not in self._warned:
-            self._warned.add(key)
-            self.log(f"{self.instance_name}: {message}", Fmi2Status.warning)
-
-    # ------------------------------------------------------------------ FMU state
-    def _get_fmu_state(self):
-        return {"values": dict(self.values), "out": dict(self.out), "time": self.time,
-                "start_time": self.start_time, "initialized": self.initialized, "error": self.error,
-                "warned": sorted(self._warned), "core": self.core_state() if self.initialized else None}
-
-    def _set_fmu_state(self, state):
-        self.values = dict(state["values"])
-        self.out = dict(state["out"])
-        self.time = state["time"]
-        self.start_time = state["start_time"]
-        self.error = state["error"]
-        self._warned = set(state["warned"])
-        self._stale = True
-        was = state["initialized"]
-        if was and not self.initialized:
-            try:
-                self.initialize()
-            except Exception as exc:  # noqa: BLE001
-                self.fail(f"{self.instance_name}: cannot restore the FMU state: {_describe(exc)}")
-                return
-        self.initialized = was
-        if was and state["core"] is not None:
-            self.set_core_state(state["core"])
-
-
-def _describe(exc):
-    """One-line description of an exception: the core's typed errors by their message."""
-    if isinstance(exc, CkcError):
-        return f"{exc} ({type(exc).__name__})"
-    return f"{type(exc).__name__}: {exc}"
+        return self._advance(current_time, step_size)

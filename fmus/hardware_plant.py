@@ -14,7 +14,6 @@ logs the link statistics. The FMU cannot save and restore its state (a real robo
 be rolled back).
 """
 from fmu_glue import TableSlave
-from pythonfmu.enums import Fmi2Status
 
 from ckc_fmu.hardware.client import RobotClient
 from ckc_fmu.hardware.protocol import ROBOT_FIELDS
@@ -35,7 +34,7 @@ class HardwarePlant(TableSlave):
         robot = ", ".join(f"{n}={x:g}" for n, x in zip(ROBOT_FIELDS, w.robot))
         self.log(f"{self.instance_name}: session with robot server {client.address} ({w.backend}, "
                  f"{v['timing']}, sample rate {w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}",
-                 Fmi2Status.ok)
+                 self.STATUS_OK)
         t, l1, l2, v1, v2, x, y = w.sample
         self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
 
@@ -52,6 +51,6 @@ class HardwarePlant(TableSlave):
                      f"{st['retransmissions']} retransmissions, {st['timeouts']} time-outs, "
                      f"{st['stale_replies']} stale and {st['malformed_replies']} malformed replies dropped, "
                      f"round trip mean {1e3 * st['rtt_mean_s']:.3f} ms, max {1e3 * st['rtt_max_s']:.3f} ms",
-                     Fmi2Status.ok)
+                     self.STATUS_OK)
             client.close()
             self.client = None

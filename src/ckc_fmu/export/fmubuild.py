@@ -49,6 +49,8 @@ from .archive import validated_replace, xml_value
 PACKAGE_DIR = bundled.PACKAGE_DIR  # the ckc_fmu package: src/ckc_fmu, or site-packages/ckc_fmu
 FMU_SOURCES = bundled.adapters_dir()  # the adapter scripts and fmu_glue.py
 GLUE = "fmu_glue.py"
+#: the version-neutral half of the glue (TableLogic), vendored beside every version's glue
+GLUE_SHARED = "fmu_table.py"
 BUILD_INFO = "resources/ckc_build.json"
 CORE_PREFIX = "ckc_core_"
 #: the environment variable that chooses the default build folder
@@ -127,7 +129,7 @@ def core_closure(modules: Iterable[str]) -> list[str]:
     return sorted(seen)
 
 
-def _check_imports(path: Path, text: str) -> None:
+def _check_imports(path: Path, text: str, allowed: frozenset = frozenset(ALLOWED_IMPORTS)) -> None:
     stdlib = set(sys.stdlib_module_names)
     for node in ast.walk(ast.parse(text, str(path))):
         names: list[str] = []
@@ -137,7 +139,7 @@ def _check_imports(path: Path, text: str) -> None:
             names = [node.module]
         for n in names:
             top = n.split(".")[0]
-            if top not in stdlib and top not in ALLOWED_IMPORTS and not top.startswith(CORE_PREFIX):
+            if top not in stdlib and top not in allowed and not top.startswith(CORE_PREFIX):
                 raise RunError(f"{path.name} imports {n!r}: an FMU may only use the standard library, "
                                f"numpy and its own vendored package (it must run without this project "
                                f"and without scipy installed)")
@@ -147,7 +149,8 @@ def _sources(interface: Interface) -> dict[str, str]:
     script = FMU_SOURCES / interface.script
     if not script.is_file():
         raise RunError(f"FMU script for {interface.model_name} not found: {script}")
-    out = {"script": script.read_text(), "glue": (FMU_SOURCES / GLUE).read_text()}
+    out = {"script": script.read_text(), "glue": (FMU_SOURCES / GLUE).read_text(),
+           "glue_shared": (FMU_SOURCES / GLUE_SHARED).read_text()}
     for name in core_closure(interface.core_modules):
         out[f"core/{name}"] = _module_file(name).read_text()
     return out
@@ -201,7 +204,10 @@ def _rewrite_script(text: str, package: str) -> str:
     return out
 
 
-def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, str]:
+def _stage(interface: Interface, digest: str, stage: Path, glue: str = GLUE,
+           allowed: frozenset = frozenset(ALLOWED_IMPORTS)) -> tuple[Path, Path, str]:
+    """The staged adapter script, its vendored package folder and the package's name; ``glue``
+    (an FMI version's glue under ``fmus/``) is vendored as the package's ``fmu_glue.py``."""
     short = digest[:12]
     package = f"{CORE_PREFIX}{short}"
     pkg_dir = stage / package
@@ -211,15 +217,16 @@ def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, 
         f'(build {short}); imported by relative imports only."""\n__version__ = "{__version__}"\n')
     for name in core_closure(interface.core_modules):
         text = _module_file(name).read_text()
-        _check_imports(_module_file(name), text)
+        _check_imports(_module_file(name), text, allowed)
         dest = pkg_dir / _module_file(name).relative_to(PACKAGE_DIR)
         dest.parent.mkdir(parents=True, exist_ok=True)
         dest.write_text(text)
-    glue = (FMU_SOURCES / GLUE).read_text()
-    _check_imports(FMU_SOURCES / GLUE, glue)
-    (pkg_dir / "fmu_glue.py").write_text(glue)
+    for source, dest_name in ((glue, "fmu_glue.py"), (GLUE_SHARED, GLUE_SHARED)):
+        text = (FMU_SOURCES / source).read_text()
+        _check_imports(FMU_SOURCES / source, text, allowed)
+        (pkg_dir / dest_name).write_text(text)
     script_text = _rewrite_script((FMU_SOURCES / interface.script).read_text(), package)
-    _check_imports(FMU_SOURCES / interface.script, script_text)
+    _check_imports(FMU_SOURCES / interface.script, script_text, allowed)
     script = stage / f"{Path(interface.script).stem}_{short}.py"
     script.write_text(script_text)
     return script, pkg_dir, package
