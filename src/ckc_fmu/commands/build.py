@@ -1,4 +1,4 @@
-"""``ckc-fmu build [--out DIR] [--force] [--only NAME ...]``: build the FMUs."""
+"""``ckc-fmu build [--out DIR] [--force] [--only NAME ...] [--fmi 2|3|2,3]``: build the FMUs."""
 from __future__ import annotations
 
 import argparse
@@ -18,21 +18,54 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help=f"output folder (default: {BUILD_DIR_HELP})")
     ap.add_argument("--force", action="store_true", help="rebuild even when an FMU is up to date")
     ap.add_argument("--only", metavar="NAME", nargs="+", help="build only these FMUs (model names)")
+    ap.add_argument("--fmi", metavar="VERSIONS", default="2",
+                    help="FMI versions to build: 2 (default), 3 (into DIR/fmi3/, needs pythonfmu3; adds the "
+                         "model-exchange CkcPlantME) or 2,3")
     ap.set_defaults(func=run)
 
 
+def parse_fmi(text: str, option: str = "--fmi") -> tuple[int, ...]:
+    """'2', '3' or '2,3' -> the FMI major versions (sorted, each once); InputError otherwise."""
+    from ..core.errors import InputError
+
+    parts = [p.strip() for p in str(text).split(",")]
+    if not parts or any(p not in ("2", "3") for p in parts):
+        raise InputError(f"{option} {text}: unsupported FMI version; expected 2, 3 or 2,3")
+    return tuple(sorted({int(p) for p in parts}))
+
+
+def _builders(versions: tuple[int, ...]) -> list[tuple[int, dict, object]]:
+    """(version, tables, build_one) per FMI version asked for (pythonfmu3 checked first)."""
+    from ..export import fmubuild
+
+    out = []
+    if 2 in versions:
+        out.append((2, fmubuild.REGISTRY, fmubuild.build_one))
+    if 3 in versions:
+        from ..export import fmi3build
+
+        fmi3build.require_pythonfmu3()
+        out.append((3, fmi3build.interfaces(), fmi3build.build_one))
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..export.fmubuild import REGISTRY, build_one, default_build_dir
+    from ..export.fmubuild import default_build_dir
     from ..core.errors import InputError
     from .common import output_dir
 
+    builders = _builders(parse_fmi(args.fmi))
     out = output_dir(args.out or default_build_dir(), "--out")
-    names = args.only or list(REGISTRY)
-    unknown = [n for n in names if n not in REGISTRY]
+    known = {n: None for _v, tables, _b in builders for n in tables}
+    names = args.only or list(known)
+    unknown = [n for n in names if n not in known]
     if unknown:
-        raise InputError(f"--only {' '.join(unknown)}: unknown FMU; known: {', '.join(REGISTRY)}")
-    for name in names:
-        path, built = build_one(REGISTRY[name], out, args.force)
-        print(f"{'built     ' if built else 'up to date'}  {path}")
-    print(f"{len(names)} FMU(s) in {out.resolve()}")
+        raise InputError(f"--only {' '.join(unknown)}: unknown FMU; known: {', '.join(known)}")
+    count = 0
+    for _version, tables, build_one in builders:
+        for name in (n for n in names if n in tables):
+            path, built = build_one(tables[name], out, args.force)
+            print(f"{'built     ' if built else 'up to date'}  {path}")
+            count += 1
+    print(f"{count} FMU(s) in {out.resolve()}")
     return 0

@@ -373,3 +373,44 @@ HARDWARE_PLANT = register(make_interface(
     default_experiment=(0.0, 5.0, 1e-3),
     can_get_and_set_state=False,
 ))
+
+
+# --------------------------------------------------------------------------------------------
+# model exchange (FMI 3.0 only: built with pythonfmu3 by ckc_fmu.export.fmi3build)
+
+def _der(name: str, unit: str, depends: tuple[str, ...], text: str) -> Variable:
+    return Variable(name, "output", "continuous", "Real", unit, None, text, depends)
+
+
+#: CkcPlantME: CkcPlant's ports and parameters for model exchange. The outputs l1, l2, l1_dot,
+#: l2_dot are the continuous states; the importer integrates them from the der_* outputs.
+CKC_PLANT_ME = make_interface(
+    "CkcPlantME",
+    "Nonlinear dynamics of the two-DOF closed-kinematic-chain manipulator (m1 l'' = F - H - G) for "
+    "model exchange: continuous states l1, l2, l1_dot, l2_dot, integrated by the importer's solver",
+    "ckc_plant_me.py",
+    ("core.dynamics", "core.kinematics", "core.params", "core.errors"),
+    plant_ports() + (
+        _der("der_l1", "m/s", (), "derivative of the state l1: the rate of link 1 [m/s]"),
+        _der("der_l2", "m/s", (), "derivative of the state l2: the rate of link 2 [m/s]"),
+        _der("der_l1_dot", "m/s2", ("F1",), "derivative of the state l1_dot: the acceleration of "
+             "link 1, (F1 - H1 - G1)/m1 [m/s2]"),
+        _der("der_l2_dot", "m/s2", ("F2",), "derivative of the state l2_dot: the acceleration of "
+             "link 2, (F2 - H2 - G2)/m1 [m/s2]"),
+    ) + robot_parameters() + (
+        _p("coriolis", None, True, "include the centrifugal/Coriolis term H (tiny; MODEL.md reading)", "Boolean"),
+        _p("l1_0", "m", REPORT.home_l1, "initial length of link 1 [m] (default home)"),
+        _p("l2_0", "m", REPORT.home_l2, "initial length of link 2 [m] (default home)"),
+        _p("l1_dot_0", "m/s", 0.0, "initial rate of link 1 [m/s]"),
+        _p("l2_dot_0", "m/s", 0.0, "initial rate of link 2 [m/s]"),
+    ),
+    default_experiment=(0.0, 1.0, 1e-3),
+)
+
+#: model name -> ((derivative variable, state variable), ...) of the model-exchange tables
+DERIVATIVES: dict[str, tuple[tuple[str, str], ...]] = {
+    "CkcPlantME": (("der_l1", "l1"), ("der_l2", "l2"), ("der_l1_dot", "l1_dot"), ("der_l2_dot", "l2_dot")),
+}
+
+#: model name -> interface table of the model-exchange FMUs (FMI 3.0 builds only; not in REGISTRY)
+MODEL_EXCHANGE: dict[str, Interface] = {CKC_PLANT_ME.model_name: CKC_PLANT_ME}

@@ -42,7 +42,7 @@ from typing import Iterable, Iterator, Optional
 
 from .. import __version__, bundled
 from ..core.errors import CkcError, InputError, RunError
-from ..core.interfaces import REGISTRY, UNITS, Interface
+from ..core.interfaces import MODEL_EXCHANGE, REGISTRY, UNITS, Interface
 from . import archive
 from .archive import validated_replace, xml_value
 
@@ -425,7 +425,7 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     for v in md.modelVariables:
         if not v.description:
             problems.append(f'variable "{v.name}" has no description')
-        if v.type == "Real" and not v.unit:
+        if v.type in ("Real", "Float64") and not v.unit:
             problems.append(f'Real variable "{v.name}" has no unit')
         elif v.unit and v.unit not in units:
             problems.append(f'unit "{v.unit}" of "{v.name}" is not in UnitDefinitions')
@@ -437,9 +437,9 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     from lxml import etree
 
     root = etree.fromstring(raw.encode())
-    for sv in root.iter("ScalarVariable"):
-        if sv.get("variability") is None and sv[0].tag != "Real":
-            problems.append(f'non-Real variable "{sv.get("name")}" has no explicit variability')
+    for name, tag, variability in _variable_elements(root):
+        if variability is None and tag not in ("Real", "Float64"):
+            problems.append(f'non-Real variable "{name}" has no explicit variability')
     if not md.version:
         problems.append("modelDescription has no model version")
     if md.defaultExperiment is None:
@@ -447,19 +447,34 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     if not md.initialUnknowns and any(v.causality == "output" for v in md.modelVariables):
         problems.append("ModelStructure has no InitialUnknowns")
     if interface is None:
-        interface = REGISTRY.get(md.modelName)
+        interface = REGISTRY.get(md.modelName) or MODEL_EXCHANGE.get(md.modelName)
     if interface is not None:
-        got = [(v.name, v.causality, v.type) for v in md.modelVariables]
+        got = [(v.name, v.causality, TABLE_TYPES.get(v.type, v.type)) for v in md.modelVariables
+               if v.causality != "independent"]
         want = [(v.name, v.causality, v.type) for v in interface.variables]
         if got != want:
             problems.append(f"variables differ from the current {interface.model_name} interface table "
                             f"(a stale build? run ckc-fmu build)")
         else:
-            deps = {u.variable.name: sorted(d.name for d in (u.dependencies or [])) for u in md.outputs}
+            deps = {u.variable.name: sorted(d.name for d in (u.dependencies or []) if d.causality == "input")
+                    for u in md.outputs}
             for v in interface.of("output"):
                 if deps.get(v.name) != sorted(v.depends):
                     problems.append(f'output "{v.name}" dependencies {deps.get(v.name)} != table {sorted(v.depends)}')
     return problems
+
+
+#: table type of each FMI 3.0 variable type the builds write (FMI 2.0 types are table types)
+TABLE_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
+def _variable_elements(root) -> Iterator[tuple[str, str, Optional[str]]]:
+    """(name, type, variability) of every variable element of a model description (FMI 2.0:
+    ScalarVariable and its type child; FMI 3.0: the typed elements)."""
+    mv = root.find("ModelVariables")
+    for e in ([] if mv is None else mv):
+        tag = e[0].tag if e.tag == "ScalarVariable" and len(e) else e.tag
+        yield e.get("name"), tag, e.get("variability")
 
 
 def validate_dir(directory: Optional[Path] = None) -> dict[str, list[str]]:

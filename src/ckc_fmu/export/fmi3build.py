@@ -1,0 +1,271 @@
+"""FMI 3.0 builds of the same FMUs, with pythonfmu3, from the same interface tables and adapters.
+
+What differs from the FMI 2 build (:mod:`ckc_fmu.export.fmubuild`, whose staging this reuses):
+
+1. **The glue.** The vendored package's ``fmu_glue.py`` is ``fmus/fmu_glue3.py`` (a
+   pythonfmu3 ``Fmi3SlaveBase``), so each adapter script is staged unchanged except for the
+   import rewrite; the version-neutral logic (``fmus/fmu_table.py``) is shared.
+2. **An entry script.** pythonfmu3 (builder and C++ runtime alike) finds the FMU's class by a
+   regular expression over the script: a class whose bases name ``Fmi3Slave`` or
+   ``Fmi3SlaveBase``. The build writes ``<script>_<hash>_fmi3.py`` with one such class
+   deriving from the adapter and pythonfmu3's co-simulation (``Fmi3Slave``) or model-exchange
+   (``ModelExchange``) class.
+3. **The model description** is completed from the table in FMI 3.0 terms
+   (:func:`complete_model_description`): ``Float64``/``Int32``/``Boolean``/``String``
+   elements with ``unit``, ``start``, ``initial``, descriptions; ``UnitDefinitions``;
+   ``DefaultExperiment``; ``ModelStructure`` with ``Output`` (dependencies),
+   ``ContinuousStateDerivative`` and ``InitialUnknown``; ``derivative`` on the model-exchange
+   derivatives; the capability flags from the table.
+
+FMI 3 FMUs of a model live in ``<build dir>/fmi3/<Model>.fmu`` (the model identifier is the
+model name in both versions). The model-exchange tables (:data:`MODEL_EXCHANGE`) exist only
+as FMI 3 builds. pythonfmu3 is an optional dependency (``pip install 'ckc-fmu[fmi3]'``).
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable, Optional
+
+from .. import __version__
+from ..core.errors import InputError, RunError
+from ..core.interfaces import DERIVATIVES, MODEL_EXCHANGE, REGISTRY, UNITS, Interface
+from . import fmubuild
+from .archive import validated_replace, xml_value
+
+GLUE3 = "fmu_glue3.py"
+#: the sub-folder of a build folder that holds the FMI 3 builds
+SUBDIR = "fmi3"
+#: FMI 3 element of each table type
+TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+INSTALL_HINT = "FMI 3.0 needs pythonfmu3: pip install 'ckc-fmu[fmi3]' (or pip install pythonfmu3)"
+_ALLOWED = frozenset(fmubuild.ALLOWED_IMPORTS - {"pythonfmu"} | {"pythonfmu3"})
+
+
+def require_pythonfmu3():
+    """The pythonfmu3 module; InputError with the one-line install hint when it is missing."""
+    try:
+        return importlib.import_module("pythonfmu3")
+    except ImportError:
+        raise InputError(INSTALL_HINT) from None
+
+
+def interfaces() -> dict[str, Interface]:
+    """Every table with an FMI 3 build: the co-simulation ones and the model-exchange ones."""
+    return {**REGISTRY, **MODEL_EXCHANGE}
+
+
+def build_dir(out_dir: Optional[Path] = None) -> Path:
+    """The folder of the FMI 3 builds in build folder ``out_dir`` (default: the default one)."""
+    return Path(out_dir or fmubuild.default_build_dir()) / SUBDIR
+
+
+def build_hash(interface: Interface) -> str:
+    """sha256 over the FMI 2 build's inputs plus the FMI 3 glue, this module and pythonfmu3's version."""
+    pythonfmu3 = require_pythonfmu3()
+    h = hashlib.sha256(fmubuild.build_hash(interface).encode())
+    for part in ((fmubuild.FMU_SOURCES / GLUE3).read_text(), Path(__file__).read_text(), pythonfmu3.__version__):
+        h.update(b"\0" + part.encode())
+    return h.hexdigest()
+
+
+def _entry_script(interface: Interface, adapter: Path, short: str) -> str:
+    me = interface.model_name in MODEL_EXCHANGE
+    base = "Fmi3SlaveBase" if me else "Fmi3Slave"
+    return (f'"""pythonfmu3 entry of the {interface.model_name} FMU (FMI 3.0 '
+            f'{"model exchange" if me else "co-simulation"}), written by ckc-fmu build {short}."""\n'
+            f"from pythonfmu3 import {base}\n\n"
+            f"from {adapter.stem} import {interface.model_name} as _Adapter\n\n\n"
+            f"class {interface.model_name}(_Adapter, {base}):\n"
+            f'    """The adapter of {interface.script} as pythonfmu3 finds it."""\n')
+
+
+def _run_pythonfmu3(entry: Path, project: list[Path], dest: Path, interface: Interface) -> Path:
+    from pythonfmu3 import FmuBuilder
+
+    saved_path, before = list(sys.path), set(sys.modules)
+    sys.path.insert(0, str(entry.parent))  # the entry imports the staged adapter
+    try:
+        return FmuBuilder.build_FMU(entry, dest=dest, project_files=project)
+    finally:
+        sys.path[:] = saved_path
+        for name in set(sys.modules) - before:  # the staged modules and the vendored package
+            if name.startswith(fmubuild.CORE_PREFIX) or name.startswith(entry.stem.rsplit("_", 1)[0]):
+                del sys.modules[name]
+        importlib.invalidate_caches()
+
+
+def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool = False) -> tuple[Path, bool]:
+    """Build the FMI 3 FMU of ``interface`` into ``build_dir(out_dir)``; (path, built), built False
+    when it was up to date."""
+    pythonfmu3 = require_pythonfmu3()
+    folder = build_dir(out_dir)
+    target = folder / f"{interface.model_name}.fmu"
+    digest = build_hash(interface)
+    if not force and target.is_file() and (fmubuild.read_build_info(target) or {}).get("hash") == digest:
+        return target, False
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="ckc_fmu_build3_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        adapter, pkg_dir, package = fmubuild._stage(interface, digest, stage, glue=GLUE3, allowed=_ALLOWED)
+        entry = stage / f"{adapter.stem}_fmi3.py"
+        entry.write_text(_entry_script(interface, adapter, digest[:12]))
+        raw = _run_pythonfmu3(entry, [pkg_dir, adapter], Path(tmp) / "out", interface)
+        info = {"model": interface.model_name, "fmi": "3.0", "hash": digest, "core_package": package,
+                "script_module": entry.stem, "pythonfmu3": pythonfmu3.__version__, "ckc_fmu": __version__}
+        with validated_replace(target, lambda f: fmubuild.validate_fmu(f, interface),
+                               f"{interface.model_name} (FMI 3.0): the built FMU is not valid") as partial:
+            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    data = zin.read(item.filename)
+                    if item.filename == "modelDescription.xml":
+                        data = complete_model_description(data, interface)
+                    zout.writestr(item.filename, data)
+                zout.writestr(fmubuild.BUILD_INFO, json.dumps(info, indent=1))
+            _native(partial)
+    return target, True
+
+
+def _native(fmu: Path) -> None:
+    """The native-host shim step of the FMI 3 builds (none yet)."""
+
+
+def build_all(out_dir: Optional[Path] = None, force: bool = False,
+              names: Optional[Iterable[str]] = None) -> dict[str, Path]:
+    """Build the FMI 3 FMUs (every co-simulation and model-exchange table, or ``names``)."""
+    known = interfaces()
+    selected = list(known) if names is None else list(names)
+    unknown = [n for n in selected if n not in known]
+    if unknown:
+        raise InputError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    return {n: build_one(known[n], out_dir, force)[0] for n in selected}
+
+
+# ------------------------------------------------------------------------------------------
+# model description
+
+def complete_model_description(xml: bytes, interface: Interface) -> bytes:
+    """The pythonfmu3 ``modelDescription.xml`` completed from the interface table (FMI 3.0)."""
+    from lxml import etree
+
+    root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
+    root.set("description", interface.description)
+    root.set("version", interface.version)
+    root.set("author", "ckc-fmu")
+    root.set("generationTool", f"{root.get('generationTool')} + ckc-fmu {__version__} build")
+    for tag in ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment"):
+        for old in root.findall(tag):
+            root.remove(old)
+    kind = _set_capabilities(root, interface)
+    mv = root.find("ModelVariables")
+    index = _complete_variables(mv, interface)
+    kind.addnext(_unit_definitions(interface))
+    start, stop, step = interface.default_experiment
+    mv.addprevious(etree.Element("DefaultExperiment", startTime=repr(float(start)), stopTime=repr(float(stop)),
+                                 stepSize=repr(float(step))))
+    _model_structure(root.find("ModelStructure"), interface, index)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _set_capabilities(root, interface: Interface):
+    """The CoSimulation or ModelExchange element with the table's capability flags."""
+    tag = "ModelExchange" if interface.model_name in MODEL_EXCHANGE else "CoSimulation"
+    kind = root.find(tag)
+    if kind is None:
+        raise RunError(f"{interface.model_name}: pythonfmu3 wrote no {tag} element")
+    state = "true" if interface.can_get_and_set_state else "false"
+    kind.set("canGetAndSetFMUState", state)
+    kind.set("canSerializeFMUState", state)
+    if tag == "CoSimulation":
+        kind.set("canHandleVariableCommunicationStepSize", "true")
+    else:
+        kind.set("needsCompletedIntegratorStep", "false")
+    return kind
+
+
+def _complete_variables(mv, interface: Interface) -> dict[str, int]:
+    """Every variable element completed from its table row (the last one, the independent
+    variable ``time``, given its unit); name -> value reference."""
+    from lxml import etree
+
+    *elements, independent = list(mv)
+    if independent.get("causality") != "independent":
+        raise RunError(f"{interface.model_name}: the glue declared no independent variable after the table's")
+    independent.set("unit", "s")
+    names = [e.get("name") for e in elements]
+    if names != list(interface.names):
+        raise RunError(f"{interface.model_name}: the FMU registers {names}, the interface table lists "
+                       f"{list(interface.names)}")
+    index = {e.get("name"): int(e.get("valueReference")) for e in elements}
+    derivative_of = dict(DERIVATIVES.get(interface.model_name, ()))
+    for e, v in zip(elements, interface.variables):
+        if e.tag != TYPES[v.type] or e.get("causality") != v.causality:
+            raise RunError(f"{interface.model_name}.{v.name}: {e.tag} {e.get('causality')} != table "
+                           f"{TYPES[v.type]} {v.causality}")
+        e.attrib.clear()
+        for child in list(e):
+            e.remove(child)
+        e.set("name", v.name)
+        e.set("valueReference", str(index[v.name]))
+        e.set("description", v.description)
+        e.set("causality", v.causality)
+        e.set("variability", v.variability)
+        if v.causality != "input":
+            e.set("initial", "exact" if v.causality == "parameter" else "calculated")
+        if v.unit is not None:
+            e.set("unit", v.unit)
+        if v.name in derivative_of:
+            e.set("derivative", str(index[derivative_of[v.name]]))
+        if v.start is not None and v.type == "String":
+            etree.SubElement(e, "Start", value=str(v.start))
+        elif v.start is not None:
+            e.set("start", xml_value(v.type, v.start))
+    return index
+
+
+def _unit_definitions(interface: Interface):
+    from lxml import etree
+
+    units = etree.Element("UnitDefinitions")
+    for u in sorted({v.unit for v in interface.variables if v.unit is not None} | {"s"}):  # "s": time
+        el = etree.SubElement(units, "Unit", name=u)
+        etree.SubElement(el, "BaseUnit", **{k: str(e) for k, e in UNITS[u].items()})
+    return units
+
+
+def _model_structure(ms, interface: Interface, index: dict[str, int]) -> None:
+    """Output (with dependencies), ContinuousStateDerivative, InitialUnknown from the table. In a
+    model-exchange FMU every output may depend on every continuous state as well."""
+    from lxml import etree
+
+    for child in list(ms):
+        ms.remove(child)
+    pairs = DERIVATIVES.get(interface.model_name, ())
+    states = [index[s] for _d, s in pairs]
+    outputs = interface.of("output")
+    for v in outputs:
+        deps = sorted({index[d] for d in v.depends} | set(states))
+        etree.SubElement(ms, "Output", valueReference=str(index[v.name]),
+                         dependencies=" ".join(str(d) for d in deps))
+    for der, _state in pairs:
+        etree.SubElement(ms, "ContinuousStateDerivative", valueReference=str(index[der]))
+    for v in outputs:  # all outputs (derivatives included) are initial="calculated"
+        etree.SubElement(ms, "InitialUnknown", valueReference=str(index[v.name]))
+
+
+def resolve(name: str, where: str) -> Path:
+    """The FMI 3 build of registry model ``name`` (built when missing or out of date), for
+    :func:`ckc_fmu.export.fmubuild.resolve_model`'s ``fmi=3``."""
+    known = interfaces()
+    if name not in known:
+        raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
+                         f"({', '.join(sorted(known))}) or a path ending in .fmu")
+    require_pythonfmu3()
+    with fmubuild._build_lock(fmubuild.default_build_dir()):
+        return build_one(known[name], fmubuild.default_build_dir())[0]
