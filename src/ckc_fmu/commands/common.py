@@ -63,13 +63,16 @@ def scenario_overrides(args, extra_sets: tuple = ()) -> Overrides:
                      sets=Overrides.parse_sets(args.set) + tuple(extra_sets))
 
 
-def load_scenario(text: str, overrides: Overrides = Overrides()) -> Scenario:
+def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2) -> Scenario:
     """The validated scenario a SCENARIO argument names: a TOML file, an SSP archive (.ssp) or
-    a bundled scenario's name (``line``); model names are built on demand. InputError on bad input."""
+    a bundled scenario's name (``line``); model names are built on demand, as FMI ``fmi`` (2 or
+    3) FMUs (an SSP archive's embedded FMUs are used as they are). InputError on bad input."""
+    import functools
+
     from ..cosim.scenario import find_scenario, load
     from ..export.ssp import is_ssp, load_ssp
     from ..export.fmubuild import resolve_model
 
     if is_ssp(text):
         return load_ssp(text, overrides)
-    return load(find_scenario(text), overrides, resolve_model=resolve_model)
+    return load(find_scenario(text), overrides, resolve_model=functools.partial(resolve_model, fmi=fmi))

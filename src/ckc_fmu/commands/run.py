@@ -36,6 +36,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="pace the steps to the wall clock (records deadline misses and step latency)")
     ap.add_argument("--log-level", choices=LOG_LEVELS,
                     help="lowest FMU log status printed (default: the file's, else warning)")
+    ap.add_argument("--fmi", metavar="VERSION", default="2",
+                    help="FMI version of the FMUs a scenario names by model name: 2 (default) or 3 "
+                         "(the FMI 3.0 builds, needs pythonfmu3); FMUs given as files run as they are")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
     ap.add_argument("--with-server", nargs="?", const="ideal", choices=("ideal", "lab"), metavar="PROFILE",
@@ -52,10 +55,21 @@ def run(args: argparse.Namespace) -> int:
 
         return run_with_server(ServerRun(
             profile=args.with_server, server_args=tuple(args.server_arg or ()),
-            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets)),
+            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args)),
             execute=lambda scenario: execute(scenario, args),
             out_dir=lambda scenario: out_dir(args, scenario)))
-    return execute(load_scenario(args.scenario, scenario_overrides(args)), args)
+    return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args)), args)
+
+
+def run_fmi(args: argparse.Namespace) -> int:
+    """--fmi: 2 or 3 (one version: the model names resolve to one build); InputError otherwise."""
+    from ..core.errors import InputError
+    from .build import parse_fmi
+
+    versions = parse_fmi(getattr(args, "fmi", "2"))
+    if len(versions) != 1:
+        raise InputError(f"--fmi {args.fmi}: a run uses one FMI version for its model names; expected 2 or 3")
+    return versions[0]
 
 
 def out_dir(args: argparse.Namespace, scenario) -> Path:

@@ -240,23 +240,53 @@ class ScenarioSpec:
 # ---------------------------------------------------------------------------------------------
 # model descriptions
 
+#: the checker's type of each FMI 3.0 variable type (FMI 2.0 types are the checker's own)
+FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+              "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
+              "UInt64": "Integer", "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
+#: the FMI versions the master runs
+FMI_VERSIONS = ("2.0", "3.0")
+
+
 def describe_fmu(path: Path) -> tuple[str, str, dict[str, VariableInfo]]:
-    """(modelName, guid, variables by name) from an FMU's modelDescription.xml (no binary loaded)."""
+    """(modelName, guid, variables by name) from an FMU's modelDescription.xml (no binary loaded).
+    FMI 3.0 co-simulation FMUs are described in the checker's terms (Float64 as Real, the
+    integer types as Integer; the independent variable left out)."""
     from fmpy import read_model_description
 
     md = read_model_description(str(path))
+    if md.fmiVersion not in FMI_VERSIONS:
+        raise InputError(f"{path}: FMI version {md.fmiVersion} is not supported (the master runs FMI 2.0 "
+                         f"and FMI 3.0 co-simulation FMUs)")
     if md.coSimulation is None:
-        raise InputError(f"{path}: the FMU does not support FMI 2.0 co-simulation")
+        raise InputError(f"{path}: the FMU does not support FMI {md.fmiVersion} co-simulation")
     deps: dict[str, Optional[tuple[str, ...]]] = {}
     for u in md.outputs:
         deps[u.variable.name] = None if u.dependencies is None else tuple(
             d.name for d in u.dependencies if d.causality == "input")
+    if md.fmiVersion == "3.0":
+        return md.modelName, md.guid, _fmi3_variables(md, deps)
     variables = {}
     for v in md.modelVariables:
         variables[v.name] = VariableInfo(v.name, int(v.valueReference), v.type, v.causality or "local",
                                          v.variability or "continuous",
                                          None if v.start is None else str(v.start), deps.get(v.name))
     return md.modelName, md.guid, variables
+
+
+def _fmi3_variables(md, deps: Mapping[str, Optional[tuple[str, ...]]]) -> dict[str, VariableInfo]:
+    """The VariableInfo of an FMI 3.0 model description's variables (deps: output -> direct inputs)."""
+    variables = {}
+    for v in md.modelVariables:
+        if v.causality == "independent":
+            continue
+        start = v.start
+        if isinstance(start, bool):
+            start = "true" if start else "false"
+        variables[v.name] = VariableInfo(v.name, int(v.valueReference), FMI3_TYPES.get(v.type, v.type),
+                                         v.causality or "local", v.variability or "continuous",
+                                         None if start is None else str(start), deps.get(v.name))
+    return variables
 
 
 def parse_start(var: VariableInfo) -> Value:

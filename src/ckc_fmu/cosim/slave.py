@@ -232,6 +232,10 @@ class FmuSlave(Slave):
                 self._unzipped = None
 
 
-def make_fmu_slaves(components: Sequence) -> list[FmuSlave]:
-    """One :class:`FmuSlave` per scenario component (not yet instantiated)."""
-    return [FmuSlave(c.name, c.fmu, c.guid) for c in components]
+def make_fmu_slaves(components: Sequence) -> list[Slave]:
+    """One slave per scenario component (not yet instantiated): an :class:`FmuSlave` for an
+    FMI 2.0 FMU, a :class:`~ckc_fmu.cosim.slave3.Fmu3Slave` for an FMI 3.0 one."""
+    from .slave3 import Fmu3Slave, fmi_version
+
+    return [(Fmu3Slave if fmi_version(c.fmu).startswith("3.") else FmuSlave)(c.name, c.fmu, c.guid)
+            for c in components]

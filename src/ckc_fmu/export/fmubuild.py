@@ -384,13 +384,23 @@ def _build_lock(build_dir: Path) -> Iterator[None]:
         yield
 
 
-def resolve_model(name: str, where: str) -> Path:
+def resolve_model(name: str, where: str, fmi: int = 2) -> Path:
     """The built FMU of registry model ``name`` in :func:`default_build_dir`, built first when
     missing or out of date (an up-to-date one is kept: a few ms), under a file lock.
 
     ``where`` names the scenario key asking (for the messages): InputError for an unknown
-    name (listing the known ones), RunError when the build fails.
+    name (listing the known ones), RunError when the build fails. ``fmi=3``: the FMI 3.0
+    build (:func:`ckc_fmu.export.fmi3build.resolve`; InputError without pythonfmu3).
     """
+    if fmi == 3:
+        from .fmi3build import resolve
+
+        try:
+            return resolve(name, where)
+        except CkcError:
+            raise
+        except Exception as exc:
+            raise RunError(f"{where}: building the FMI 3.0 FMU {name} failed: {exc}") from None
     if name not in REGISTRY:
         raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
                          f"({', '.join(sorted(REGISTRY))}) or a path ending in .fmu")

@@ -1,0 +1,149 @@
+"""FMI 3.0 co-simulation FMU instances for the master, on fmpy's ``fmpy.fmi3.FMU3Slave``.
+
+:class:`Fmu3Slave` has the :class:`~ckc_fmu.cosim.slave.Slave` interface of the FMI 2 slaves,
+so the master steps FMI 2 and FMI 3 components side by side: ``get_real`` / ``set_real`` /
+``do_step`` are bound once to the raw ``fmi3GetFloat64`` / ``fmi3SetFloat64`` / ``fmi3DoStep``
+and the instance (the element counts equal the reference counts: scalars only), and return
+the fmi3Status as an int, whose values 0..4 (OK, Warning, Discard, Error, Fatal) are the
+fmi2Status ones. The differences the master does not see:
+
+* FMI 3 has no SetupExperiment: the start and stop times go to ``fmi3EnterInitializationMode``;
+* the log callback is not variadic and carries no instance name: each instance gets its own
+  callback, routed to the same :class:`~ckc_fmu.cosim.slave.LogSink` as the FMI 2 messages;
+* ``fmi3DoStep``'s event, termination and early-return flags are ignored (the FMUs the master
+  runs are instantiated without event mode and without early return).
+"""
+from __future__ import annotations
+
+import re
+import zipfile
+from ctypes import byref, c_bool, c_char_p, c_double, c_int32, c_int64, c_uint
+from pathlib import Path
+from typing import Optional
+
+from ..core.errors import RunError
+from .slave import LogSink, Slave, _ROUTES, _route, failed, fmi2OK, status_name
+
+_VERSION_RE = re.compile(rb'fmiVersion\s*=\s*"([^"]*)"')
+
+
+def fmi_version(fmu: Path) -> str:
+    """The ``fmiVersion`` attribute of an FMU's modelDescription.xml ("2.0", "3.0", ...; "" if unreadable)."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            m = _VERSION_RE.search(z.read("modelDescription.xml")[:4096])
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return ""
+    return m.group(1).decode() if m else ""
+
+
+#: FMI 3 variable type -> (setter function, ctypes element type) for start values
+_SETTERS = {"Float64": ("fmi3SetFloat64", c_double), "Int32": ("fmi3SetInt32", c_int32),
+            "Int64": ("fmi3SetInt64", c_int64), "Enumeration": ("fmi3SetInt64", c_int64),
+            "Boolean": ("fmi3SetBoolean", c_bool)}
+
+
+class Fmu3Slave(Slave):
+    """An FMI 3.0 co-simulation FMU instance through fmpy (one unzip per instance)."""
+
+    def __init__(self, name: str, fmu: Path, guid: str) -> None:
+        self.name = name
+        self.fmu = Path(fmu)
+        self.guid = guid
+        self._fmu = None
+        self._unzipped: Optional[str] = None
+        self._instantiated = False
+        self._times = (0.0, None)
+        self._types: dict[int, str] = {}
+
+    def instantiate(self, log: LogSink) -> None:
+        from fmpy import extract, read_model_description
+        from fmpy.fmi3 import FMU3Slave
+
+        md = read_model_description(str(self.fmu))
+        if md.coSimulation is None:
+            raise RunError(f"{self.name}: {self.fmu} does not support FMI 3.0 co-simulation")
+        self._types = {int(v.valueReference): v.type for v in md.modelVariables}
+        self._unzipped = extract(str(self.fmu))
+        name = self.name
+        _ROUTES[name] = log
+        encoded = name.encode("utf-8")
+        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._unzipped,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self._fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
+                                  _route(env, encoded, status, category, message))
+        except Exception as exc:
+            msgs = log.last(name, fmi2OK)
+            raise RunError(f"{name}: fmi3InstantiateCoSimulation failed ({exc})"
+                           + (f": {' / '.join(msgs)}" if msgs else ""))
+        self._instantiated = True
+        self._bind()
+
+    def _bind(self) -> None:
+        f, c = self._fmu._functions, self._fmu.component
+        raw_get, raw_set, raw_step = f["fmi3GetFloat64"], f["fmi3SetFloat64"], f["fmi3DoStep"]
+        flags, last = (c_bool(), c_bool(), c_bool()), c_double()
+        event, stop, early = (byref(b) for b in flags)
+        at = byref(last)
+        # bound once: the loop calls these with ctypes arrays and gets the fmi3Status as an int
+        self.get_real = lambda vr, n, out: raw_get(c, vr, n, out, n)
+        self.set_real = lambda vr, n, val: raw_set(c, vr, n, val, n)
+        self.do_step = lambda t, h, flag: raw_step(c, t, h, flag, event, stop, early, at)
+        self._raw = f
+
+    def _call(self, fname: str, *args) -> None:
+        status = self._raw[fname](self._fmu.component, *args)
+        if failed(status):
+            raise RunError(f"{self.name}: {fname} returned {status_name(status)}")
+
+    def setup_experiment(self, start: float, stop: float) -> None:
+        self._times = (float(start), stop)  # FMI 3: passed to fmi3EnterInitializationMode
+
+    def set_start(self, vr: int, type_: str, value) -> None:
+        vra = (c_uint * 1)(vr)
+        kind = self._types.get(vr, "")
+        if kind == "String":
+            self._call("fmi3SetString", vra, 1, (c_char_p * 1)(str(value).encode("utf-8")), 1)
+        elif kind in _SETTERS:
+            fname, ctype = _SETTERS[kind]
+            self._call(fname, vra, 1, (ctype * 1)(value), 1)
+        else:
+            raise RunError(f"{self.name}: cannot set a {kind or type_} variable")
+
+    def enter_initialization_mode(self) -> None:
+        start, stop = self._times
+        self._call("fmi3EnterInitializationMode", False, 0.0, start, stop is not None,
+                   0.0 if stop is None else float(stop))
+
+    def exit_initialization_mode(self) -> None:
+        self._call("fmi3ExitInitializationMode")
+
+    def reset(self, log: LogSink) -> None:
+        """fmi3Reset: back to the state right after instantiation; messages go to ``log`` from now on."""
+        _ROUTES[self.name] = log
+        self._call("fmi3Reset")
+
+    def terminate(self) -> None:
+        self._call("fmi3Terminate")
+
+    def free(self) -> None:
+        """fmi3FreeInstance, unload the library and remove the unzipped copy (idempotent)."""
+        import shutil
+
+        try:
+            if self._fmu is not None:
+                if self._instantiated:
+                    self._raw["fmi3FreeInstance"](self._fmu.component)
+                    self._instantiated = False
+                try:
+                    self._fmu.freeLibrary()
+                except Exception:
+                    pass
+                self._fmu = None
+        finally:
+            if _ROUTES.get(self.name) is not None:
+                _ROUTES.pop(self.name, None)
+            if self._unzipped:
+                shutil.rmtree(self._unzipped, ignore_errors=True)
+                self._unzipped = None
