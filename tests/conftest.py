@@ -49,3 +49,13 @@ def free_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+@pytest.fixture(scope="session")
+def built_fmus3(tmp_path_factory):
+    """The FMI 3.0 builds (co-simulation and model exchange) once per session; name -> .fmu path
+    (skipped without pythonfmu3, the optional ``fmi3`` extra)."""
+    pytest.importorskip("pythonfmu3")
+    from ckc_fmu.export.fmi3build import build_all
+
+    return build_all(tmp_path_factory.mktemp("fmus3"))
