@@ -13,6 +13,7 @@ VERB_MODULES: tuple[str, ...] = (
     "scenarios",
     "export_ssp",
     "export_fmu",
+    "export_crosscheck",
     "linearize",
     "design",
     "robot_server",

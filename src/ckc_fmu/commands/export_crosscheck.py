@@ -1,0 +1,54 @@
+"""``ckc-fmu export-crosscheck DIR [--fmi 2|3|2,3] [--scenario S]``: the FMUs in the fmi-cross-check layout.
+
+Builds the FMUs of the versions asked for (missing or out of date ones), runs the scenario
+(default: the line study) on the FMI 2.0 builds to record the inputs, and writes one
+cross-check folder per FMU (see ckc_fmu.export.crosscheck and docs/export.md).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser("export-crosscheck", help="lay the FMUs out for the FMI cross-check (fmi-cross-check layout)",
+                        description="Write DIR/fmus/<fmi version>/<cs|me>/<platform>/ckc-fmu/<version>/<Model>/ "
+                                    "with <Model>.fmu, <Model>_in.csv (inputs recorded in the scenario's run), "
+                                    "<Model>_ref.csv (fmpy's run under them), <Model>_ref.opt and ReadMe.md for "
+                                    "every FMU of the FMI versions asked for (HardwarePlant left out: it needs a "
+                                    "robot server). Check it with python -m fmpy.cross_check.validate_vendor_repo DIR.")
+    ap.add_argument("dir", metavar="DIR", type=Path, help="the vendor folder to write (created)")
+    ap.add_argument("--fmi", metavar="VERSIONS", default="2,3",
+                    help="FMI versions: 2, 3 or 2,3 (default; 3 needs pythonfmu3)")
+    ap.add_argument("--scenario", default="line", metavar="SCENARIO",
+                    help="the run whose recorded signals are the inputs (default: the bundled line study)")
+    ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] of the run and the references")
+    ap.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..core.interfaces import MODEL_EXCHANGE
+    from ..cosim.master import simulate
+    from ..cosim.scenario import Overrides
+    from ..export.crosscheck import LEFT_OUT, Entry, export
+    from ..export.fmubuild import default_build_dir
+    from .build import _builders, parse_fmi
+    from .common import load_scenario, output_dir
+
+    builders = _builders(parse_fmi(args.fmi))
+    root = output_dir(args.dir, "DIR")
+    scenario = load_scenario(args.scenario, Overrides(stop=args.stop))
+    entries = []
+    for version, tables, build_one in builders:
+        for name, table in tables.items():
+            if name in LEFT_OUT:
+                print(f"left out   {name} (FMI {version}.0): {LEFT_OUT[name]}")
+                continue
+            path, _built = build_one(table, default_build_dir())
+            kind = "me" if name in MODEL_EXCHANGE else "cs"
+            entries.append(Entry(name, f"{version}.0", kind, path))
+    result = simulate(scenario)
+    for folder in export(root, entries, scenario, result):
+        print(f"wrote      {folder}")
+    print(f"{len(entries)} FMU(s) in {root.resolve()}; check with: python -m fmpy.cross_check.validate_vendor_repo {root}")
+    return 0
