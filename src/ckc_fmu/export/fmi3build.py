@@ -133,7 +133,10 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
 
 
 def _native(fmu: Path) -> None:
-    """The native-host shim step of the FMI 3 builds (none yet)."""
+    """The native-host shim step of the FMI 3 builds (nativehost.make_native_loadable3)."""
+    from .nativehost import make_native_loadable3
+
+    make_native_loadable3(fmu)  # loads in non-Python FMI hosts too (warns when it cannot)
 
 
 def build_all(out_dir: Optional[Path] = None, force: bool = False,

@@ -53,6 +53,24 @@ REAL_SUFFIX = "_pythonfmu.so"
 #: the record of the interpreter an FMU needs, inside the patched FMU
 RECORD = "documentation/native_host.txt"
 SHIM_SOURCE = "fmi2_python_shim.c"
+#: the FMI 3.0 shim (pythonfmu3 FMUs) and the loader both shims include
+SHIM3_SOURCE = "fmi3_python_shim.c"
+SHIM_LOADER = "python_shim_loader.h"
+
+
+@dataclasses.dataclass(frozen=True)
+class Flavour:
+    """What differs between the FMI versions' shims: the binaries' platform folder, the shim
+    source, a symbol that marks the library's binary, and the library's name."""
+
+    platform: str
+    source: str
+    marker: bytes
+    library: str
+
+
+FMI2 = Flavour(PLATFORM, SHIM_SOURCE, b"fmi2Instantiate", "pythonfmu")
+FMI3 = Flavour("x86_64-linux", SHIM3_SOURCE, b"fmi3InstantiateCoSimulation", "pythonfmu3")
 
 
 class NativeHostWarning(UserWarning):
@@ -170,8 +188,10 @@ def config_header(rt: PythonRuntime) -> str:
             f"#define CKC_SITE_DIRS {{{sites + ', ' if sites else ''}NULL}}\n")
 
 
-def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = None) -> Path:
-    """Compile the loader shim for runtime rt (default: this interpreter) into file out.
+def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = None,
+                 source: str = SHIM_SOURCE) -> Path:
+    """Compile the loader shim ``source`` (a file of native/) for runtime rt (default: this
+    interpreter) into file out.
 
     Raises NativeHostError when there is no compiler, no libpython, no headers, or the
     compilation fails.
@@ -185,12 +205,13 @@ def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = No
         problems.append(f"the C compiler {cc!r} was not found")
     if problems:
         raise NativeHostError("; ".join(problems))
-    src = resources.files("ckc_fmu.export").joinpath("native", SHIM_SOURCE)
+    native = resources.files("ckc_fmu.export").joinpath("native")
     with tempfile.TemporaryDirectory(prefix="ckc_shim_") as tmp:
         tmpd = Path(tmp)
         (tmpd / "ckc_shim_config.h").write_text(config_header(rt), encoding="ascii")
-        c_file = tmpd / SHIM_SOURCE
-        c_file.write_text(src.read_text(encoding="utf-8"), encoding="utf-8")
+        for name in (source, SHIM_LOADER):
+            (tmpd / name).write_text(native.joinpath(name).read_text(encoding="utf-8"), encoding="utf-8")
+        c_file = tmpd / source
         cmd = [*cc.split(), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall",
                f"-I{tmpd}", f"-I{rt.include_dir}", str(c_file), "-o", str(out),
                "-Wl,-z,defs", "-ldl", "-lpthread"]
@@ -205,26 +226,29 @@ def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = No
 
 
 def model_identifier(fmu: zipfile.ZipFile) -> str:
-    """The co-simulation modelIdentifier of an FMI 2 FMU archive."""
+    """The co-simulation (else the model-exchange) modelIdentifier of an FMU archive."""
     root = ElementTree.fromstring(fmu.read("modelDescription.xml"))
-    cs = root.find("CoSimulation")
-    if cs is None:
-        raise NativeHostError("the FMU has no CoSimulation element in modelDescription.xml")
-    return cs.get("modelIdentifier")
+    kind = root.find("CoSimulation")
+    if kind is None:
+        kind = root.find("ModelExchange")
+    if kind is None:
+        raise NativeHostError("the FMU has no CoSimulation or ModelExchange element in modelDescription.xml")
+    return kind.get("modelIdentifier")
 
 
-def is_native_loadable(fmu_path: Path) -> bool:
+def is_native_loadable(fmu_path: Path, flavour: Flavour = FMI2) -> bool:
     """Whether fmu_path already carries the shim (and pythonfmu's binary beside it)."""
     with zipfile.ZipFile(fmu_path) as z:
         mid = model_identifier(z)
-        return f"binaries/{PLATFORM}/{mid}{REAL_SUFFIX}" in z.namelist()
+        return f"binaries/{flavour.platform}/{mid}{REAL_SUFFIX}" in z.namelist()
 
 
-def _record(rt: PythonRuntime, mid: str) -> str:
+def _record(rt: PythonRuntime, mid: str, flavour: Flavour = FMI2) -> str:
     sites = "\n".join(f"  {d}" for d in rt.site_dirs)
-    return (f"This FMU runs Python code through pythonfmu.\n\n"
-            f"binaries/{PLATFORM}/{mid}.so is a loader shim built by ckc-fmu; pythonfmu's binary is\n"
-            f"binaries/{PLATFORM}/{mid}{REAL_SUFFIX}. In a host that is not a Python process the shim\n"
+    lib, where = flavour.library, flavour.platform
+    return (f"This FMU runs Python code through {lib}.\n\n"
+            f"binaries/{where}/{mid}.so is a loader shim built by ckc-fmu; {lib}'s binary is\n"
+            f"binaries/{where}/{mid}{REAL_SUFFIX}. In a host that is not a Python process the shim\n"
             f"loads this interpreter with global symbols and starts it:\n\n"
             f"  Python {rt.version} ({sys.version.split()[0]} at build time)\n"
             f"  executable: {rt.executable}\n"
@@ -235,7 +259,14 @@ def _record(rt: PythonRuntime, mid: str) -> str:
             f"interpreter is used instead.\n")
 
 
-def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None = None) -> bool:
+def make_native_loadable3(fmu_path: Path, *, strict: bool = False, cc: str | None = None) -> bool:
+    """:func:`make_native_loadable` for a pythonfmu3 (FMI 3.0) FMU: binaries/x86_64-linux, the
+    FMI 3.0 shim (``native/fmi3_python_shim.c``)."""
+    return make_native_loadable(fmu_path, strict=strict, cc=cc, flavour=FMI3)
+
+
+def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None = None,
+                         flavour: Flavour = FMI2) -> bool:
     """Rewrite the FMU at fmu_path so that non-Python FMI hosts can load it on Linux.
 
     Returns True when the FMU was patched. When the shim cannot be built (no compiler,
@@ -253,19 +284,19 @@ def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None
     with zipfile.ZipFile(fmu_path) as z:
         mid = model_identifier(z)
         names = z.namelist()
-        binary = f"binaries/{PLATFORM}/{mid}.so"
-        real = f"binaries/{PLATFORM}/{mid}{REAL_SUFFIX}"
+        binary = f"binaries/{flavour.platform}/{mid}.so"
+        real = f"binaries/{flavour.platform}/{mid}{REAL_SUFFIX}"
         if binary not in names:
             raise NativeHostError(f"{fmu_path}: no {binary} in the FMU")
         original = z.read(real if real in names else binary)
-        if b"PyGILState_Ensure" not in original or b"fmi2Instantiate" not in original:
-            raise NativeHostError(f"{fmu_path}: {binary} is not a pythonfmu binary (it does not call the "
-                                  f"Python C API); only pythonfmu FMUs need the native-host shim")
+        if b"PyGILState_Ensure" not in original or flavour.marker not in original:
+            raise NativeHostError(f"{fmu_path}: {binary} is not a {flavour.library} binary (it does not call "
+                                  f"the Python C API); only {flavour.library} FMUs need the native-host shim")
         rt = discover_python()
         with tempfile.TemporaryDirectory(prefix="ckc_native_") as tmp:
             shim = Path(tmp) / f"{mid}.so"
             try:
-                compile_shim(shim, rt, cc)
+                compile_shim(shim, rt, cc, flavour.source)
             except NativeHostError as exc:
                 if strict:
                     raise
@@ -287,7 +318,7 @@ def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None
                         out.write(shim, binary)
                         continue
                     out.writestr(info, data)
-                out.writestr(RECORD, _record(rt, mid))
+                out.writestr(RECORD, _record(rt, mid, flavour))
             z.close()  # the new archive is complete: replace the old one
             shutil.move(str(new), str(fmu_path))
     return True
@@ -297,5 +328,6 @@ def fingerprint() -> str:
     """What the shim step adds to an FMU build's inputs (for the builder's up-to-date hash):
     the shim source, this module and the interpreter the shim will load."""
     rt = discover_python()
-    src = resources.files("ckc_fmu.export").joinpath("native", SHIM_SOURCE).read_text(encoding="utf-8")
-    return "\0".join([src, Path(__file__).read_text(encoding="utf-8"), repr(rt), str(find_compiler())])
+    native = resources.files("ckc_fmu.export").joinpath("native")
+    src = [native.joinpath(n).read_text(encoding="utf-8") for n in (SHIM_SOURCE, SHIM3_SOURCE, SHIM_LOADER)]
+    return "\0".join([*src, Path(__file__).read_text(encoding="utf-8"), repr(rt), str(find_compiler())])
