@@ -19,6 +19,8 @@ FMI 3.0 specifics:
 """
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Status, Fmi3StepResult, Fmi3Variability, Int32, \
     String
 from pythonfmu3.fmi3slave import Fmi3SlaveBase
@@ -67,6 +69,17 @@ class TableSlave(TableLogic, Fmi3SlaveBase):
         self._steps += 1
         ok = self._advance(current_time, step_size)
         return Fmi3StepResult(status=Fmi3Status.ok if ok else Fmi3Status.error)
+
+    def update_discrete_states(self):
+        """fmi3UpdateDiscreteStates (model exchange): nothing discrete to update. pythonfmu3
+        0.3.4's C++ side reads the attributes ``discreteStatesNeedUpdate`` and
+        ``nominalContinuousStatesChanged``, which its own result class spells
+        ``discreteStateNeedUpdate`` / ``nominalsOfContinuousStatesChanged``: with that class the
+        flags are never written and a host that starts them at true (fmusim) loops forever.
+        This result carries the names the C++ side reads."""
+        return SimpleNamespace(discreteStatesNeedUpdate=False, terminateSimulation=False,
+                               nominalContinuousStatesChanged=False, valuesOfContinuousStatesChanged=False,
+                               nextEventTimeDefined=False, nextEventTime=0.0)
 
     @property
     def _pure(self):

@@ -110,3 +110,27 @@ def test_model_exchange_plant_under_cvode_matches_the_cosimulation_plant(built_f
         assert np.max(np.abs(me[n] - cs[n])) < 1e-6, n
     # the derivatives are the states' rates
     assert np.max(np.abs(me["der_l1"] - me["l1_dot"])) == 0.0
+
+
+def test_model_exchange_update_discrete_states_writes_its_flags(built_fmus3):
+    """fmi3UpdateDiscreteStates must write every flag (pythonfmu3 0.3.4's own result class leaves
+    discreteStatesNeedUpdate unwritten: fmusim, which starts it at true, then loops forever)."""
+    from ctypes import byref, c_bool, c_double
+
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Model
+
+    path = built_fmus3["CkcPlantME"]
+    md = read_model_description(str(path))
+    fmu = FMU3Model(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="CkcPlantME",
+                    instanceName="me")
+    fmu.instantiate()
+    try:
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        flags = [c_bool(True) for _ in range(5)]
+        status = fmu.fmi3UpdateDiscreteStates(fmu.component, *(byref(f) for f in flags), byref(c_double(7.0)))
+        assert status == 0 and [f.value for f in flags] == [False] * 5
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
