@@ -510,10 +510,12 @@ def render_docs(text: str) -> str:
     Markdown table of interface NAME (``interfaces.markdown``)."""
     from ..core.interfaces import markdown
 
+    tables = {**REGISTRY, **MODEL_EXCHANGE}
+
     def sub(m: re.Match) -> str:
-        if m.group(2) not in REGISTRY:
+        if m.group(2) not in tables:
             raise RunError(f"docs block for unknown FMU {m.group(2)!r}")
-        return f"{m.group(1)}{markdown(REGISTRY[m.group(2)])}\n{m.group(4)}"
+        return f"{m.group(1)}{markdown(tables[m.group(2)])}\n{m.group(4)}"
 
     return _BLOCK_RE.sub(sub, text)
 
