@@ -126,6 +126,9 @@ class Slave:
 class FmuSlave(Slave):
     """An FMI 2.0 co-simulation FMU instance through fmpy (one unzip per instance)."""
 
+    #: the C function that frees an instance (the FMI 3.0 subclass names its own)
+    FREE = "fmi2FreeInstance"
+
     def __init__(self, name: str, fmu: Path, guid: str) -> None:
         self.name = name
         self.fmu = Path(fmu)
@@ -217,7 +220,7 @@ class FmuSlave(Slave):
         try:
             if self._fmu is not None:
                 if self._instantiated:
-                    self._raw["fmi2FreeInstance"](self._fmu.component)
+                    self._raw[self.FREE](self._fmu.component)
                     self._instantiated = False
                 try:
                     self._fmu.freeLibrary()

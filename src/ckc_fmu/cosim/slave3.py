@@ -19,10 +19,9 @@ import re
 import zipfile
 from ctypes import byref, c_bool, c_char_p, c_double, c_int32, c_int64, c_uint
 from pathlib import Path
-from typing import Optional
 
 from ..core.errors import RunError
-from .slave import LogSink, Slave, _ROUTES, _route, failed, fmi2OK, status_name
+from .slave import FmuSlave, LogSink, _ROUTES, _route, fmi2OK
 
 _VERSION_RE = re.compile(rb'fmiVersion\s*=\s*"([^"]*)"')
 
@@ -43,18 +42,13 @@ _SETTERS = {"Float64": ("fmi3SetFloat64", c_double), "Int32": ("fmi3SetInt32", c
             "Boolean": ("fmi3SetBoolean", c_bool)}
 
 
-class Fmu3Slave(Slave):
-    """An FMI 3.0 co-simulation FMU instance through fmpy (one unzip per instance)."""
+class Fmu3Slave(FmuSlave):
+    """An FMI 3.0 co-simulation FMU instance through fmpy (one unzip per instance); the FMI 2.0
+    slave's construction, checked calls and ``free`` (fmi3FreeInstance) are reused."""
 
-    def __init__(self, name: str, fmu: Path, guid: str) -> None:
-        self.name = name
-        self.fmu = Path(fmu)
-        self.guid = guid
-        self._fmu = None
-        self._unzipped: Optional[str] = None
-        self._instantiated = False
-        self._times = (0.0, None)
-        self._types: dict[int, str] = {}
+    FREE = "fmi3FreeInstance"
+    _times: tuple = (0.0, None)
+    _types: dict = {}
 
     def instantiate(self, log: LogSink) -> None:
         from fmpy import extract, read_model_description
@@ -92,11 +86,6 @@ class Fmu3Slave(Slave):
         self.do_step = lambda t, h, flag: raw_step(c, t, h, flag, event, stop, early, at)
         self._raw = f
 
-    def _call(self, fname: str, *args) -> None:
-        status = self._raw[fname](self._fmu.component, *args)
-        if failed(status):
-            raise RunError(f"{self.name}: {fname} returned {status_name(status)}")
-
     def setup_experiment(self, start: float, stop: float) -> None:
         self._times = (float(start), stop)  # FMI 3: passed to fmi3EnterInitializationMode
 
@@ -126,24 +115,3 @@ class Fmu3Slave(Slave):
 
     def terminate(self) -> None:
         self._call("fmi3Terminate")
-
-    def free(self) -> None:
-        """fmi3FreeInstance, unload the library and remove the unzipped copy (idempotent)."""
-        import shutil
-
-        try:
-            if self._fmu is not None:
-                if self._instantiated:
-                    self._raw["fmi3FreeInstance"](self._fmu.component)
-                    self._instantiated = False
-                try:
-                    self._fmu.freeLibrary()
-                except Exception:
-                    pass
-                self._fmu = None
-        finally:
-            if _ROUTES.get(self.name) is not None:
-                _ROUTES.pop(self.name, None)
-            if self._unzipped:
-                shutil.rmtree(self._unzipped, ignore_errors=True)
-                self._unzipped = None

@@ -25,10 +25,8 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import json
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Iterable, Optional
 
@@ -85,7 +83,7 @@ def _entry_script(interface: Interface, adapter: Path, short: str) -> str:
             f'    """The adapter of {interface.script} as pythonfmu3 finds it."""\n')
 
 
-def _run_pythonfmu3(entry: Path, project: list[Path], dest: Path, interface: Interface) -> Path:
+def _run_pythonfmu3(entry: Path, project: list[Path], dest: Path) -> Path:
     from pythonfmu3 import FmuBuilder
 
     saved_path, before = list(sys.path), set(sys.modules)
@@ -116,18 +114,12 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
         adapter, pkg_dir, package = fmubuild._stage(interface, digest, stage, glue=GLUE3, allowed=_ALLOWED)
         entry = stage / f"{adapter.stem}_fmi3.py"
         entry.write_text(_entry_script(interface, adapter, digest[:12]))
-        raw = _run_pythonfmu3(entry, [pkg_dir, adapter], Path(tmp) / "out", interface)
+        raw = _run_pythonfmu3(entry, [pkg_dir, adapter], Path(tmp) / "out")
         info = {"model": interface.model_name, "fmi": "3.0", "hash": digest, "core_package": package,
                 "script_module": entry.stem, "pythonfmu3": pythonfmu3.__version__, "ckc_fmu": __version__}
         with validated_replace(target, lambda f: fmubuild.validate_fmu(f, interface),
                                f"{interface.model_name} (FMI 3.0): the built FMU is not valid") as partial:
-            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-                for item in zin.infolist():
-                    data = zin.read(item.filename)
-                    if item.filename == "modelDescription.xml":
-                        data = complete_model_description(data, interface)
-                    zout.writestr(item.filename, data)
-                zout.writestr(fmubuild.BUILD_INFO, json.dumps(info, indent=1))
+            fmubuild.write_completed(raw, partial, lambda xml: complete_model_description(xml, interface), info)
             _native(partial)
     return target, True
 
@@ -157,14 +149,7 @@ def complete_model_description(xml: bytes, interface: Interface) -> bytes:
     """The pythonfmu3 ``modelDescription.xml`` completed from the interface table (FMI 3.0)."""
     from lxml import etree
 
-    root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
-    root.set("description", interface.description)
-    root.set("version", interface.version)
-    root.set("author", "ckc-fmu")
-    root.set("generationTool", f"{root.get('generationTool')} + ckc-fmu {__version__} build")
-    for tag in ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment"):
-        for old in root.findall(tag):
-            root.remove(old)
+    root = fmubuild.described_root(xml, interface)
     kind = _set_capabilities(root, interface)
     mv = root.find("ModelVariables")
     index = _complete_variables(mv, interface)

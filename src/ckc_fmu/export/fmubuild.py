@@ -235,8 +235,10 @@ def _stage(interface: Interface, digest: str, stage: Path, glue: str = GLUE,
 # ------------------------------------------------------------------------------------------
 # model description
 
-def complete_model_description(xml: bytes, interface: Interface) -> bytes:
-    """The pythonfmu ``modelDescription.xml`` completed from the interface table."""
+def described_root(xml: bytes, interface: Interface):
+    """The parsed model description with the table's description, version, author and
+    generation tool, and without the library's UnitDefinitions, TypeDefinitions and
+    DefaultExperiment (rewritten from the table); shared by the FMI 2 and FMI 3 builds."""
     from lxml import etree
 
     root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
@@ -247,6 +249,14 @@ def complete_model_description(xml: bytes, interface: Interface) -> bytes:
     for tag in ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment"):
         for old in root.findall(tag):
             root.remove(old)
+    return root
+
+
+def complete_model_description(xml: bytes, interface: Interface) -> bytes:
+    """The pythonfmu ``modelDescription.xml`` completed from the interface table."""
+    from lxml import etree
+
+    root = described_root(xml, interface)
 
     # ModelVariables, in the order pythonfmu registered them (= table order)
     mv = root.find("ModelVariables")
@@ -348,15 +358,21 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
 
         with validated_replace(target, lambda f: validate_fmu(f, interface),
                                f"{interface.model_name}: the built FMU is not valid") as partial:
-            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-                for item in zin.infolist():
-                    data = zin.read(item.filename)
-                    if item.filename == "modelDescription.xml":
-                        data = complete_model_description(data, interface)
-                    zout.writestr(item.filename, data)
-                zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
+            write_completed(raw, partial, lambda xml: complete_model_description(xml, interface), info)
             make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
     return target, True
+
+
+def write_completed(raw: Path, dest: Path, complete, info: dict) -> None:
+    """Copy the library's FMU ``raw`` to ``dest`` with its model description passed through
+    ``complete(xml) -> xml`` and the build record ``info`` added (both FMI versions' builds)."""
+    with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = complete(data)
+            zout.writestr(item.filename, data)
+        zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
 
 
 def build_all(out_dir: Optional[Path] = None, force: bool = False,
