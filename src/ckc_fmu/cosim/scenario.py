@@ -240,7 +240,8 @@ class ScenarioSpec:
 # ---------------------------------------------------------------------------------------------
 # model descriptions
 
-#: the checker's type of each FMI 3.0 variable type (FMI 2.0 types are the checker's own)
+#: the checker's type of each FMI 3.0 variable type (FMI 2.0 types are the checker's own; the
+#: names both versions share map to themselves)
 FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
               "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
               "UInt64": "Integer", "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
@@ -264,29 +265,14 @@ def describe_fmu(path: Path) -> tuple[str, str, dict[str, VariableInfo]]:
     for u in md.outputs:
         deps[u.variable.name] = None if u.dependencies is None else tuple(
             d.name for d in u.dependencies if d.causality == "input")
-    if md.fmiVersion == "3.0":
-        return md.modelName, md.guid, _fmi3_variables(md, deps)
     variables = {}
     for v in md.modelVariables:
-        variables[v.name] = VariableInfo(v.name, int(v.valueReference), v.type, v.causality or "local",
-                                         v.variability or "continuous",
-                                         None if v.start is None else str(v.start), deps.get(v.name))
-    return md.modelName, md.guid, variables
-
-
-def _fmi3_variables(md, deps: Mapping[str, Optional[tuple[str, ...]]]) -> dict[str, VariableInfo]:
-    """The VariableInfo of an FMI 3.0 model description's variables (deps: output -> direct inputs)."""
-    variables = {}
-    for v in md.modelVariables:
-        if v.causality == "independent":
+        if md.fmiVersion == "3.0" and v.causality == "independent":
             continue
-        start = v.start
-        if isinstance(start, bool):
-            start = "true" if start else "false"
         variables[v.name] = VariableInfo(v.name, int(v.valueReference), FMI3_TYPES.get(v.type, v.type),
                                          v.causality or "local", v.variability or "continuous",
-                                         None if start is None else str(start), deps.get(v.name))
-    return variables
+                                         None if v.start is None else str(v.start), deps.get(v.name))
+    return md.modelName, md.guid, variables
 
 
 def parse_start(var: VariableInfo) -> Value:
