@@ -134,3 +134,15 @@ def test_model_exchange_update_discrete_states_writes_its_flags(built_fmus3):
         fmu.terminate()
     finally:
         fmu.freeInstance()
+
+
+def test_a_build_after_loading_fmi3_fmus_in_this_process_keeps_its_binaries(built_fmus3, tmp_path):
+    """An FMI 3 FMU loaded here puts its embedded pythonfmu3 (no binaries) on sys.modules; a
+    later build must still use the installed one."""
+    simulate_fmu(str(built_fmus3["PathGenerator"]), stop_time=0.01)
+    path, built = fmi3build.build_one(interfaces.REGISTRY["PathGenerator"], tmp_path, force=True)
+    assert built
+    names = zipfile.ZipFile(path).namelist()
+    assert "binaries/x86_64-linux/PathGenerator.so" in names
+    assert simulate_fmu(str(path), stop_time=0.01)["x_d"][-1] == \
+        simulate_fmu(str(built_fmus3["PathGenerator"]), stop_time=0.01)["x_d"][-1]

@@ -45,12 +45,24 @@ INSTALL_HINT = "FMI 3.0 needs pythonfmu3: pip install 'ckc-fmu[fmi3]' (or pip in
 _ALLOWED = frozenset(fmubuild.ALLOWED_IMPORTS - {"pythonfmu"} | {"pythonfmu3"})
 
 
-def require_pythonfmu3():
-    """The pythonfmu3 module; InputError with the one-line install hint when it is missing."""
+def require_pythonfmu3() -> str:
+    """The installed pythonfmu3's version; InputError with the one-line install hint when it is
+    missing. Not ``import pythonfmu3``: once an FMI 3 FMU has been loaded in this process, that
+    name is the copy embedded in the FMU's resources, without the binaries a build needs."""
+    import importlib.metadata
+
     try:
-        return importlib.import_module("pythonfmu3")
-    except ImportError:
+        version = importlib.metadata.version("pythonfmu3")
+        importlib.import_module("pythonfmu3")  # installed and importable
+    except ImportError:  # PackageNotFoundError is an ImportError
         raise InputError(INSTALL_HINT) from None
+    return version
+
+
+def _installed_pythonfmu3() -> Path:
+    import importlib.metadata
+
+    return Path(importlib.metadata.distribution("pythonfmu3").locate_file("pythonfmu3")).resolve()
 
 
 def interfaces() -> dict[str, Interface]:
@@ -65,9 +77,9 @@ def build_dir(out_dir: Optional[Path] = None) -> Path:
 
 def build_hash(interface: Interface) -> str:
     """sha256 over the FMI 2 build's inputs plus the FMI 3 glue, this module and pythonfmu3's version."""
-    pythonfmu3 = require_pythonfmu3()
+    version = require_pythonfmu3()
     h = hashlib.sha256(fmubuild.build_hash(interface).encode())
-    for part in ((fmubuild.FMU_SOURCES / GLUE3).read_text(), Path(__file__).read_text(), pythonfmu3.__version__):
+    for part in ((fmubuild.FMU_SOURCES / GLUE3).read_text(), Path(__file__).read_text(), version):
         h.update(b"\0" + part.encode())
     return h.hexdigest()
 
@@ -84,24 +96,33 @@ def _entry_script(interface: Interface, adapter: Path, short: str) -> str:
 
 
 def _run_pythonfmu3(entry: Path, project: list[Path], dest: Path) -> Path:
-    from pythonfmu3 import FmuBuilder
+    """pythonfmu3's build of the staged entry, with the installed pythonfmu3 and fresh imports of
+    the staged modules whatever FMUs (their embedded pythonfmu3) this process loaded before."""
+    staged = entry.stem.rsplit("_", 1)[0]  # <script>_<hash>: the adapter and the entry
 
-    saved_path, before = list(sys.path), set(sys.modules)
-    sys.path.insert(0, str(entry.parent))  # the entry imports the staged adapter
+    def ours(name: str) -> bool:
+        return name.split(".")[0] == "pythonfmu3" or name.startswith(fmubuild.CORE_PREFIX) \
+            or name.startswith(staged)
+
+    saved_path = list(sys.path)
+    for name in [k for k in sys.modules if ours(k)]:
+        del sys.modules[name]
+    sys.path[:0] = [str(entry.parent), str(_installed_pythonfmu3().parent)]  # the entry imports the adapter
     try:
+        from pythonfmu3 import FmuBuilder
+
         return FmuBuilder.build_FMU(entry, dest=dest, project_files=project)
     finally:
         sys.path[:] = saved_path
-        for name in set(sys.modules) - before:  # the staged modules and the vendored package
-            if name.startswith(fmubuild.CORE_PREFIX) or name.startswith(entry.stem.rsplit("_", 1)[0]):
-                del sys.modules[name]
+        for name in [k for k in sys.modules if ours(k)]:
+            del sys.modules[name]
         importlib.invalidate_caches()
 
 
 def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool = False) -> tuple[Path, bool]:
     """Build the FMI 3 FMU of ``interface`` into ``build_dir(out_dir)``; (path, built), built False
     when it was up to date."""
-    pythonfmu3 = require_pythonfmu3()
+    version = require_pythonfmu3()
     folder = build_dir(out_dir)
     target = folder / f"{interface.model_name}.fmu"
     digest = build_hash(interface)
@@ -116,7 +137,7 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
         entry.write_text(_entry_script(interface, adapter, digest[:12]))
         raw = _run_pythonfmu3(entry, [pkg_dir, adapter], Path(tmp) / "out")
         info = {"model": interface.model_name, "fmi": "3.0", "hash": digest, "core_package": package,
-                "script_module": entry.stem, "pythonfmu3": pythonfmu3.__version__, "ckc_fmu": __version__}
+                "script_module": entry.stem, "pythonfmu3": version, "ckc_fmu": __version__}
         with validated_replace(target, lambda f: fmubuild.validate_fmu(f, interface),
                                f"{interface.model_name} (FMI 3.0): the built FMU is not valid") as partial:
             fmubuild.write_completed(raw, partial, lambda xml: complete_model_description(xml, interface), info)
