@@ -136,13 +136,19 @@ def test_model_exchange_update_discrete_states_writes_its_flags(built_fmus3):
         fmu.freeInstance()
 
 
-def test_a_build_after_loading_fmi3_fmus_in_this_process_keeps_its_binaries(built_fmus3, tmp_path):
-    """An FMI 3 FMU loaded here puts its embedded pythonfmu3 (no binaries) on sys.modules; a
-    later build must still use the installed one."""
-    simulate_fmu(str(built_fmus3["PathGenerator"]), stop_time=0.01)
-    path, built = fmi3build.build_one(interfaces.REGISTRY["PathGenerator"], tmp_path, force=True)
-    assert built
-    names = zipfile.ZipFile(path).namelist()
-    assert "binaries/x86_64-linux/PathGenerator.so" in names
-    assert simulate_fmu(str(path), stop_time=0.01)["x_d"][-1] == \
+def test_a_build_after_loading_fmi3_fmus_in_the_process_keeps_its_binaries(built_fmus3, tmp_path):
+    """An FMI 3 FMU loaded first puts its embedded pythonfmu3 (no binaries) on sys.modules; a
+    later build in that process must still use the installed one (a fresh interpreter: this
+    one imported the installed pythonfmu3 first)."""
+    import subprocess
+    import sys
+
+    code = (f"from fmpy import simulate_fmu; simulate_fmu({str(built_fmus3['PathGenerator'])!r}, stop_time=0.01)\n"
+            "from ckc_fmu.export import fmi3build; from ckc_fmu.core.interfaces import REGISTRY\n"
+            f"print(fmi3build.build_one(REGISTRY['PathGenerator'], {str(tmp_path)!r}, force=True)[0])\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    path = r.stdout.strip().splitlines()[-1]
+    assert "binaries/x86_64-linux/PathGenerator.so" in zipfile.ZipFile(path).namelist()
+    assert simulate_fmu(path, stop_time=0.01)["x_d"][-1] == \
         simulate_fmu(str(built_fmus3["PathGenerator"]), stop_time=0.01)["x_d"][-1]
