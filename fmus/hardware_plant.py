@@ -16,7 +16,6 @@ fmi2Terminate ends the session (BYE) and logs the link statistics. The FMU canno
 be rolled back).
 """
 from fmu_glue import TableSlave
-from pythonfmu.enums import Fmi2Status
 
 from ckc_fmu.hardware.auth import load_key
 from ckc_fmu.hardware.client import RobotClient
@@ -43,7 +42,7 @@ class HardwarePlant(TableSlave):
         self.log(f"{self.instance_name}: session with robot server {client.address} ({w.backend}, "
                  f"{v['timing']}, {'authenticated' if key else 'unauthenticated'}, sample rate "
                  f"{w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}; safety envelope: {envelope}",
-                 Fmi2Status.ok)
+                 self.STATUS_OK)
         t, l1, l2, v1, v2, x, y = w.sample
         self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
 
@@ -61,6 +60,6 @@ class HardwarePlant(TableSlave):
                      f"{st['stale_replies']} stale, {st['malformed_replies']} malformed and "
                      f"{st['unauthenticated_replies']} unauthenticated replies dropped, "
                      f"round trip mean {1e3 * st['rtt_mean_s']:.3f} ms, max {1e3 * st['rtt_max_s']:.3f} ms",
-                     Fmi2Status.ok)
+                     self.STATUS_OK)
             client.close()
             self.client = None

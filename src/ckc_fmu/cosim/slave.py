@@ -132,6 +132,9 @@ class FmuSlave(Slave):
     #: extract into this instance's own folder instead of the shared cache (:mod:`.fmucache`)
     private_extraction = False
 
+    #: the C function that frees an instance (the FMI 3.0 subclass names its own)
+    FREE = "fmi2FreeInstance"
+
     def __init__(self, name: str, fmu: Path, guid: str) -> None:
         self.name = name
         self.fmu = Path(fmu)
@@ -237,7 +240,7 @@ class FmuSlave(Slave):
         try:
             if self._fmu is not None:
                 if self._instantiated:
-                    self._raw["fmi2FreeInstance"](self._fmu.component)
+                    self._raw[self.FREE](self._fmu.component)
                     self._instantiated = False
                 try:
                     self._fmu.freeLibrary()
@@ -255,6 +258,10 @@ class FmuSlave(Slave):
                 self._extraction = None
 
 
-def make_fmu_slaves(components: Sequence) -> list[FmuSlave]:
-    """One :class:`FmuSlave` per scenario component (not yet instantiated)."""
-    return [FmuSlave(c.name, c.fmu, c.guid) for c in components]
+def make_fmu_slaves(components: Sequence) -> list[Slave]:
+    """One slave per scenario component (not yet instantiated): an :class:`FmuSlave` for an
+    FMI 2.0 FMU, a :class:`~ckc_fmu.cosim.slave3.Fmu3Slave` for an FMI 3.0 one."""
+    from .slave3 import Fmu3Slave, fmi_version
+
+    return [(Fmu3Slave if fmi_version(c.fmu).startswith("3.") else FmuSlave)(c.name, c.fmu, c.guid)
+            for c in components]

@@ -42,13 +42,15 @@ from typing import Iterable, Iterator, Optional
 
 from .. import __version__, bundled
 from ..core.errors import CkcError, InputError, RunError
-from ..core.interfaces import REGISTRY, UNITS, Interface
+from ..core.interfaces import MODEL_EXCHANGE, REGISTRY, UNITS, Interface
 from . import archive
 from .archive import validated_replace, xml_value
 
 PACKAGE_DIR = bundled.PACKAGE_DIR  # the ckc_fmu package: src/ckc_fmu, or site-packages/ckc_fmu
 FMU_SOURCES = bundled.adapters_dir()  # the adapter scripts and fmu_glue.py
 GLUE = "fmu_glue.py"
+#: the version-neutral half of the glue (TableLogic), vendored beside every version's glue
+GLUE_SHARED = "fmu_table.py"
 BUILD_INFO = "resources/ckc_build.json"
 CORE_PREFIX = "ckc_core_"
 #: the environment variable that chooses the default build folder
@@ -127,7 +129,7 @@ def core_closure(modules: Iterable[str]) -> list[str]:
     return sorted(seen)
 
 
-def _check_imports(path: Path, text: str) -> None:
+def _check_imports(path: Path, text: str, allowed: frozenset = frozenset(ALLOWED_IMPORTS)) -> None:
     stdlib = set(sys.stdlib_module_names)
     for node in ast.walk(ast.parse(text, str(path))):
         names: list[str] = []
@@ -137,7 +139,7 @@ def _check_imports(path: Path, text: str) -> None:
             names = [node.module]
         for n in names:
             top = n.split(".")[0]
-            if top not in stdlib and top not in ALLOWED_IMPORTS and not top.startswith(CORE_PREFIX):
+            if top not in stdlib and top not in allowed and not top.startswith(CORE_PREFIX):
                 raise RunError(f"{path.name} imports {n!r}: an FMU may only use the standard library, "
                                f"numpy and its own vendored package (it must run without this project "
                                f"and without scipy installed)")
@@ -147,7 +149,8 @@ def _sources(interface: Interface) -> dict[str, str]:
     script = FMU_SOURCES / interface.script
     if not script.is_file():
         raise RunError(f"FMU script for {interface.model_name} not found: {script}")
-    out = {"script": script.read_text(), "glue": (FMU_SOURCES / GLUE).read_text()}
+    out = {"script": script.read_text(), "glue": (FMU_SOURCES / GLUE).read_text(),
+           "glue_shared": (FMU_SOURCES / GLUE_SHARED).read_text()}
     for name in core_closure(interface.core_modules):
         out[f"core/{name}"] = _module_file(name).read_text()
     return out
@@ -278,7 +281,10 @@ def _rewrite_script(text: str, package: str) -> str:
     return out
 
 
-def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, str]:
+def _stage(interface: Interface, digest: str, stage: Path, glue: str = GLUE,
+           allowed: frozenset = frozenset(ALLOWED_IMPORTS)) -> tuple[Path, Path, str]:
+    """The staged adapter script, its vendored package folder and the package's name; ``glue``
+    (an FMI version's glue under ``fmus/``) is vendored as the package's ``fmu_glue.py``."""
     short = digest[:12]
     package = f"{CORE_PREFIX}{short}"
     pkg_dir = stage / package
@@ -288,15 +294,16 @@ def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, 
         f'(build {short}); imported by relative imports only."""\n__version__ = "{__version__}"\n')
     for name in core_closure(interface.core_modules):
         text = _module_file(name).read_text()
-        _check_imports(_module_file(name), text)
+        _check_imports(_module_file(name), text, allowed)
         dest = pkg_dir / _module_file(name).relative_to(PACKAGE_DIR)
         dest.parent.mkdir(parents=True, exist_ok=True)
         dest.write_text(text)
-    glue = (FMU_SOURCES / GLUE).read_text()
-    _check_imports(FMU_SOURCES / GLUE, glue)
-    (pkg_dir / "fmu_glue.py").write_text(glue)
+    for source, dest_name in ((glue, "fmu_glue.py"), (GLUE_SHARED, GLUE_SHARED)):
+        text = (FMU_SOURCES / source).read_text()
+        _check_imports(FMU_SOURCES / source, text, allowed)
+        (pkg_dir / dest_name).write_text(text)
     script_text = _rewrite_script((FMU_SOURCES / interface.script).read_text(), package)
-    _check_imports(FMU_SOURCES / interface.script, script_text)
+    _check_imports(FMU_SOURCES / interface.script, script_text, allowed)
     script = stage / f"{Path(interface.script).stem}_{short}.py"
     script.write_text(script_text)
     return script, pkg_dir, package
@@ -305,8 +312,10 @@ def _stage(interface: Interface, digest: str, stage: Path) -> tuple[Path, Path, 
 # ------------------------------------------------------------------------------------------
 # model description
 
-def complete_model_description(xml: bytes, interface: Interface) -> bytes:
-    """The pythonfmu ``modelDescription.xml`` completed from the interface table."""
+def described_root(xml: bytes, interface: Interface):
+    """The parsed model description with the table's description, version, author and
+    generation tool, and without the library's UnitDefinitions, TypeDefinitions and
+    DefaultExperiment (rewritten from the table); shared by the FMI 2 and FMI 3 builds."""
     from lxml import etree
 
     root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
@@ -317,6 +326,14 @@ def complete_model_description(xml: bytes, interface: Interface) -> bytes:
     for tag in ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment"):
         for old in root.findall(tag):
             root.remove(old)
+    return root
+
+
+def complete_model_description(xml: bytes, interface: Interface) -> bytes:
+    """The pythonfmu ``modelDescription.xml`` completed from the interface table."""
+    from lxml import etree
+
+    root = described_root(xml, interface)
 
     # ModelVariables, in the order pythonfmu registered them (= table order)
     mv = root.find("ModelVariables")
@@ -438,16 +455,22 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
 
         with validated_replace(target, lambda f: validate_fmu(f, interface),
                                f"{interface.model_name}: the built FMU is not valid") as partial:
-            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-                for item in zin.infolist():
-                    data = zin.read(item.filename)
-                    if item.filename == "modelDescription.xml":
-                        data = complete_model_description(data, interface)
-                    zout.writestr(item.filename, data)
-                zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
+            write_completed(raw, partial, lambda xml: complete_model_description(xml, interface), info)
             make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
     _write_stamp(interface, target, digest)
     return target, True
+
+
+def write_completed(raw: Path, dest: Path, complete, info: dict) -> None:
+    """Copy the library's FMU ``raw`` to ``dest`` with its model description passed through
+    ``complete(xml) -> xml`` and the build record ``info`` added (both FMI versions' builds)."""
+    with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = complete(data)
+            zout.writestr(item.filename, data)
+        zout.writestr(BUILD_INFO, json.dumps(info, indent=1))
 
 
 def build_all(out_dir: Optional[Path] = None, force: bool = False,
@@ -475,13 +498,23 @@ def _build_lock(build_dir: Path) -> Iterator[None]:
         yield
 
 
-def resolve_model(name: str, where: str) -> Path:
+def resolve_model(name: str, where: str, fmi: int = 2) -> Path:
     """The built FMU of registry model ``name`` in :func:`default_build_dir`, built first when
     missing or out of date (an up-to-date one is kept: a few ms), under a file lock.
 
     ``where`` names the scenario key asking (for the messages): InputError for an unknown
-    name (listing the known ones), RunError when the build fails.
+    name (listing the known ones), RunError when the build fails. ``fmi=3``: the FMI 3.0
+    build (:func:`ckc_fmu.export.fmi3build.resolve`; InputError without pythonfmu3).
     """
+    if fmi == 3:
+        from .fmi3build import resolve
+
+        try:
+            return resolve(name, where)
+        except CkcError:
+            raise
+        except Exception as exc:
+            raise RunError(f"{where}: building the FMI 3.0 FMU {name} failed: {exc}") from None
     if name not in REGISTRY:
         raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
                          f"({', '.join(sorted(REGISTRY))}) or a path ending in .fmu")
@@ -516,7 +549,7 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     for v in md.modelVariables:
         if not v.description:
             problems.append(f'variable "{v.name}" has no description')
-        if v.type == "Real" and not v.unit:
+        if v.type in ("Real", "Float64") and not v.unit:
             problems.append(f'Real variable "{v.name}" has no unit')
         elif v.unit and v.unit not in units:
             problems.append(f'unit "{v.unit}" of "{v.name}" is not in UnitDefinitions')
@@ -528,9 +561,9 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     from lxml import etree
 
     root = etree.fromstring(raw.encode())
-    for sv in root.iter("ScalarVariable"):
-        if sv.get("variability") is None and sv[0].tag != "Real":
-            problems.append(f'non-Real variable "{sv.get("name")}" has no explicit variability')
+    for name, tag, variability in _variable_elements(root):
+        if variability is None and tag not in ("Real", "Float64"):
+            problems.append(f'non-Real variable "{name}" has no explicit variability')
     if not md.version:
         problems.append("modelDescription has no model version")
     if md.defaultExperiment is None:
@@ -538,19 +571,34 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     if not md.initialUnknowns and any(v.causality == "output" for v in md.modelVariables):
         problems.append("ModelStructure has no InitialUnknowns")
     if interface is None:
-        interface = REGISTRY.get(md.modelName)
+        interface = REGISTRY.get(md.modelName) or MODEL_EXCHANGE.get(md.modelName)
     if interface is not None:
-        got = [(v.name, v.causality, v.type) for v in md.modelVariables]
+        got = [(v.name, v.causality, TABLE_TYPES.get(v.type, v.type)) for v in md.modelVariables
+               if v.causality != "independent"]
         want = [(v.name, v.causality, v.type) for v in interface.variables]
         if got != want:
             problems.append(f"variables differ from the current {interface.model_name} interface table "
                             f"(a stale build? run ckc-fmu build)")
         else:
-            deps = {u.variable.name: sorted(d.name for d in (u.dependencies or [])) for u in md.outputs}
+            deps = {u.variable.name: sorted(d.name for d in (u.dependencies or []) if d.causality == "input")
+                    for u in md.outputs}
             for v in interface.of("output"):
                 if deps.get(v.name) != sorted(v.depends):
                     problems.append(f'output "{v.name}" dependencies {deps.get(v.name)} != table {sorted(v.depends)}')
     return problems
+
+
+#: table type of each FMI 3.0 variable type the builds write (FMI 2.0 types are table types)
+TABLE_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
+def _variable_elements(root) -> Iterator[tuple[str, str, Optional[str]]]:
+    """(name, type, variability) of every variable element of a model description (FMI 2.0:
+    ScalarVariable and its type child; FMI 3.0: the typed elements)."""
+    mv = root.find("ModelVariables")
+    for e in ([] if mv is None else mv):
+        tag = e[0].tag if e.tag == "ScalarVariable" and len(e) else e.tag
+        yield e.get("name"), tag, e.get("variability")
 
 
 def validate_dir(directory: Optional[Path] = None) -> dict[str, list[str]]:
@@ -576,10 +624,12 @@ def render_docs(text: str) -> str:
     Markdown table of interface NAME (``interfaces.markdown``)."""
     from ..core.interfaces import markdown
 
+    tables = {**REGISTRY, **MODEL_EXCHANGE}
+
     def sub(m: re.Match) -> str:
-        if m.group(2) not in REGISTRY:
+        if m.group(2) not in tables:
             raise RunError(f"docs block for unknown FMU {m.group(2)!r}")
-        return f"{m.group(1)}{markdown(REGISTRY[m.group(2)])}\n{m.group(4)}"
+        return f"{m.group(1)}{markdown(tables[m.group(2)])}\n{m.group(4)}"
 
     return _BLOCK_RE.sub(sub, text)
 
