@@ -15,6 +15,11 @@ max_tracking_error_mm         max distance from the gripper to the moving set-po
 velocity_ratio                mean actual speed / mean desired speed |(vx_d, vy_d)|; the
                               actual velocity is J(l) (l1_dot, l2_dot), exact, not differenced
 peak_F1_N, peak_F2_N          max |F1|, |F2| over the whole run (approach included)
+velocity_readings             (not in metrics.json) the candidate readings of the report's
+                              "velocity ... % of the desired one" over the window, each
+                              against the mean desired path speed: per component, per joint
+                              rate, and the per-sample position difference not divided by
+                              the sample period (docs/design.md, "Velocity readings")
 circle_fit (circle only)      least-squares axis-aligned ellipse through the gripper positions
                               and through the desired curve: centre shift (x, y) [mm] and size
                               errors (width, height) [mm] = fitted minus desired diameters
@@ -175,10 +180,14 @@ def from_result(result, scenario) -> Metrics:
 
 def cartesian_velocity(result, scenario) -> tuple[np.ndarray, np.ndarray]:
     """Actual gripper velocity (vx, vy) [m/s] = J(l) l_dot from the recorded plant outputs."""
-    robot = robot_of(component(scenario, PLANT))
     plant = outputs(result, scenario, PLANT)
-    l1d, l2d = plant["l1_dot"], plant["l2_dot"]
-    l1, l2 = plant["l1"], plant["l2"]
+    return cartesian_velocity_of(plant["l1"], plant["l2"], plant["l1_dot"], plant["l2_dot"],
+                                 robot_of(component(scenario, PLANT)))
+
+
+def cartesian_velocity_of(l1: np.ndarray, l2: np.ndarray, l1d: np.ndarray, l2d: np.ndarray,
+                          robot) -> tuple[np.ndarray, np.ndarray]:
+    """(vx, vy) [m/s] = J(l) l_dot from recorded lengths [m] and rates [m/s] (robot: RobotParams)."""
     qq = q_squared(l1, l2, robot.d)
     q = np.sqrt(np.maximum(qq, 0.0))
     if not (np.all(qq > 0.0) and np.all(l1 > 0.0) and np.all(l2 > 0.0)
@@ -205,3 +214,74 @@ def table(m: Metrics) -> str:
         rows.append(("circle size error", f"width {c['size_error_x_mm']:+.3f} mm, height {c['size_error_y_mm']:+.3f} mm"))
     w = max(len(a) for a, _ in rows)
     return "\n".join(f"  {a:<{w}}  {b}" for a, b in rows + [("note", n) for n in m.notes])
+
+
+# ---------------------------------------------------------------------------------------
+# candidate readings of the report's velocity figures (docs/design.md, "Velocity readings")
+
+def window_mask(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    """Boolean mask of the samples of t [s] inside the window (t0, t1) [s] (ends included)."""
+    t = np.asarray(t, dtype=float)
+    return (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+
+
+def velocity_ratio_components(vx: np.ndarray, vy: np.ndarray, vx_d: np.ndarray,
+                              vy_d: np.ndarray) -> tuple[float, float]:
+    """(mean |vx|, mean |vy|) over the mean desired path speed |(vx_d, vy_d)| [1]: one component
+    of the actual velocity [m/s] read against the whole path speed (a figure "in x and y")."""
+    speed_d = float(np.mean(np.hypot(vx_d, vy_d)))
+    return float(np.mean(np.abs(vx))) / speed_d, float(np.mean(np.abs(vy))) / speed_d
+
+
+def joint_rate_ratios(l1_dot: np.ndarray, l2_dot: np.ndarray, vx_d: np.ndarray,
+                      vy_d: np.ndarray) -> tuple[float, float]:
+    """(mean |l1_dot|, mean |l2_dot|) [m/s] over the mean desired path speed [m/s] [1]: an LVDT's
+    differentiated length read as "the actual velocity"."""
+    speed_d = float(np.mean(np.hypot(vx_d, vy_d)))
+    return float(np.mean(np.abs(l1_dot))) / speed_d, float(np.mean(np.abs(l2_dot))) / speed_d
+
+
+def sampled_positions(t: np.ndarray, x: np.ndarray, y: np.ndarray, window: tuple[float, float],
+                      period: float) -> tuple[np.ndarray, np.ndarray]:
+    """The positions [m] recorded at the sample instants t0 + k*period [s] inside the window
+    (the recorded row at or just after each instant)."""
+    t = np.asarray(t, dtype=float)
+    k = np.arange(int(math.floor((window[1] - window[0]) / period + 1e-9)) + 1)
+    idx = np.searchsorted(t, window[0] + k * period - 1e-9)
+    idx = idx[idx < len(t)]
+    return np.asarray(x)[idx], np.asarray(y)[idx]
+
+
+def velocity_ratio_per_sample(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx_d: np.ndarray,
+                              vy_d: np.ndarray, window: tuple[float, float], period: float,
+                              divide: bool = False) -> float:
+    """Mean distance moved per sample [m] (``divide``: per sample over the period [m/s]) over the
+    mean desired path speed in the window [m/s].
+
+    ``divide=False`` is the data-acquisition reading of "differentiating the actual position"
+    that forgets the sample period: the number is then ``period`` x the true speed ratio
+    (1/3 of it at 3 samples/s); ``divide=True`` is the controller's own backward difference.
+    """
+    xs, ys = sampled_positions(t, x, y, window, period)
+    if xs.size < 2:
+        return math.nan
+    step = float(np.mean(np.hypot(np.diff(xs), np.diff(ys))))
+    sel = window_mask(t, window)
+    speed_d = float(np.mean(np.hypot(np.asarray(vx_d)[sel], np.asarray(vy_d)[sel])))
+    return (step / period if divide else step) / speed_d
+
+
+def velocity_readings(t, x, y, vx, vy, l1_dot, l2_dot, vx_d, vy_d, window: tuple[float, float],
+                      period: float) -> dict:
+    """Every candidate reading over the window [1], by name (see the functions above); the
+    arrays are whole-run recordings [SI], period [s] the sample period the readings assume."""
+    sel = window_mask(t, window)
+    w = [np.asarray(a)[sel] for a in (vx, vy, l1_dot, l2_dot, vx_d, vy_d)]
+    speed_d = float(np.mean(np.hypot(w[4], w[5])))
+    rx, ry = velocity_ratio_components(w[0], w[1], w[4], w[5])
+    r1, r2 = joint_rate_ratios(w[2], w[3], w[4], w[5])
+    return {"velocity_ratio": float(np.mean(np.hypot(w[0], w[1]))) / speed_d,
+            "velocity_ratio_x": rx, "velocity_ratio_y": ry,
+            "joint_rate_ratio_1": r1, "joint_rate_ratio_2": r2,
+            "velocity_ratio_per_sample": velocity_ratio_per_sample(t, x, y, vx_d, vy_d, window, period),
+            "velocity_ratio_sampled": velocity_ratio_per_sample(t, x, y, vx_d, vy_d, window, period, divide=True)}

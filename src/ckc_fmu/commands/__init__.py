@@ -19,4 +19,5 @@ VERB_MODULES: tuple[str, ...] = (
     "sweep",
     "animate",
     "compare",
+    "reproduce",
 )
