@@ -130,6 +130,12 @@ def test_line_rows_from_the_recording(table):
     # 45 degrees: each component of the speed is 1/sqrt(2) of it, to the lag's small wobble
     assert rows["sim_line_v_x"]["ours"] == pytest.approx(100 / math.sqrt(2), abs=2.5)
     assert rows["sim_line_v_l1"]["ours"] == pytest.approx(100 * np.abs(col["plant.l1_dot"][sel]).mean() / sd, rel=1e-9)
+    # eq. (8) as printed (no square on B2), SI: vy scaled by q_true / q_printed
+    l1, l2 = col["plant.l1"][sel], col["plant.l2"][sel]
+    b2 = l1 ** 2 - l2 ** 2 + D ** 2
+    scale = np.sqrt(4 * D ** 2 * l1 ** 2 - b2 ** 2) / np.sqrt(4 * D ** 2 * l1 ** 2 - b2)
+    assert rows["sim_line_v_eq8"]["ours"] == pytest.approx(100 * np.abs(vy * scale).mean() / sd, rel=1e-9)
+    assert rows["sim_line_v_eq8"]["ours"] == pytest.approx(76, abs=3)
 
 
 def test_circle_and_sinusoid_rows(table):
@@ -170,6 +176,29 @@ def test_lvdt_offsets_shift_the_real_gripper_not_the_record(table):
     assert rows["exp_circle_shift_x_both"]["ours"] == pytest.approx(rec - 5.0, abs=0.3)
     assert abs(rec - rows["exp_circle_shift_x"]["ours"]) < 0.5
     assert rows["exp_circle_shift_x_l1"]["ours"] == pytest.approx(rows["exp_circle_shift_x"]["ours"] - 5.0, abs=0.6)
+
+
+def jac(l1, l2):
+    """The Jacobian of MODEL.md in closed form."""
+    b1, b2 = l2 ** 2 - l1 ** 2 + D ** 2, l1 ** 2 - l2 ** 2 + D ** 2
+    q = math.sqrt(4 * D ** 2 * l1 ** 2 - b2 ** 2)
+    return np.array([[l1 / D, -l2 / D], [-l1 * b1 / (q * D), -l2 * b2 / (q * D)]])
+
+
+def stiffness(l1, l2, h=1e-6):
+    """P + K at (l1, l2): the report's kp plus finite differences of the core's G."""
+    k = [[(gravity(l1 + h, l2, REPORT)[i] - gravity(l1 - h, l2, REPORT)[i]) / (2 * h),
+          (gravity(l1, l2 + h, REPORT)[i] - gravity(l1, l2 - h, REPORT)[i]) / (2 * h)] for i in (0, 1)]
+    return np.diag([2400.0, 2600.0]) + np.array(k)
+
+
+def test_force_offset_row_in_closed_form(table):
+    cx, cy = 13.5 * 0.0254, -33 * 0.0254   # the printed circle's centre, inches
+    lc = (math.hypot(cx, cy), math.hypot(cx - D, cy))
+    df = stiffness(*lc) @ np.linalg.solve(jac(*lc), [-0.005, 0.0])
+    dp = jac(*REPORT.home) @ np.linalg.solve(stiffness(*REPORT.home), df)
+    assert table["rows"]["exp_line_dev_force_offset"]["ours"] == pytest.approx(
+        1e3 * abs(dp[0] + dp[1]) / math.sqrt(2), rel=0.01)
 
 
 def test_metrics_readings_on_closed_forms():

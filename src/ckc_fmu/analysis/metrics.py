@@ -19,7 +19,8 @@ velocity_readings             (not in metrics.json) the candidate readings of th
                               "velocity ... % of the desired one" over the window, each
                               against the mean desired path speed: per component, per joint
                               rate, and the per-sample position difference not divided by
-                              the sample period (docs/design.md, "Velocity readings")
+                              the sample period, vy through the printed eq. (8)
+                              (docs/design.md, "Velocity readings")
 circle_fit (circle only)      least-squares axis-aligned ellipse through the gripper positions
                               and through the desired curve: centre shift (x, y) [mm] and size
                               errors (width, height) [mm] = fitted minus desired diameters
@@ -271,17 +272,30 @@ def velocity_ratio_per_sample(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx_d:
     return (step / period if divide else step) / speed_d
 
 
+def velocity_y_printed_eq8(l1: np.ndarray, l2: np.ndarray, l1d: np.ndarray, l2d: np.ndarray,
+                           robot) -> np.ndarray:
+    """vy [m/s] through eq. (11)'s second row with q as eq. (8) prints it, sqrt(4 d^2 l1^2 - B2)
+    (the square on B2 dropped), evaluated in SI units: J(l) l_dot's y component scaled by
+    q_true / q_printed (about 1.10 on the line). vx does not involve q."""
+    d = robot.d
+    b1, b2 = l2 * l2 - l1 * l1 + d * d, l1 * l1 - l2 * l2 + d * d
+    q8 = np.sqrt(4.0 * d * d * l1 * l1 - b2)
+    return -(l1 * b1 * l1d + l2 * b2 * l2d) / (q8 * d)
+
+
 def velocity_readings(t, x, y, vx, vy, l1_dot, l2_dot, vx_d, vy_d, window: tuple[float, float],
-                      period: float) -> dict:
+                      period: float, vy_eq8=None) -> dict:
     """Every candidate reading over the window [1], by name (see the functions above); the
-    arrays are whole-run recordings [SI], period [s] the sample period the readings assume."""
+    arrays are whole-run recordings [SI], period [s] the sample period the readings assume,
+    vy_eq8 [m/s] :func:`velocity_y_printed_eq8` (default: vy, the reading then equals velocity_ratio_y)."""
     sel = window_mask(t, window)
-    w = [np.asarray(a)[sel] for a in (vx, vy, l1_dot, l2_dot, vx_d, vy_d)]
+    w = [np.asarray(a)[sel] for a in (vx, vy, l1_dot, l2_dot, vx_d, vy_d, vy if vy_eq8 is None else vy_eq8)]
     speed_d = float(np.mean(np.hypot(w[4], w[5])))
     rx, ry = velocity_ratio_components(w[0], w[1], w[4], w[5])
     r1, r2 = joint_rate_ratios(w[2], w[3], w[4], w[5])
     return {"velocity_ratio": float(np.mean(np.hypot(w[0], w[1]))) / speed_d,
             "velocity_ratio_x": rx, "velocity_ratio_y": ry,
             "joint_rate_ratio_1": r1, "joint_rate_ratio_2": r2,
+            "velocity_ratio_y_printed_eq8": float(np.mean(np.abs(w[6]))) / speed_d,
             "velocity_ratio_per_sample": velocity_ratio_per_sample(t, x, y, vx_d, vy_d, window, period),
             "velocity_ratio_sampled": velocity_ratio_per_sample(t, x, y, vx_d, vy_d, window, period, divide=True)}

@@ -5,7 +5,7 @@
 module                    holds
 ========================  ===============================================================
 :mod:`.published`         the report's numbers as printed, reasons, links to the argument
-:mod:`.analytic`          our design values (linearization, pole placement, eigenvalues)
+:mod:`.analytic`          our values without a run (linearization, design, force offsets)
 :mod:`.runs`              the runs (``ckc-fmu run`` as a user types it), read back
 :mod:`.measured`          our simulation and experiment values from those runs
 :mod:`.table`             rows, Markdown and JSON
@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 from typing import Callable
 
-from .analytic import design_values
+from .analytic import design_values, force_offset_values
 from .measured import measured_values
 from .published import PUBLISHED
 from .runs import run_all, specs
@@ -29,7 +29,7 @@ __all__ = ["reproduce", "rows_of", "write", "markdown", "as_json", "Row", "PUBLI
 def rows_of(runs: dict, quick: bool) -> list[Row]:
     """The table's rows, in PUBLISHED order, from the run folders (by run name)."""
     shortened = {s.name for s in specs() if quick and s.quick_stop is not None}
-    values = {k: (*v, None) for k, v in design_values().items()}
+    values = {k: (*v, None) for k, v in {**design_values(), **force_offset_values()}.items()}
     values.update(measured_values(runs))
     rows = []
     for p in PUBLISHED:

@@ -12,7 +12,8 @@ from typing import Callable
 from ...core.roles import PATH, PLANT
 from ...core.kinematics import forward
 from ...core.units import MM
-from ..metrics import cartesian_velocity_of, circle_fit, extended, velocity_readings, window_mask
+from ..metrics import (cartesian_velocity_of, circle_fit, extended, velocity_readings, velocity_y_printed_eq8,
+                       window_mask)
 from ..rundir import Run
 from .runs import l1_offset, left_shift_offsets
 
@@ -29,12 +30,12 @@ def metric(run: Run, name: str) -> float:
 def readings(run: Run, period: float) -> dict:
     """The candidate velocity readings [1] of a run over its tracking window, positions sampled every period [s]."""
     col = run.column
-    vx, vy = cartesian_velocity_of(col(PLANT.name, "l1"), col(PLANT.name, "l2"), col(PLANT.name, "l1_dot"),
-                                   col(PLANT.name, "l2_dot"), run.robot)
+    lengths = [col(PLANT.name, n) for n in ("l1", "l2", "l1_dot", "l2_dot")]
+    vx, vy = cartesian_velocity_of(*lengths, run.robot)
     window = tuple((run.info.get("metrics") or {}).get("window") or (math.nan, math.nan))
-    return velocity_readings(run.time, col(PLANT.name, "x"), col(PLANT.name, "y"), vx, vy,
-                             col(PLANT.name, "l1_dot"), col(PLANT.name, "l2_dot"),
-                             col(PATH.name, "vx_d"), col(PATH.name, "vy_d"), window, period)
+    return velocity_readings(run.time, col(PLANT.name, "x"), col(PLANT.name, "y"), vx, vy, lengths[2], lengths[3],
+                             col(PATH.name, "vx_d"), col(PATH.name, "vy_d"), window, period,
+                             vy_eq8=velocity_y_printed_eq8(*lengths, run.robot))
 
 
 def real_gripper(run: Run, offsets: tuple[float, float]):
@@ -105,7 +106,8 @@ def measured_values(runs: dict[str, Run]) -> dict:
 def _simulation(dev: Callable, shift: Callable, speed: Callable) -> None:
     dev("sim_line_dev", "sim_line")
     for key, name in (("speed", "velocity_ratio"), ("sampled", "velocity_ratio_sampled"), ("x", "velocity_ratio_x"),
-                      ("y", "velocity_ratio_y"), ("l1", "joint_rate_ratio_1")):
+                      ("y", "velocity_ratio_y"), ("l1", "joint_rate_ratio_1"),
+                      ("eq8", "velocity_ratio_y_printed_eq8")):
         speed(f"sim_line_v_{key}", "sim_line", name, 1e-3)
     dev("sim_sin_dev_max", "sim_sinusoid")
     dev("sim_sin_dev_rms", "sim_sinusoid", "rms_path_deviation_mm")

@@ -57,7 +57,9 @@ _SIMULATION = [
     Published("sim_line_v_y", "simulation", "line velocity: y component against the path speed", "76 %", 76.0, "%",
               "one component of a 45° line is 1/√2 = 71 % of the speed, not 76 %", _VEL),
     Published("sim_line_v_l1", "simulation", "line velocity: LVDT rate l̇1 against the path speed", "76 %", 76.0,
-              "%", "the joint rate J⁻¹v: 94 % for link 1; no reading found gives 76 %", _VEL),
+              "%", "the joint rate J⁻¹v: 94 % for link 1", _VEL),
+    Published("sim_line_v_eq8", "simulation", "line velocity: y component via eq. (8) as printed (SI)", "76 %", 76.0,
+              "%", "nearest found, but a fished reading: needs eq. (8)'s typo in the code; x stays near 70 %", _VEL),
     Published("sim_sin_dev_max", "simulation", "sinusoid: deviation (max)", "constant 3 mm", 3.0, "mm",
               "gravity sag plus the crests' curvature; a constant 3 mm is not reproduced", _DEV),
     Published("sim_sin_dev_rms", "simulation", "sinusoid: deviation (rms)", "constant 3 mm", 3.0, "mm",
@@ -98,6 +100,9 @@ _EXPERIMENT = [
               "0 (not reported)", 0.0, "mm", "the lab emulator's own sag and lag, as without offsets", _SHIFT),
     Published("exp_line_dev_offset", "experiment", "line: real max deviation with the same offsets", "3 mm", 3.0, "mm",
               "5 mm left is 3.5 mm across the 45° line, here on the side opposite the lab's own offset", _SHIFT),
+    Published("exp_line_dev_force_offset", "experiment", "line: deviation from drive force offsets that shift "
+              "the circle 5 mm left (fitted, closed form)", "3 mm", 3.0, "mm",
+              "the one candidate visible in LVDT data: a 5 mm left shift is 3.3 mm across the line", _SHIFT),
     Published("exp_circle_height", "experiment", "circle: vertical compression (height error)", "−3 mm", -3.0, "mm",
               "Coulomb friction: a link sticks where it reverses, at the top and bottom", _EXP),
 ]

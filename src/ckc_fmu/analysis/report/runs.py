@@ -43,22 +43,23 @@ class RunSpec:
     guard_mm: Optional[float] = None
 
 
+def centre_lengths() -> tuple[float, float]:
+    """(l1, l2) [m] at the centre of the report's circle (default path parameters)."""
+    xs, ys = Trajectory(PathSpec(kind="circle"), REPORT).curve_points(400)
+    return inverse(float(np.mean(xs)), float(np.mean(ys)), REPORT)
+
+
 def left_shift_offsets(shift_mm: float = LEFT_SHIFT_MM) -> tuple[float, float]:
     """LVDT offsets (o1, o2) [m] that move the real gripper ``shift_mm`` to the left at the
     report circle's centre with no vertical shift: the controller puts the *measured* point on
     the path, so the real point is off by -J o; o = J^-1 (shift, 0)."""
-    xs, ys = Trajectory(PathSpec(kind="circle"), REPORT).curve_points(400)
-    l1, l2 = inverse(float(np.mean(xs)), float(np.mean(ys)), REPORT)
-    a, b, c, d = jacobian_inverse(l1, l2, REPORT)
-    s = shift_mm * MM
-    return a * s, c * s
+    a, _, c, _ = jacobian_inverse(*centre_lengths(), REPORT)
+    return a * shift_mm * MM, c * shift_mm * MM
 
 
 def l1_offset(shift_mm: float = LEFT_SHIFT_MM) -> float:
     """The offset on l1 alone [m] that moves the gripper ``shift_mm`` left at the circle's centre (dx/dl1 = l1/d)."""
-    xs, ys = Trajectory(PathSpec(kind="circle"), REPORT).curve_points(400)
-    l1, _ = inverse(float(np.mean(xs)), float(np.mean(ys)), REPORT)
-    return shift_mm * MM * REPORT.d / l1
+    return shift_mm * MM * REPORT.d / centre_lengths()[0]
 
 
 def specs() -> tuple[RunSpec, ...]:
