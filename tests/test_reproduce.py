@@ -153,14 +153,25 @@ def test_circle_and_sinusoid_rows(table):
 
 # ------------------------------------------------------------------ experiment rows
 
-def test_velocity_readings_of_the_experiment(table):
-    rows, col = table["rows"], recorded(table, "lab_line")
-    t0, t1 = window(table, "lab_line")
+def per_sample(table, run, rate):
+    """Mean distance per sample at ``rate`` [Hz] over the mean desired speed, from the recording [1]."""
+    col = recorded(table, run)
+    t0, t1 = window(table, run)
     t = col["time"]
-    idx = np.searchsorted(t, t0 + np.arange(int((t1 - t0) * 3 + 1e-9) + 1) / 3 - 1e-9)
+    idx = np.searchsorted(t, t0 + np.arange(int((t1 - t0) * rate + 1e-9) + 1) / rate - 1e-9)
     step = np.hypot(np.diff(col["plant.x"][idx]), np.diff(col["plant.y"][idx])).mean()
-    sd = np.hypot(col["path.vx_d"], col["path.vy_d"])[(t >= t0 - 1e-12) & (t <= t1 + 1e-12)].mean()
-    assert rows["exp_line_v_per_sample"]["ours"] == pytest.approx(100 * step / sd, rel=1e-9)
+    return step / np.hypot(col["path.vx_d"], col["path.vy_d"])[(t >= t0 - 1e-12) & (t <= t1 + 1e-12)].mean()
+
+
+def test_sample_and_hold_at_100_hz_reads_the_full_speed(table):
+    v = table["rows"]["sim_line_v_100hz"]["ours"]
+    assert v == pytest.approx(100 * 100 * per_sample(table, "sim_line_100hz", 100), rel=1e-9)
+    assert v > 95
+
+
+def test_velocity_readings_of_the_experiment(table):
+    rows = table["rows"]
+    assert rows["exp_line_v_per_sample"]["ours"] == pytest.approx(100 * per_sample(table, "lab_line", 3), rel=1e-9)
     # not divided by T = 1/3 s: a third of the divided reading, exactly
     assert rows["exp_line_v_per_sample"]["ours"] == pytest.approx(rows["exp_line_v_sampled"]["ours"] / 3, rel=1e-9)
     assert rows["exp_line_v_per_sample"]["ours"] == pytest.approx(31, abs=3)   # the report's 31 %

@@ -9,8 +9,10 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from ...core.roles import PATH, PLANT
+import numpy as np
+
 from ...core.kinematics import forward
+from ...core.roles import PATH, PLANT
 from ...core.units import MM
 from ..metrics import (cartesian_velocity_of, circle_fit, extended, velocity_readings, velocity_y_printed_eq8,
                        window_mask)
@@ -38,30 +40,24 @@ def readings(run: Run, period: float) -> dict:
                              vy_eq8=velocity_y_printed_eq8(*lengths, run.robot))
 
 
-def real_gripper(run: Run, offsets: tuple[float, float]):
+def real_gripper(run: Run, offsets: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """(x, y) [m] of the real gripper over the tracking window: the forward kinematics of the
     LVDT readings minus the emulator's calibration offsets [m] (noise and quantization stay)."""
     sel = window_mask(run.time, tuple(run.info["metrics"]["window"]))
     l1 = run.column(PLANT.name, "l1")[sel] - offsets[0]
     l2 = run.column(PLANT.name, "l2")[sel] - offsets[1]
-    pts = [forward(float(a), float(b), run.robot) for a, b in zip(l1, l2)]
-    return [p[0] for p in pts], [p[1] for p in pts]
+    pts = np.array([forward(float(a), float(b), run.robot) for a, b in zip(l1, l2)])
+    return pts[:, 0], pts[:, 1]
 
 
 def real_shift(run: Run, offsets: tuple[float, float]) -> dict:
     """The circle fit (metrics.circle_fit) of the real gripper's path, offsets removed."""
-    import numpy as np
-
-    x, y = real_gripper(run, offsets)
-    return circle_fit(np.array(x), np.array(y), run.trajectory)
+    return circle_fit(*real_gripper(run, offsets), run.trajectory)
 
 
 def real_deviation(run: Run, offsets: tuple[float, float]) -> float:
     """Max distance [mm] of the real gripper to the desired curve over the window, offsets removed."""
-    import numpy as np
-
-    x, y = real_gripper(run, offsets)
-    return float(np.max(extended(run.trajectory).distance_to_curve(np.array(x), np.array(y)))) / MM
+    return float(np.max(extended(run.trajectory).distance_to_curve(*real_gripper(run, offsets)))) / MM
 
 
 def _mm(v: float, signed: bool = False) -> str:
@@ -109,6 +105,7 @@ def _simulation(dev: Callable, shift: Callable, speed: Callable) -> None:
                       ("y", "velocity_ratio_y"), ("l1", "joint_rate_ratio_1"),
                       ("eq8", "velocity_ratio_y_printed_eq8")):
         speed(f"sim_line_v_{key}", "sim_line", name, 1e-3)
+    speed("sim_line_v_100hz", "sim_line_100hz", "velocity_ratio_sampled", 0.01)
     dev("sim_sin_dev_max", "sim_sinusoid")
     dev("sim_sin_dev_rms", "sim_sinusoid", "rms_path_deviation_mm")
     shift("sim_circle_shift_x", "sim_circle", "x")

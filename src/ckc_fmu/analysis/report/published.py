@@ -1,5 +1,10 @@
 """Every number the report publishes, as printed, with the reason we differ and where it is argued.
 
+Results only: the report's inputs (home configuration, masses, d, the path equations and
+speed, the gains as used) enter the code as given and are not rows. Where the report's
+number admits several readings (the velocity ratios, the circle's shift) each reading we
+implemented is a row of its own, marked "fitted" when it needs a parameter chosen to match.
+
 Sources: the report's "Numerical Values" (a)-(b) and section 4's text (the seed's lines on
 tracking a straight line, a sinusoid, a circle, and "Evaluations and discussions"). The
 report prints no eigenvalues: their row compares with MODEL.md's, which the report's gains
@@ -58,6 +63,9 @@ _SIMULATION = [
               "one component of a 45° line is 1/√2 = 71 % of the speed, not 76 %", _VEL),
     Published("sim_line_v_l1", "simulation", "line velocity: LVDT rate l̇1 against the path speed", "76 %", 76.0,
               "%", "the joint rate J⁻¹v: 94 % for link 1", _VEL),
+    Published("sim_line_v_100hz", "simulation", "line velocity: controller sampled and held at 100 Hz, "
+              "difference per sample / T", "76 %", 76.0, "%",
+              "sample-and-hold near the slowest stable rate (93.9 Hz) delays, does not scale, the velocity", _VEL),
     Published("sim_line_v_eq8", "simulation", "line velocity: y component via eq. (8) as printed (SI)", "76 %", 76.0,
               "%", "nearest found, but a fished reading: needs eq. (8)'s typo in the code; x stays near 70 %", _VEL),
     Published("sim_sin_dev_max", "simulation", "sinusoid: deviation (max)", "constant 3 mm", 3.0, "mm",

@@ -68,6 +68,7 @@ def specs() -> tuple[RunSpec, ...]:
     sps3 = (f"controller.sample_period={PERIOD_3SPS}",)
     both = (f"lvdt_offset={o1!r},{o2!r}",)
     return (RunSpec("sim_line", "line"), RunSpec("sim_sinusoid", "sinusoid"), RunSpec("sim_circle", "circle"),
+            RunSpec("sim_line_100hz", "line", ("controller.sample_period=0.01",)),
             RunSpec("sim_line_3sps", "line_3sps"),
             RunSpec("lab_line", "line_hardware", sps3, lab=True),
             RunSpec("lab_line_limit", "line_hardware", sps3, server_params=("force_limit=11,11",), guard_mm=0.0),
