@@ -92,7 +92,7 @@ _EXPERIMENT = [
     Published("exp_line_v_l2", "experiment", "line velocity: LVDT rate l̇2 against the path speed", "31 %",
               31.0, "%", "J⁻¹ at home gives 31 %, but the mean over the line is higher; not a velocity", _EVEL),
     Published("exp_line_v_limit", "experiment", "line velocity: drive limited to 11 N (fitted)", "31 %", 31.0, "%",
-              "a fitted limit; the lag then grows without bound, which the report's 3 mm rules out", _EVEL),
+              "a fitted limit; the lag behind the set-point then grows without bound (71 mm by the end)", _EVEL),
     Published("exp_circle_shift_x", "experiment", "circle: centre shift x (lab emulator)", "−5 mm (left)", -5.0, "mm",
               "no emulated effect (friction, mismatch, backlash, noise) shifts the circle sideways", _SHIFT),
     Published("exp_circle_shift_rec_both", "experiment", "circle: centre shift x in the LVDT record, with LVDT offsets",
