@@ -20,4 +20,5 @@ VERB_MODULES: tuple[str, ...] = (
     "sweep",
     "animate",
     "compare",
+    "reproduce",
 )
