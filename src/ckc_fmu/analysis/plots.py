@@ -39,16 +39,76 @@ def _mark(ax, m) -> None:
     ax.axvspan(m.window[0], m.window[1], color="#e6f0ff", lw=0, label="tracking window")
 
 
-def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str] = None) -> list[Path]:
-    """Write the PNGs into out_dir; return their paths (none when ``[metrics]`` lacks a role)."""
+#: the figures: file name -> name of its drawing function (see the module docstring)
+FIGURES = {"path_xy.png": "_path_xy", "velocity.png": "_velocity", "deviation.png": "_deviation",
+           "forces.png": "_forces"}
+
+
+def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str] = None,
+             renderer: Optional["Renderer"] = None) -> list[Path]:
+    """Write the PNGs into out_dir; return their paths (none when ``[metrics]`` lacks a role).
+    With a started :class:`Renderer` its worker processes draw them."""
     if not has_roles(scenario):
         return []
+    tasks = [(name, result, scenario, Path(out_dir), metrics, title) for name in FIGURES]
+    if renderer is not None and renderer.pool is not None:
+        return renderer.pool.map(_draw_task, tasks, chunksize=1)
+    return [_draw_task(task) for task in tasks]
+
+
+def _draw_task(task) -> Path:
+    """Draw and write one figure of :data:`FIGURES` (a worker's task, or a serial step)."""
+    name, result, scenario, out_dir, metrics, title = task
     plt = _plt()
-    out_dir = Path(out_dir)
     run = _Run(result, scenario, metrics, title or scenario.name)
-    figures = ((_path_xy, "path_xy.png"), (_deviation, "deviation.png"), (_velocity, "velocity.png"),
-               (_forces, "forces.png"))
-    return [_save(draw(plt, run), out_dir / name, plt) for draw, name in figures]
+    return _save(globals()[FIGURES[name]](plt, run), out_dir / name, plt)
+
+
+class Renderer:
+    """Worker processes that draw a run's figures, started before the run.
+
+    Forked (POSIX) before the co-simulation starts, they import matplotlib and draw a first
+    figure (its fonts) on the other core while the run goes on, and then draw the figures two
+    at a time. That is a gain only with a core to spare: measured side by side on this 2-core
+    machine, about 0.7 s less per run when it was otherwise idle, and slower than drawing in
+    the process itself while other work loaded both cores. So :meth:`start` forks only when the
+    one-minute load average leaves a core free; otherwise (or without ``fork``) ``pool`` is None
+    and :func:`plot_all` draws in this process. Call order: start -> run -> plot_all -> close
+    (always, e.g. in a ``finally``).
+    """
+
+    def __init__(self, pool) -> None:
+        self.pool = pool
+
+    @classmethod
+    def start(cls, workers: int = 2) -> "Renderer":
+        import multiprocessing
+        import os
+
+        cores = os.cpu_count() or 1
+        spare = cores >= 2 and os.getloadavg()[0] <= cores - 1
+        if not spare or "fork" not in multiprocessing.get_all_start_methods():
+            return cls(None)
+        return cls(multiprocessing.get_context("fork").Pool(min(workers, cores), initializer=_warm_up))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+
+def _warm_up() -> None:
+    """In a worker: Ctrl-C is the parent's to handle; import matplotlib and draw once (fonts)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(2, 2))
+    ax.plot([0, 1], [0, 1], label="warm-up")
+    ax.legend()
+    fig.canvas.draw()
+    plt.close(fig)
 
 
 class _Run:

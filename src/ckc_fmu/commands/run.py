@@ -128,9 +128,6 @@ class _Progress:
 
 def execute(scenario, args: argparse.Namespace) -> int:
     """Run a validated scenario and write its outputs; RunError (exit 1) if the run fails."""
-    from ..core.errors import RunError
-    from ..cosim.master import simulate
-    from ..cosim.results import write_csv
     from ..cosim.slave import LEVELS, LogSink
 
     ex = scenario.experiment
@@ -138,9 +135,27 @@ def execute(scenario, args: argparse.Namespace) -> int:
     level = getattr(args, "log_level", None) or ex.log_level
     quiet = bool(getattr(args, "quiet", False))
     log = LogSink(level=max(LEVELS[level], LEVELS["error"]) if quiet else LEVELS[level])
-    progress = _Progress(not quiet)
     print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. {ex.stop:g} s, "
           f"{ex.steps} steps) -> {out}", file=sys.stderr if quiet else sys.stdout)
+    renderer = None
+    if not getattr(args, "no_plots", False):  # plot workers get matplotlib ready while the run goes on
+        from ..analysis.plots import Renderer
+
+        renderer = Renderer.start()
+    try:
+        return _simulate_and_write(scenario, args, out, log, _Progress(not quiet), renderer)
+    finally:
+        if renderer is not None:
+            renderer.close()
+
+
+def _simulate_and_write(scenario, args: argparse.Namespace, out: Path, log, progress, renderer) -> int:
+    """simulate, then results.csv, metrics.json, the plots and the summary (see :func:`execute`)."""
+    from ..core.errors import RunError
+    from ..cosim.master import simulate
+    from ..cosim.results import write_csv
+
+    ex = scenario.experiment
     failure = None
     try:
         result = simulate(scenario, log=log, progress=progress)
@@ -180,7 +195,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
     if not getattr(args, "no_plots", False):
         from ..analysis.plots import plot_all
 
-        written = plot_all(result, scenario, out, m)
+        written = plot_all(result, scenario, out, m, renderer=renderer)
     written += _animation(args, out)
     _summary(ex, result, info, m, out, written)
     return 0
