@@ -72,7 +72,8 @@ class Renderer:
     at a time. That is a gain only with a core to spare: measured side by side on this 2-core
     machine, about 0.7 s less per run when it was otherwise idle, and slower than drawing in
     the process itself while other work loaded both cores. So :meth:`start` forks only when the
-    one-minute load average leaves a core free; otherwise (or without ``fork``) ``pool`` is None
+    one-minute load average leaves about a core free (below cores - 0.5: a user's
+    runs back to back keep it near 1 on their own); otherwise (or without ``fork``) ``pool`` is None
     and :func:`plot_all` draws in this process. Call order: start -> run -> plot_all -> close
     (always, e.g. in a ``finally``).
     """
@@ -86,7 +87,7 @@ class Renderer:
         import os
 
         cores = os.cpu_count() or 1
-        spare = cores >= 2 and os.getloadavg()[0] <= cores - 1
+        spare = cores >= 2 and os.getloadavg()[0] < cores - 0.5  # about a core free (runs back to back load one)
         if not spare or "fork" not in multiprocessing.get_all_start_methods():
             return cls(None)
         return cls(multiprocessing.get_context("fork").Pool(min(workers, cores), initializer=_warm_up))
