@@ -7,12 +7,10 @@ integrator keeps nothing else, so a saved and restored FMU state repeats a step 
 """
 from fmu_glue import TableSlave
 
-from ckc_fmu.core.dynamics import make_rhs
-from ckc_fmu.core.errors import ConfigurationError, ParameterError
+from ckc_fmu.core.dynamics import plant_from_parameters
 from ckc_fmu.core.integrator import advance, substeps
 from ckc_fmu.core.interfaces import CKC_PLANT
-from ckc_fmu.core.kinematics import check_lengths, forward
-from ckc_fmu.core.params import NAMES, RobotParams
+from ckc_fmu.core.kinematics import forward
 
 
 class CkcPlant(TableSlave):
@@ -20,16 +18,8 @@ class CkcPlant(TableSlave):
     preview_outputs = True  # initialize() is pure: outputs readable in Initialization Mode
 
     def initialize(self):
-        v = self.values
-        self.robot = RobotParams(**{n: v[n] for n in NAMES})
-        substeps(0.0, v["max_step"])                     # ParameterError for a bad max_step
-        try:
-            check_lengths(v["l1_0"], v["l2_0"], self.robot)  # the start must lie inside the stroke
-        except ConfigurationError as exc:
-            raise ParameterError(f"initial lengths l1_0={v['l1_0']!r} m, l2_0={v['l2_0']!r} m: {exc}") from None
-        self.rhs = make_rhs(self.robot, v["coriolis"])
-        self.z = (v["l1_0"], v["l2_0"], v["l1_dot_0"], v["l2_dot_0"])
-        self.rhs(*self.z, 0.0, 0.0)                      # a finite, well-defined start state
+        substeps(0.0, self.values["max_step"])           # ParameterError for a bad max_step
+        self.robot, self.rhs, self.z = plant_from_parameters(self.values)
         self.publish()
 
     def step(self, t, h):

@@ -9,11 +9,9 @@ pythonfmu 0.7.0 (FMI 2.0) builds co-simulation FMUs only.
 from fmu_glue import TableSlave
 from pythonfmu3 import ModelExchange
 
-from ckc_fmu.core.dynamics import make_rhs
-from ckc_fmu.core.errors import ConfigurationError, ParameterError
+from ckc_fmu.core.dynamics import plant_from_parameters
 from ckc_fmu.core.interfaces import CKC_PLANT_ME, DERIVATIVES
-from ckc_fmu.core.kinematics import check_lengths, forward
-from ckc_fmu.core.params import NAMES, RobotParams
+from ckc_fmu.core.kinematics import forward
 
 _PAIRS = DERIVATIVES[CKC_PLANT_ME.model_name]
 
@@ -23,15 +21,8 @@ class CkcPlantME(TableSlave, ModelExchange):
     preview_outputs = True  # initialize() is pure: outputs readable in Initialization Mode
 
     def initialize(self):
-        v = self.values
-        self.robot = RobotParams(**{n: v[n] for n in NAMES})
-        try:
-            check_lengths(v["l1_0"], v["l2_0"], self.robot)  # the start must lie inside the stroke
-        except ConfigurationError as exc:
-            raise ParameterError(f"initial lengths l1_0={v['l1_0']!r} m, l2_0={v['l2_0']!r} m: {exc}") from None
-        self.rhs = make_rhs(self.robot, v["coriolis"])
-        self.z = (v["l1_0"], v["l2_0"], v["l1_dot_0"], v["l2_dot_0"])
-        self.refresh()                                   # a finite, well-defined start state
+        self.robot, self.rhs, self.z = plant_from_parameters(self.values)
+        self.refresh()
         self._der_vrs = [self._vr[d] for d, _s in _PAIRS]
 
     def refresh(self):

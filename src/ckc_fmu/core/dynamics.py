@@ -18,10 +18,11 @@ binds the constants once so that the integrator's inner loop does no attribute l
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Callable, Mapping
 
+from .errors import ConfigurationError, ParameterError
 from .kinematics import check_lengths
-from .params import RobotParams
+from .params import NAMES, RobotParams
 
 Rhs = Callable[[float, float, float, float, float, float], tuple[float, float, float, float]]
 
@@ -143,3 +144,20 @@ def derivative(z: tuple[float, float, float, float], f: tuple[float, float], p: 
                coriolis: bool = True) -> tuple[float, float, float, float]:
     """zdot [m/s, m/s, m/s^2, m/s^2] of state z under forces f [N] (convenience form of :func:`make_rhs`)."""
     return make_rhs(p, coriolis)(z[0], z[1], z[2], z[3], f[0], f[1])
+
+
+def plant_from_parameters(values: Mapping) -> tuple[RobotParams, Rhs, tuple[float, float, float, float]]:
+    """(robot, state derivative, initial state (l1, l2, l1_dot, l2_dot) [m, m/s]) of a plant's
+    parameter values by their table names (the robot constants, coriolis, l1_0 .. l2_dot_0),
+    as the co-simulation and model-exchange plants both start; ParameterError (the FMUs'
+    "invalid parameter") for a start outside the stroke or a non-finite start."""
+    robot = RobotParams(**{n: values[n] for n in NAMES})
+    try:
+        check_lengths(values["l1_0"], values["l2_0"], robot)  # the start must lie inside the stroke
+    except ConfigurationError as exc:
+        raise ParameterError(f"initial lengths l1_0={values['l1_0']!r} m, l2_0={values['l2_0']!r} m: "
+                             f"{exc}") from None
+    rhs = make_rhs(robot, values["coriolis"])
+    z = (values["l1_0"], values["l2_0"], values["l1_dot_0"], values["l2_dot_0"])
+    rhs(*z, 0.0, 0.0)  # a finite, well-defined start state (NonFiniteError otherwise)
+    return robot, rhs, z
