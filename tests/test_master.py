@@ -311,3 +311,16 @@ def test_plant_fmu_error_mid_run_stops_with_the_fmu_message():
     t_fail = rows[-1, 0]
     assert 1.0 < t_fail < 3.0
     assert rows[:, 0] == pytest.approx(np.arange(rows.shape[0]) * 1e-3, abs=1e-12)  # every step before
+
+
+def test_fmus_load_without_a_writable_cache_folder(tmp_path, monkeypatch):
+    """The extraction cache is an optimisation: a cache folder that cannot be written (here a
+    file where the folder should be) falls back to a private extraction, same results."""
+    blocked = tmp_path / "not_a_folder"
+    blocked.write_text("")
+    monkeypatch.setenv("CKC_FMU_CACHE_DIR", str(blocked))
+    sc = scenario.load(ROOT / "scenarios" / "line.toml", Overrides(stop=0.05), resolve_model=resolve_model)
+    r = master.simulate(sc)
+    monkeypatch.delenv("CKC_FMU_CACHE_DIR")
+    ref = master.simulate(sc)
+    assert r.completed and np.array_equal(r.data, ref.data)

@@ -150,8 +150,11 @@ class FmuSlave(Slave):
         if not self.private_extraction:
             from .fmucache import extraction
 
-            self._extraction = extraction(self.fmu)
-            return str(self._extraction.folder), self._extraction.model_identifier
+            try:
+                self._extraction = extraction(self.fmu)
+                return str(self._extraction.folder), self._extraction.model_identifier
+            except OSError:  # no writable cache folder (a read-only home): extract privately
+                pass
         from fmpy import extract, read_model_description
 
         self._unzipped = extract(str(self.fmu))
