@@ -7,6 +7,7 @@ themselves. Standard library only: every layer may import this module.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -37,3 +38,12 @@ def scenario_files() -> dict[str, Path]:
 def in_clone() -> bool:
     """True when running from a clone of the repository (the adapters are not package data)."""
     return not (_WHEEL / "fmus").is_dir()
+
+
+def user_cache_dir() -> Path:
+    """``${XDG_CACHE_HOME:-~/.cache}/ckc-fmu`` (a relative XDG_CACHE_HOME is invalid per the XDG
+    spec and ignored): where an installed package builds FMUs and every run caches them."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or "~/.cache").expanduser()
+    if not base.is_absolute():
+        base = Path("~/.cache").expanduser()
+    return base / "ckc-fmu"

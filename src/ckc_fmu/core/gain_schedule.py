@@ -36,7 +36,7 @@ from typing import Iterable, Optional, Sequence
 
 from .dynamics import gravity_stiffness as stiffness  # K = dG/dl as floats (K11, K22, K12) [N/m]
 from .errors import ParameterError
-from .params import REPORT_GAINS, RobotParams
+from .params import RobotParams
 
 Gains = tuple[float, float, float, float]
 

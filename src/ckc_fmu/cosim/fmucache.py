@@ -45,10 +45,9 @@ def root() -> Path:
     chosen = os.environ.get(CACHE_VARIABLE)
     if chosen:
         return Path(chosen).expanduser()
-    base = Path(os.environ.get("XDG_CACHE_HOME") or "~/.cache").expanduser()
-    if not base.is_absolute():
-        base = Path("~/.cache").expanduser()
-    return base / "ckc-fmu"
+    from ..bundled import user_cache_dir
+
+    return user_cache_dir()
 
 
 def content_hash(fmu: Path) -> str:

@@ -59,12 +59,6 @@ def require_pythonfmu3() -> str:
     return version
 
 
-def _installed_pythonfmu3() -> Path:
-    import importlib.metadata
-
-    return Path(importlib.metadata.distribution("pythonfmu3").locate_file("pythonfmu3")).resolve()
-
-
 def interfaces() -> dict[str, Interface]:
     """Every table with an FMI 3 build: the co-simulation ones and the model-exchange ones."""
     return {**REGISTRY, **MODEL_EXCHANGE}
@@ -107,7 +101,7 @@ def _run_pythonfmu3(entry: Path, project: list[Path], dest: Path) -> Path:
     saved_path = list(sys.path)
     for name in [k for k in sys.modules if ours(k)]:
         del sys.modules[name]
-    sys.path[:0] = [str(entry.parent), str(_installed_pythonfmu3().parent)]  # the entry imports the adapter
+    sys.path[:0] = [str(entry.parent), str(fmubuild.installed_package("pythonfmu3").parent)]  # the entry imports the adapter
     try:
         from pythonfmu3 import FmuBuilder
 

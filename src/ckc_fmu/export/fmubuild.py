@@ -69,10 +69,7 @@ def default_build_dir() -> Path:
         return Path(chosen).expanduser()
     if bundled.in_clone():
         return FMU_SOURCES / "build"
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or "~/.cache").expanduser()
-    if not cache.is_absolute():  # the XDG spec: a relative path is invalid and ignored
-        cache = Path("~/.cache").expanduser()
-    return cache / "ckc-fmu" / __version__ / "fmus"
+    return bundled.user_cache_dir() / __version__ / "fmus"
 
 
 def fmu_path(name: str, out_dir: Optional[Path] = None) -> Path:
@@ -187,7 +184,7 @@ def _input_files(interface: Interface) -> list[Path]:
     files = [FMU_SOURCES / interface.script, FMU_SOURCES / GLUE, Path(__file__), Path(archive.__file__),
              Path(nativehost.__file__), Path(nativehost.__file__).parent / "native" / nativehost.SHIM_SOURCE]
     files += [_module_file(name) for name in core_closure(interface.core_modules)]
-    root = installed_pythonfmu()
+    root = installed_package()
     files += sorted(f for f in [root / "_version.py", *root.glob("resources/binaries/*/*")] if f.is_file())
     return files
 
@@ -394,13 +391,13 @@ def complete_model_description(xml: bytes, interface: Interface) -> bytes:
 # ------------------------------------------------------------------------------------------
 # build
 
-def installed_pythonfmu() -> Path:
-    """The installed pythonfmu package folder. Not ``import pythonfmu``: once an FMU has been
-    loaded in this process, that name is the copy embedded in the FMU's resources (without
-    the binaries a build needs)."""
+def installed_package(name: str = "pythonfmu") -> Path:
+    """The installed package folder of pythonfmu (or pythonfmu3). Not ``import pythonfmu``: once
+    an FMU has been loaded in this process, that name is the copy embedded in the FMU's
+    resources (without the binaries a build needs)."""
     import importlib.metadata
 
-    return Path(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu")).resolve()
+    return Path(importlib.metadata.distribution(name).locate_file(name)).resolve()
 
 
 def _pythonfmu_version() -> str:
@@ -420,7 +417,7 @@ def _run_pythonfmu(script: Path, pkg_dir: Path, dest: Path, interface: Interface
     embedded = {k: m for k, m in sys.modules.items() if staged_or_pythonfmu(k)}
     for name in embedded:
         del sys.modules[name]
-    sys.path.insert(0, str(installed_pythonfmu().parent))
+    sys.path.insert(0, str(installed_package().parent))
     try:
         from pythonfmu import FmuBuilder
 

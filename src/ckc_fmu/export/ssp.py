@@ -38,7 +38,6 @@ from typing import Optional, Union
 
 from ..core.errors import InputError, RunError
 from ..core.roles import ROLES
-from ..core.units import MM
 from .archive import member_path, validated_replace, xml_real
 
 NS = {
