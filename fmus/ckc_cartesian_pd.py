@@ -21,7 +21,8 @@ class CartesianPD(TableSlave):
         v = self.values
         law = self.law
         f1, f2 = law.output(self.time, v["x_d"], v["y_d"], v["vx_d"], v["vy_d"], v["l1"], v["l2"])
-        self.out.update(F1=f1, F2=f2, x=law.x, y=law.y)
+        out = self.out
+        out["F1"], out["F2"], out["x"], out["y"] = f1, f2, law.x, law.y
         if law.missed_samples:
             self.warn(f"communication step longer than sample_period={law.sample_period:g} s: the "
                       f"controller samples only at communication points ({law.missed_samples} sample "

@@ -8,7 +8,7 @@ integrator keeps nothing else, so a saved and restored FMU state repeats a step 
 from fmu_glue import TableSlave
 
 from ckc_fmu.core.dynamics import plant_from_parameters
-from ckc_fmu.core.integrator import advance, substeps
+from ckc_fmu.core.integrator import stepper, substeps
 from ckc_fmu.core.interfaces import CKC_PLANT
 from ckc_fmu.core.kinematics import forward
 
@@ -20,22 +20,25 @@ class CkcPlant(TableSlave):
     def initialize(self):
         substeps(0.0, self.values["max_step"])           # ParameterError for a bad max_step
         self.robot, self.rhs, self.z = plant_from_parameters(self.values)
+        self.integrate = stepper(self.rhs, self.values["max_step"])
+        self.stroke = (self.robot.l_min, self.robot.l_max)
         self.publish()
 
     def step(self, t, h):
         v = self.values
-        self.z = advance(self.rhs, self.z, v["F1"], v["F2"], h, v["max_step"])
+        self.z = self.integrate(self.z, v["F1"], v["F2"], h)
         self.time = t + h  # the state is at t + h (named by publish's stroke warning)
         self.publish()
 
     def publish(self):
-        l1, l2, v1, v2 = self.z
+        l1, l2, v1, v2 = z = self.z
         x, y = forward(l1, l2, self.robot, stroke=False)
-        self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
-        p = self.robot
-        if not (p.l_min <= l1 <= p.l_max and p.l_min <= l2 <= p.l_max):
+        out = self.out  # item by item: an update(**kwargs) builds a dict per step
+        out["l1"], out["l2"], out["l1_dot"], out["l2_dot"], out["x"], out["y"] = z + (x, y)
+        lo, hi = self.stroke
+        if not (lo <= l1 <= hi and lo <= l2 <= hi):
             self.warn(f"link lengths l1={l1:.6g} m, l2={l2:.6g} m left the actuator stroke "
-                      f"[{p.l_min:g}, {p.l_max:g}] m at t={self.time:.9g} s (the model has no end stops)",
+                      f"[{lo:g}, {hi:g}] m at t={self.time:.9g} s (the model has no end stops)",
                       once_key="stroke")
 
     def core_state(self):

@@ -72,6 +72,8 @@ class TableLogic:
         self._real_get = {vr: var.getter for vr, var in self.vars.items() if self._is_real(var)}
         self._real_set = {vr: var.setter for vr, var in self.vars.items()
                           if self._is_real(var) and var.setter is not None}
+        outputs = {v.name for v in table.variables if v.causality == "output"}
+        self._real_out = {vr: var.name for vr, var in self.vars.items() if self._is_real(var) and var.name in outputs}
 
     # ------------------------------------------------------------------ variable access
     def _getter(self, v):
@@ -80,18 +82,24 @@ class TableLogic:
             return lambda: self.values[name]
 
         def get():
-            if self.initialized:
-                if self._stale and self.error is None:
-                    self._stale = False  # one refresh per change of inputs, time or state
-                    try:
-                        self.refresh()
-                    except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
-                        self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
-                                  f"{_describe(exc)}")
-            elif self._outputs_from_parameters and self.error is None:
-                self._preview()
+            self._bring_outputs_up_to_date(name)
             return self.out[name]
         return get
+
+    def _bring_outputs_up_to_date(self, name):
+        """Before output ``name`` (and the others of the same call) is read: refresh() once per
+        change of inputs, time or state (a failure becomes the FMU's error, outputs NaN); in
+        Initialization Mode the preview (see :meth:`_preview`)."""
+        if self.initialized:
+            if self._stale and self.error is None:
+                self._stale = False
+                try:
+                    self.refresh()
+                except Exception as exc:  # noqa: BLE001 - every failure becomes an FMI error
+                    self.fail(f"{self.instance_name}: cannot compute output {name} at t={self.time:.9g} s: "
+                              f"{_describe(exc)}")
+        elif self._outputs_from_parameters and self.error is None:
+            self._preview()
 
     def _setter(self, v):
         name, conv, causality = v.name, _CONVERT[v.type], v.causality
@@ -106,12 +114,21 @@ class TableLogic:
 
     def _get_reals(self, vrs, generic):
         """Get Reals: the library's generic version type-checks every reference on every call;
-        the master calls this thousands of times a second, so look the getters up directly."""
-        get = self._real_get
+        the master calls this thousands of times a second, so look the values up directly (a
+        call of outputs only, the master's, brings them up to date once and reads them)."""
+        names = self._real_out
         try:
-            return [get[vr]() for vr in vrs]
+            keys = [names[vr] for vr in vrs]
         except KeyError:
-            return generic(vrs)  # raises the library's own error for a non-Real reference
+            get = self._real_get
+            try:
+                return [get[vr]() for vr in vrs]
+            except KeyError:
+                return generic(vrs)  # raises the library's own error for a non-Real reference
+        if keys:
+            self._bring_outputs_up_to_date(keys[0])
+        out = self.out
+        return [out[k] for k in keys]
 
     def _set_reals(self, vrs, values, generic):
         """Set Reals, the fast path of :meth:`_get_reals`' kind."""
@@ -143,14 +160,15 @@ class TableLogic:
         if self.error is not None:
             self.log(self.error, self.STATUS_ERROR)
             return False
-        self.time = float(current_time)
+        self.time = t = float(current_time)
+        h = float(step_size)
         try:
-            self.step(self.time, float(step_size))
+            self.step(t, h)
         except Exception as exc:  # noqa: BLE001
             self.fail(f"{self.instance_name}: step from t={current_time:.9g} s by {step_size:.6g} s "
                       f"failed: {_describe(exc)}")
             return False
-        self.time = float(current_time) + float(step_size)
+        self.time = t + h
         self._stale = True
         return True
 

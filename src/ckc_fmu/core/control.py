@@ -57,9 +57,10 @@ class PDGains:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ParameterError(f"gain {name} must be a finite non-negative number, got {v!r}")
+        object.__setattr__(self, "_tuple", (self.kp1, self.kp2, self.kd1, self.kd2))  # read at every sample
 
     def astuple(self) -> tuple[float, float, float, float]:
-        return (self.kp1, self.kp2, self.kd1, self.kd2)
+        return self._tuple
 
 
 def pd_force(p: RobotParams, gains: tuple[float, float, float, float],
@@ -170,7 +171,8 @@ class CartesianPD:
             vx, vy = (x - self.x) / dt, (y - self.y) / dt
         else:
             vx = vy = 0.0
-        gains = self.schedule(l1, l2) if self.schedule is not None else self.gains.astuple()
+        schedule = self.schedule
+        gains = schedule(l1, l2) if schedule is not None else self.gains.astuple()
         f1, f2 = _pd_force(p, gains, x_d, y_d, vx_d, vy_d, x, y, vx, vy, l1, l2, q, self.gravity_feedforward)
         if not (math.isfinite(f1) and math.isfinite(f2)):
             raise NonFiniteError(f"controller force is not finite at t={t:.6g} s: F1={f1!r} N, F2={f2!r} N "
@@ -180,7 +182,8 @@ class CartesianPD:
             f1 = min(lim, max(-lim, f1))
             f2 = min(lim, max(-lim, f2))
         k_now = math.floor((t - self.t0) / self.sample_period + 1e-9)
-        self.missed_samples += max(0, k_now - self.k_next)
+        if k_now > self.k_next:
+            self.missed_samples += k_now - self.k_next
         self.k_next = k_now + 1
         self.samples += 1
         self.t_last, self.x, self.y, self.vx, self.vy = t, x, y, vx, vy

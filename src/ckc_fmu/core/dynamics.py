@@ -109,28 +109,34 @@ def make_rhs(p: RobotParams, coriolis: bool = True) -> Rhs:
     """
     d, m1, m, lm, g = p.d, p.m1, p.m, p.lm, p.g
     dd = d * d
+    dd4, d4 = 4.0 * dd, 4.0 * d
     inv_m1 = 1.0 / m1
     qq_min = (2.0 * d * p.min_depth) ** 2
-    m1g, mglm = m1 * g, m * g * lm
+    nm1g, nmglm = -(m1 * g), -(m * g * lm)
     c0 = m1 * lm / 3.0
     with_h = bool(coriolis)
     sqrt = math.sqrt
 
+    # The hot path of every plant step, its rounding pinned by the studies' stored results:
+    # constant factors that lead a product are bound once, a - b is written a + (-b), and
+    # 2 b1 l1^2 (an exact doubling, which commutes with the rounding) is shared by G1's two
+    # terms; the operations and their order are otherwise those of eqs. (6)-(7) as written.
     def rhs(l1: float, l2: float, v1: float, v2: float, f1: float, f2: float
             ) -> tuple[float, float, float, float]:
         l1s = l1 * l1
         l2s = l2 * l2
         b1 = l2s - l1s + dd
         b2 = l1s - l2s + dd
-        qq = 4.0 * dd * l1s - b2 * b2
+        qq = dd4 * l1s - b2 * b2
         if not qq > qq_min or not (l1 > 0.0 and l2 > 0.0):
             check_lengths(l1, l2, p, stroke=False)  # raises the precise, typed error
         q = sqrt(qq)
-        s = (l1 + l2) * lm + 2.0 * l1 * l2
-        g1 = (-m1g * (2.0 * b1 * l1s * s - l2 * lm * qq)
-              - mglm * (2.0 * l1s * b1 * (l1 + l2) - l2 * qq)) / (4.0 * d * l1s * l2 * q)
-        g2 = (-m1g * (2.0 * b2 * l2s * s - l1 * lm * qq)
-              - mglm * (2.0 * l2s * b2 * (l1 + l2) - l1 * qq)) / (4.0 * d * l1 * l2s * q)
+        l12 = l1 + l2
+        s = l12 * lm + 2.0 * l1 * l2
+        t1 = 2.0 * b1 * l1s
+        t2 = 2.0 * b2 * l2s
+        g1 = (nm1g * (t1 * s - l2 * lm * qq) + nmglm * (t1 * l12 - l2 * qq)) / (d4 * l1s * l2 * q)
+        g2 = (nm1g * (t2 * s - l1 * lm * qq) + nmglm * (t2 * l12 - l1 * qq)) / (d4 * l1 * l2s * q)
         if with_h:
             c = c0 * (l2 - l1) / q
             f1 -= c * v2 * v2

@@ -9,11 +9,13 @@ a step bit for bit.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from .dynamics import Rhs
 from .errors import NonFiniteError, ParameterError
 
 State = tuple[float, float, float, float]
+_isfinite = math.isfinite
 
 
 def substeps(h: float, max_step: float) -> int:
@@ -41,7 +43,7 @@ def rk4(rhs: Rhs, z: State, f1: float, f2: float, h: float, n: int) -> State:
         l2 += sixth * (b1 + 2.0 * (b2 + b3) + b4)
         v1 += sixth * (c1 + 2.0 * (c2 + c3) + c4)
         v2 += sixth * (d1 + 2.0 * (d2 + d3) + d4)
-    if not (math.isfinite(l1) and math.isfinite(l2) and math.isfinite(v1) and math.isfinite(v2)):
+    if not (_isfinite(l1) and _isfinite(l2) and _isfinite(v1) and _isfinite(v2)):
         raise NonFiniteError(f"integration produced a non-finite state l={l1!r}, {l2!r} m, "
                              f"ldot={v1!r}, {v2!r} m/s")
     return (l1, l2, v1, v2)
@@ -49,6 +51,30 @@ def rk4(rhs: Rhs, z: State, f1: float, f2: float, h: float, n: int) -> State:
 
 def advance(rhs: Rhs, z: State, f1: float, f2: float, h: float, max_step: float) -> State:
     """Advance z by one communication step h [s] with sub-steps no longer than max_step [s]."""
-    if not (math.isfinite(f1) and math.isfinite(f2)):
-        raise NonFiniteError(f"force must be finite, got F1={f1!r} N, F2={f2!r} N")
+    if not (_isfinite(f1) and _isfinite(f2)):
+        raise _nonfinite_force(f1, f2)
     return rk4(rhs, z, f1, f2, h, substeps(h, max_step))
+
+
+def stepper(rhs: Rhs, max_step: float) -> Callable[[State, float, float, float], State]:
+    """:func:`advance` bound to one plant's rhs and max_step [s]: ``step(z, f1, f2, h)``, the
+    same result bit for bit. A fixed-step master asks the same h at every step, so the
+    sub-step count of the latest h is kept, not worked out anew (ParameterError for a bad
+    max_step here, for a bad h at its first step)."""
+    substeps(0.0, max_step)
+    last_h, last_n = math.nan, 0
+
+    def step(z: State, f1: float, f2: float, h: float) -> State:
+        nonlocal last_h, last_n
+        if not (_isfinite(f1) and _isfinite(f2)):
+            raise _nonfinite_force(f1, f2)
+        if h != last_h:
+            last_n = substeps(h, max_step)
+            last_h = h
+        return rk4(rhs, z, f1, f2, h, last_n)
+
+    return step
+
+
+def _nonfinite_force(f1: float, f2: float) -> NonFiniteError:
+    return NonFiniteError(f"force must be finite, got F1={f1!r} N, F2={f2!r} N")

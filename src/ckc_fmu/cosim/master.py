@@ -609,15 +609,21 @@ def _guard(scenario: Scenario, plan: _Plan) -> Optional[Callable[[float, np.ndar
     values = plan.np_values
     lim2 = limit * limit
 
+    i0, i1, i2, i3 = idx if idx is not None else (0, 0, 0, 0)
+
     def check(t: float, row: np.ndarray) -> None:
-        if not isfinite(row.sum()):  # one reduction: a NaN or an infinity anywhere makes the sum non-finite
-            bad = [cols[i - 1] for i in range(1, row.size) if not isfinite(row[i])]
-            raise DivergenceError(f"diverged at t = {t:.6g} s: non-finite values in {', '.join(bad[:6])}")
+        # as Python floats: on a row of twenty values, numpy's reduction and scalar indexing
+        # cost more than the conversion
+        r = row.tolist()
+        if not isfinite(sum(r)):  # one sum: a NaN or an infinity anywhere makes it non-finite
+            bad = [cols[i - 1] for i in range(1, len(r)) if not isfinite(r[i])]
+            if bad:  # (else finite values too large to add up)
+                raise DivergenceError(f"diverged at t = {t:.6g} s: non-finite values in {', '.join(bad[:6])}")
         if limit > 0:
             if idx is not None:
-                x, y, xd, yd = row[idx[0]], row[idx[1]], row[idx[2]], row[idx[3]]
+                x, y, xd, yd = r[i0], r[i1], r[i2], r[i3]
             else:
-                x, y, xd, yd = (values[s] for s in slots)
+                x, y, xd, yd = (float(values[s]) for s in slots)
             e2 = (x - xd) ** 2 + (y - yd) ** 2
             if e2 > lim2:
                 raise DivergenceError(
