@@ -83,7 +83,15 @@ def commands(tmp: Path, ssp: Path) -> dict[str, list[str]]:
 
 
 def end_to_end(repeat: int) -> dict[str, float]:
-    """Best wall time of each command of :func:`commands`, interleaved."""
+    """Best wall time of each command of :func:`commands`, interleaved.
+
+    The package is byte-compiled first, as pip does when it installs the wheel: a checkout
+    run under PYTHONDONTWRITEBYTECODE (set on this machine) would otherwise compile every
+    ckc_fmu module at every start, which no installed user pays (the baseline's numpy and
+    fmpy were compiled by pip too)."""
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "src" / "ckc_fmu"), quiet=2)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ssp = tmp / "line20.ssp"

@@ -324,3 +324,28 @@ def test_fmus_load_without_a_writable_cache_folder(tmp_path, monkeypatch):
     monkeypatch.delenv("CKC_FMU_CACHE_DIR")
     ref = master.simulate(sc)
     assert r.completed and np.array_equal(r.data, ref.data)
+
+
+def test_cached_extractions_carry_their_bytecode(tmp_path, monkeypatch):
+    """Each cached extraction is byte-compiled once for this interpreter, so a run that may not
+    write ``__pycache__`` (PYTHONDONTWRITEBYTECODE, a read-only cache) does not compile the FMU's
+    Python at every start; the compiled code names the sources where they are, not the private
+    folder it was compiled in."""
+    import importlib.util
+    import marshal
+
+    monkeypatch.setenv("CKC_FMU_CACHE_DIR", str(tmp_path / "cache"))
+    sc = scenario.load(ROOT / "scenarios" / "line.toml", Overrides(stop=0.01), resolve_model=resolve_model)
+    first = master.simulate(sc)
+    folders = sorted((tmp_path / "cache" / "extract").iterdir())
+    assert len(folders) == 3
+    for folder in folders:
+        sources = sorted((folder / "resources").rglob("*.py"))
+        assert len(sources) > 10  # the model, its vendored core and pythonfmu
+        for src in sources:
+            pyc = Path(importlib.util.cache_from_source(str(src)))
+            assert pyc.is_file(), pyc
+            code = marshal.loads(pyc.read_bytes()[16:])
+            assert code.co_filename == str(src)
+    again = master.simulate(sc)
+    assert np.array_equal(first.data, again.data)

@@ -6,7 +6,11 @@ and three extractions before the first step, every time. Both are cached here, k
 sha256 of the FMU file's contents (exact: any change of the file is another key):
 
 * ``describe/<hash>.json``: the variables the scenario checker needs (``describe_fmu``);
-* ``extract/<hash>/``: the unzipped FMU plus ``.ckc_model.json`` (model identifier, guid).
+* ``extract/<hash>/``: the unzipped FMU plus ``.ckc_model.json`` (model identifier, guid),
+  its Python sources byte-compiled once for this interpreter (a pythonfmu FMU imports its
+  model and vendored packages from ``resources/``; Python writes no ``__pycache__`` under
+  ``PYTHONDONTWRITEBYTECODE`` or in a folder it cannot write, and would then compile every
+  module at every run: measured, a tenth of a second of each run's start-up).
 
 The cache lives in ``$CKC_FMU_CACHE_DIR``, else ``${XDG_CACHE_HOME:-~/.cache}/ckc-fmu``.
 It is bounded (:data:`MAX_EXTRACTIONS`, :data:`MAX_DESCRIPTIONS`; the least recently used
@@ -162,6 +166,7 @@ def _extract_into(fmu: Path, base: Path, final: Path) -> None:
     tmp = Path(tempfile.mkdtemp(dir=base, prefix=".new-"))
     try:
         extract(str(fmu), unzipdir=str(tmp))
+        _byte_compile(tmp / "resources", final / "resources")
         md = read_model_description(str(tmp / "modelDescription.xml"), validate=False)
         (tmp / _MODEL).write_text(json.dumps({"modelIdentifier": md.coSimulation.modelIdentifier,
                                               "guid": md.guid}), encoding="utf-8")
@@ -173,6 +178,17 @@ def _extract_into(fmu: Path, base: Path, final: Path) -> None:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     _evict_extractions(base, final)
+
+
+def _byte_compile(resources: Path, named: Path) -> None:
+    """Write the ``__pycache__`` of every Python source under ``resources`` (tracebacks name
+    them under ``named``, the folder they are renamed to). Best effort: a source this
+    interpreter cannot compile (another Python's FMU) is left to be compiled, or not, on import."""
+    if not resources.is_dir():
+        return
+    import compileall
+
+    compileall.compile_dir(str(resources), ddir=str(named), quiet=2, workers=1)
 
 
 def _evict_extractions(base: Path, keep_this: Path) -> None:
