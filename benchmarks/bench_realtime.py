@@ -7,10 +7,13 @@ Runs, measured in one invocation, as a user would:
 1. ``ckc-fmu run scenarios/line_hardware.toml --with-server --realtime --set plant.timing=realtime``
    for ``--stop`` seconds (default 10): the master paces the steps to the wall clock, the
    emulator (ideal profile) runs against the wall clock; deadline-miss rate and step latency
-   p50 / p99 / max from ``metrics.json``. Four times: without and with real-time priority
-   (the master's process through ``ckc_fmu.hardware.realtime.apply_rt_priority``, the server
-   with ``--rt-priority``), each on the quiet machine and with one CPU-bound process competing
-   (started before the run and stopped after it by this benchmark, bounded in time);
+   p50 / p99 / max from ``metrics.json``, beside the hypervisor's steal time over the run
+   (/proc/stat) and the involuntary context switches of the run and its server. Three
+   configurations: no priority; ``--rt-priority N`` (SCHED_FIFO and locked memory for the
+   master, passed on to the server); the same with the master pinned to CPU 0 and the server
+   to CPU 1 (``--cpus 0 --server-arg=--cpus=1``); each on the quiet machine and with one
+   CPU-bound process competing (started before the run and stopped after it by this
+   benchmark, bounded in time);
 2. ``line.toml`` (CkcPlant in process) paced the same way: the baseline miss rate of this
    machine without the network hop;
 3. the hardware scenario in lock-step without pacing, and ``line.toml``: the real-time
@@ -27,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -37,18 +41,35 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_WITH_PRIORITY = ("import sys\nfrom ckc_fmu.hardware.realtime import apply_rt_priority\n"
-                  "for w in apply_rt_priority(int(sys.argv[1])): print('warning:', w, file=sys.stderr)\n"
-                  "from ckc_fmu.cli import main\nsys.exit(main(sys.argv[2:]))")
+def cpu_ticks() -> list[int]:
+    """The machine's CPU time counters (the ``cpu`` line of /proc/stat, in clock ticks:
+    user nice system idle iowait irq softirq steal ...), or [] where there are none."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return []
 
 
-def run(scenario: str, out: Path, *args: str, priority: int = 0) -> dict:
-    head = [sys.executable, "-c", _WITH_PRIORITY, str(priority)] if priority else [sys.executable, "-m", "ckc_fmu"]
-    if priority and "--with-server" in args:
-        args = (*args, f"--server-arg=--rt-priority={priority}")
-    cmd = [*head, "run", str(ROOT / "scenarios" / scenario), "--out", str(out), "--no-plots", "--quiet", *args]
+def steal_percent(before: list[int], after: list[int]) -> float:
+    """Share [%] of all CPU time between two :func:`cpu_ticks` that the hypervisor gave to other
+    guests (steal): time in which no process of this machine ran, whatever its priority."""
+    if len(before) < 8 or len(after) < 8:
+        return float("nan")
+    d = [b - a for a, b in zip(before[:8], after[:8])]
+    return 100.0 * d[7] / sum(d) if sum(d) > 0 else float("nan")
+
+
+def run(scenario: str, out: Path, *args: str) -> dict:
+    """One ``ckc-fmu run`` of ``scenario``; its metrics.json plus the steal time and the
+    involuntary context switches of the run and its server over the run (``_steal_pct``, ``_preempted``)."""
+    cmd = [sys.executable, "-m", "ckc_fmu", "run", str(ROOT / "scenarios" / scenario), "--out", str(out),
+           "--no-plots", "--quiet", *args]
+    ticks, preempted = cpu_ticks(), resource.getrusage(resource.RUSAGE_CHILDREN).ru_nivcsw
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT,
                        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    steal = steal_percent(ticks, cpu_ticks())
+    preempted = resource.getrusage(resource.RUSAGE_CHILDREN).ru_nivcsw - preempted
     metrics = out / "metrics.json"
     if r.returncode != 0 and not (r.returncode == 1 and metrics.exists()):
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
@@ -58,6 +79,7 @@ def run(scenario: str, out: Path, *args: str, priority: int = 0) -> dict:
     m = json.loads(metrics.read_text())
     if r.returncode:                    # e.g. a safety stop when a loaded machine lets the loop diverge
         m["stopped"] = next((ln for ln in r.stderr.splitlines() if "run failed" in ln), "run failed")
+    m["_steal_pct"], m["_preempted"] = steal, preempted
     return m
 
 
@@ -85,39 +107,52 @@ def timing(m: dict) -> tuple[float, dict]:
 
 def show(label: str, m: dict) -> float:
     miss, tm = timing(m)
-    print(f"  {label:<34} misses {tm['deadline_misses']:>5} of {tm['steps']} = {miss:6.3f} %   latency p50 "
+    print(f"  {label:<40} misses {tm['deadline_misses']:>5} of {tm['steps']} = {miss:6.3f} %   latency p50 "
           f"{tm['step_latency_p50_s'] * 1e6:4.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:5.0f} us, "
-          f"max {tm['step_latency_max_s'] * 1e6:6.0f} us")
+          f"max {tm['step_latency_max_s'] * 1e6:6.0f} us   steal {m['_steal_pct']:4.1f} %, "
+          f"{m['_preempted']} preemptions")
     if "stopped" in m:
         why = m["stopped"]
-        print(f"  {'':<34} the run did not complete: {why[why.find('safety stop'):][:110] if 'safety stop' in why else why[:110]}")
+        print(f"  {'':<40} the run did not complete: {why[why.find('safety stop'):][:110] if 'safety stop' in why else why[:110]}")
     return miss
+
+
+def configurations(priority: int) -> dict[str, tuple[str, ...]]:
+    """The real-time configurations by name: the extra ``ckc-fmu run`` arguments of each."""
+    configs = {"no priority": (), f"priority {priority}": ("--rt-priority", str(priority))}
+    if (os.cpu_count() or 1) >= 2:   # the master on CPU 0, the server it starts on CPU 1
+        configs[f"priority {priority}, pinned apart"] = ("--rt-priority", str(priority), "--cpus", "0",
+                                                         "--server-arg=--cpus=1")
+    return configs
 
 
 def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat: int) -> None:
     rt = ("--with-server", "--realtime", "--set", "plant.timing=realtime", *common)
+    configs = configurations(priority)
     print(f"real time, {common[3]} s step, {stop:g} s, loopback, ideal emulator in real-time mode "
-          f"({repeat} interleaved repetitions of each configuration):")
-    pooled: dict[str, list[int]] = {}
+          f"({repeat} interleaved repetitions of each configuration; steal = CPU time the hypervisor "
+          f"gave to other guests during the run, preemptions = involuntary context switches of the run "
+          f"and its server):")
+    pooled: dict[str, list] = {}
     for rep in range(repeat):
         for competing in (False, True):
-            for prio in (0, priority):
-                name = f"{'competing' if competing else 'quiet'}, {'priority ' + str(prio) if prio else 'no priority'}"
+            for cname, extra in configs.items():
+                name = f"{'competing' if competing else 'quiet'}, {cname}"
                 out = tmp / f"{name.replace(', ', '_').replace(' ', '-')}_{rep}"
                 if competing:
                     with competitor(stop + 60.0):
-                        m = run("line_hardware.toml", out, *rt, priority=prio)
+                        m = run("line_hardware.toml", out, *rt, *extra)
                 else:
-                    m = run("line_hardware.toml", out, *rt, priority=prio)
+                    m = run("line_hardware.toml", out, *rt, *extra)
                 show(f"{name} #{rep + 1}", m)
-                tot = pooled.setdefault(name, [0, 0])
+                tot = pooled.setdefault(name, [0, 0, []])
                 tot[0] += m["timing"]["deadline_misses"]
                 tot[1] += m["timing"]["steps"]
-    rate = {n: 100.0 * a / b for n, (a, b) in pooled.items()}
-    for load in ("quiet", "competing"):
-        a, b = rate[f"{load}, no priority"], rate[f"{load}, priority {priority}"]
-        print(f"  {load}, all repetitions: miss rate without / with priority = {a:.3f} % / {b:.3f} %"
-              + (f" = {a / b:.1f}x" if b > 0 else " (no miss with priority)"))
+                tot[2].append(m["timing"]["step_latency_p99_s"])
+    print("  all repetitions pooled:")
+    for name, (misses, steps, p99) in pooled.items():
+        print(f"    {name:<40} {100.0 * misses / steps:7.3f} % misses, p99 per run "
+              f"{', '.join(f'{x * 1e6:.0f}' for x in p99)} us")
     base = run("line.toml", tmp / "base", "--realtime", *common)
     print("baseline, line.toml (CkcPlant in process) paced the same way, no priority:")
     show("quiet, no priority", base)

@@ -183,3 +183,24 @@ def test_rt_priority_is_applied_or_warned_and_a_bad_one_is_bad_input(tmp_path):
     if os.geteuid() != 0:
         assert "warning" in p.stderr
     assert (tmp_path / "ok" / "results.csv").is_file()
+
+
+def test_cpus_pins_the_run_and_a_malformed_list_is_bad_input(tmp_path):
+    import argparse
+    import os
+
+    from ckc_fmu.commands.run import _realtime_priority
+
+    before = os.sched_getaffinity(0)
+    try:
+        _realtime_priority(argparse.Namespace(rt_priority=0, cpus=str(min(before))))
+        assert os.sched_getaffinity(0) == {min(before)}
+    finally:
+        os.sched_setaffinity(0, before)
+    p = ckc_fmu("run", str(SCENARIOS / "line.toml"), "--stop", "0.05", "--cpus", "1-0", "--no-plots",
+                "--out", str(tmp_path / "bad"), cwd=tmp_path)
+    assert p.returncode == 2 and "--cpus 1-0" in p.stderr and "not a valid range" in p.stderr
+    assert not (tmp_path / "bad").exists()
+    p = ckc_fmu("run", str(SCENARIOS / "line.toml"), "--stop", "0.05", "--cpus", "0", "--no-plots",
+                "--out", str(tmp_path / "ok"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr

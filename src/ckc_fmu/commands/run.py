@@ -53,6 +53,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="real-time scheduling: SCHED_FIFO priority N (1..99) and locked memory for this "
                          "process (one warning if the OS refuses; the run goes on); --with-server passes it "
                          "to the server it starts. Default 0: off")
+    ap.add_argument("--cpus", metavar="LIST",
+                    help="pin this process (the master and its in-process FMUs) to these CPUs, e.g. 0 or 0-1 "
+                         "(default: any); with --with-server, pin the server apart with --server-arg=--cpus=1")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -81,16 +84,18 @@ def run_fmi(args: argparse.Namespace) -> int:
 
 
 def _realtime_priority(args: argparse.Namespace) -> None:
-    """--rt-priority N: SCHED_FIFO and mlockall for this process (warnings, not errors, when refused)."""
-    if not getattr(args, "rt_priority", 0):
+    """--rt-priority N: SCHED_FIFO and mlockall for this process, --cpus LIST: its CPU affinity
+    (warnings, not errors, when the OS refuses; InputError for a malformed value)."""
+    priority, cpus = getattr(args, "rt_priority", 0), getattr(args, "cpus", None)
+    if not priority and cpus is None:
         return
     from ..core.errors import InputError
-    from ..hardware.realtime import apply_rt_priority
+    from ..hardware.realtime import apply_rt_priority, parse_cpus
 
     try:
-        warnings = apply_rt_priority(args.rt_priority)
+        warnings = apply_rt_priority(priority, parse_cpus(cpus) if cpus is not None else None)
     except ValueError as exc:
-        raise InputError(f"--rt-priority {args.rt_priority}: {exc}") from None
+        raise InputError(f"--rt-priority {priority} / --cpus {cpus}: {exc}") from None
     for w in warnings:
         print(f"ckc-fmu run: warning: {w}", file=sys.stderr, flush=True)
 
