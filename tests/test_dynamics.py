@@ -5,7 +5,8 @@ from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 from ckc_fmu.core import dynamics as D
-from ckc_fmu.core.integrator import advance, substeps
+from ckc_fmu.core.errors import NonFiniteError, ParameterError
+from ckc_fmu.core.integrator import advance, stepper, substeps
 from ckc_fmu.core.params import REPORT as P
 
 lengths = st.tuples(st.floats(P.l_min, P.l_max), st.floats(P.l_min, P.l_max)).filter(
@@ -99,3 +100,34 @@ def test_substeps_bound_the_internal_step():
     assert substeps(1e-3, 1e-3) == 1
     assert substeps(0.1, 1e-3) == 100
     assert substeps(0.0105, 1e-3) == 11
+
+
+@settings(max_examples=300, deadline=None)
+@given(lengths, st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-30, 30), st.floats(-30, 30))
+def test_the_rhs_is_newton_with_gravity_and_coriolis_as_written_apart(l, v1, v2, f1, f2):
+    """The integrator's closure (constants bound once, shared products) against M l'' = F - H - G
+    assembled from the separately written gravity() and coriolis()."""
+    g1, g2 = D.gravity(*l, P)
+    h1, h2 = D.coriolis(*l, v1, v2, P)
+    got = D.make_rhs(P)(*l, v1, v2, f1, f2)
+    assert got[:2] == (v1, v2)
+    for a, want in zip(got[2:], ((f1 - h1 - g1) / P.m1, (f2 - h2 - g2) / P.m1)):
+        assert a == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
+def test_stepper_is_advance_bit_for_bit_and_checks_like_it():
+    rhs = D.make_rhs(P)
+    step = stepper(rhs, 2.5e-4)
+    z_a = z_s = (*P.home, 0.0, 0.0)
+    for k, h in enumerate([1e-3] * 50 + [3e-3, 1e-3, 2.5e-4, 7e-4] * 10 + [1e-3] * 50):
+        f1, f2 = forced(k * 1e-3)
+        z_a = advance(rhs, z_a, f1, f2, h, 2.5e-4)
+        z_s = step(z_s, f1, f2, h)
+        assert z_s == z_a   # the same floats, not merely close
+    assert z_s[0] != P.home[0]
+    with pytest.raises(NonFiniteError, match="force must be finite"):
+        step(z_s, float("nan"), 0.0, 1e-3)
+    with pytest.raises(ParameterError, match="step size"):
+        step(z_s, 0.0, 0.0, -1e-3)
+    with pytest.raises(ParameterError, match="max_step"):
+        stepper(rhs, 0.0)
