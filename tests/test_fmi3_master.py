@@ -1,5 +1,6 @@
 """The master runs FMI 3.0 co-simulation FMUs, alone and mixed with FMI 2.0 ones (CLI, as a user runs it)."""
 import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -38,6 +39,25 @@ def test_line_study_on_fmi3_builds_is_bit_identical_to_fmi2(cli, env, tmp_path):
 
     ran = json.loads((tmp_path / "r3" / "metrics.json").read_text())["components"]
     assert all("/fmi3/" in c["fmu"] for c in ran.values())
+
+
+def test_fmi3_runs_load_from_the_shared_extraction_cache(cli, env, tmp_path, monkeypatch):
+    """An FMI 3.0 run extracts each FMU once into the cache (byte-compiled) and a second run
+    reuses it: same folders, same results."""
+    import importlib.util
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("CKC_FMU_CACHE_DIR", str(cache))
+    first = _run(cli, tmp_path / "a", "--fmi", "3", "--stop", "0.05")
+    folders = sorted(p.name for p in (cache / "extract").iterdir())
+    assert len(folders) == 3
+    for name in folders:
+        folder = cache / "extract" / name
+        assert b'fmiVersion="3.0"' in (folder / "modelDescription.xml").read_bytes()
+        scripts = list((folder / "resources").glob("ckc_*.py"))
+        assert scripts and all(Path(importlib.util.cache_from_source(str(p))).is_file() for p in scripts)
+    assert _run(cli, tmp_path / "b", "--fmi", "3", "--stop", "0.05") == first
+    assert sorted(p.name for p in (cache / "extract").iterdir()) == folders
 
 
 def test_mixed_versions_fmi3_controller_with_fmi2_plant(cli, env, tmp_path):

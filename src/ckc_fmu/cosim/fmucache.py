@@ -168,7 +168,8 @@ def _extract_into(fmu: Path, base: Path, final: Path) -> None:
         extract(str(fmu), unzipdir=str(tmp))
         _byte_compile(tmp / "resources", final / "resources")
         md = read_model_description(str(tmp / "modelDescription.xml"), validate=False)
-        (tmp / _MODEL).write_text(json.dumps({"modelIdentifier": md.coSimulation.modelIdentifier,
+        cs = md.coSimulation  # None for a model-exchange-only FMU (the slaves refuse it by name)
+        (tmp / _MODEL).write_text(json.dumps({"modelIdentifier": cs.modelIdentifier if cs else "",
                                               "guid": md.guid}), encoding="utf-8")
         (tmp / _LOCK).touch()
         os.rename(tmp, final)

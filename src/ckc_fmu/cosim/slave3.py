@@ -43,26 +43,27 @@ _SETTERS = {"Float64": ("fmi3SetFloat64", c_double), "Int32": ("fmi3SetInt32", c
 
 
 class Fmu3Slave(FmuSlave):
-    """An FMI 3.0 co-simulation FMU instance through fmpy (one unzip per instance); the FMI 2.0
-    slave's construction, checked calls and ``free`` (fmi3FreeInstance) are reused."""
+    """An FMI 3.0 co-simulation FMU instance through fmpy; the FMI 2.0 slave's construction,
+    extraction (the shared cache, :mod:`.fmucache`), checked calls and ``free``
+    (fmi3FreeInstance) are reused."""
 
     FREE = "fmi3FreeInstance"
     _times: tuple = (0.0, None)
     _types: dict = {}
 
     def instantiate(self, log: LogSink) -> None:
-        from fmpy import extract, read_model_description
+        from fmpy import read_model_description
         from fmpy.fmi3 import FMU3Slave
 
-        md = read_model_description(str(self.fmu))
+        folder, _ = self._extract()   # the cached extraction (or a private one), as for FMI 2.0
+        md = read_model_description(str(Path(folder) / "modelDescription.xml"), validate=False)
         if md.coSimulation is None:
             raise RunError(f"{self.name}: {self.fmu} does not support FMI 3.0 co-simulation")
         self._types = {int(v.valueReference): v.type for v in md.modelVariables}
-        self._unzipped = extract(str(self.fmu))
         name = self.name
         _ROUTES[name] = log
         encoded = name.encode("utf-8")
-        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._unzipped,
+        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder,
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         try:
             self._fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
