@@ -117,10 +117,11 @@ def make_rhs(p: RobotParams, coriolis: bool = True) -> Rhs:
     with_h = bool(coriolis)
     sqrt = math.sqrt
 
-    # The hot path of every plant step, its rounding pinned by the studies' stored results:
-    # constant factors that lead a product are bound once, a - b is written a + (-b), and
-    # 2 b1 l1^2 (an exact doubling, which commutes with the rounding) is shared by G1's two
-    # terms; the operations and their order are otherwise those of eqs. (6)-(7) as written.
+    # The hot path of every plant step, its rounding pinned by the studies' stored results
+    # (G is eqs. (6)-(7) as in _gravity, with s = (l1 + l2) lm + 2 l1 l2): constant factors
+    # that lead a product are bound once, a - b is written a + (-b), and 2 b1 l1^2 (an exact
+    # doubling, which commutes with the rounding) is shared by G1's two terms; any other
+    # regrouping would change the last bits of every study (tests/test_dynamics.py checks G).
     def rhs(l1: float, l2: float, v1: float, v2: float, f1: float, f2: float
             ) -> tuple[float, float, float, float]:
         l1s = l1 * l1
