@@ -1,7 +1,9 @@
 """``ckc-fmu sweep SWEEP.toml``: many runs of one scenario on Dask, one row per run.
 
-Writes ``runs.csv`` (appended as runs finish), ``runs.parquet`` and plots into ``--out``
-(default ``results/<sweep name>/``); with ``--keep-results`` each run's results.csv under
+Writes ``runs.csv`` (appended as runs finish; each row carries its experiment and a
+digest of what determines it), ``runs.parquet``, ``sweep.json`` (the sweep's definition)
+and plots into ``--out`` (default ``results/<sweep name>/``); ``--resume`` keeps the rows
+whose digest this sweep reproduces and refuses a folder of another sweep definition; with ``--keep-results`` each run's results.csv under
 ``runs/<id>/``. Without ``--scheduler`` a LocalCluster of ``--workers`` processes is
 started and stopped; with ``--scheduler tcp://HOST:PORT`` the runs go to that cluster.
 """
@@ -23,7 +25,8 @@ def register(sub) -> None:
                     help="LocalCluster worker processes (default: the number of cores)")
     ap.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://host:8786")
     ap.add_argument("--out", metavar="DIR", help="output folder (default results/<sweep name>)")
-    ap.add_argument("--resume", action="store_true", help="skip the runs already in DIR/runs.csv")
+    ap.add_argument("--resume", action="store_true", help="keep the rows of DIR/runs.csv this sweep would make "
+                    "(same digest), run the rest; refuse a folder of another sweep")
     ap.add_argument("--keep-results", action="store_true", help="also write each run's results.csv under DIR/runs/<id>/")
     ap.add_argument("--no-plots", action="store_true", help="do not draw the plots")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -42,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     sweep = load(args.sweep, resolve_model)
     out = output_dir(args.out or Path("results") / sweep.name, "--out")
     table = RunTable(out, sweep, args.resume)
+    for note in table.notes:
+        print(f"ckc-fmu sweep --resume: {note}", file=sys.stderr)
     todo = [i for i in range(len(sweep.runs)) if i not in table.done]
     prepared = X.prepare(sweep, todo, resolve_model)
     where = args.scheduler or f"a local cluster of {args.workers} worker process(es)"

@@ -19,12 +19,17 @@ experiment overrides, and the parameters to vary::
 fixed order (run id = position), each a tuple of (parameter, value). Every value of every
 run is checked against the base scenario's model descriptions exactly as a ``--set`` of
 ``ckc-fmu run`` would be; every problem is an :class:`~ckc_fmu.core.errors.InputError`
-naming the sweep file and key.
+naming the sweep file and key. Every size the file sets is bounded before anything is
+built: the runs (a grid is counted, the product of its axes' lengths, before its runs are
+made; ``samples``) at :data:`MAX_RUNS`, the steps of a run at :data:`MAX_STEPS`, the file
+itself at :data:`MAX_FILE_BYTES`; numbers out of a double's (an FMI 2.0 Integer's) range
+are refused, and ``name`` must be one plain folder name.
 """
 from __future__ import annotations
 
 import itertools
 import math
+import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +37,7 @@ from typing import Any, Optional, Union
 
 from ..core.errors import InputError
 from ..cosim import scenario as scen
+from . import identity
 
 MODES = ("grid", "random", "lhs")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
@@ -40,6 +46,15 @@ _SWEEP_KEYS = {"mode", "samples", "seed", "parameters"}
 _EXPERIMENT_KEYS = {"stop", "step", "algorithm"}
 
 Value = Union[float, int, bool, str]
+
+#: at most this many runs in one sweep (a grid's product of axis lengths, or ``samples``)
+MAX_RUNS = 100_000
+#: at most this many communication steps per run (the master keeps every recorded point in memory)
+MAX_STEPS = 10_000_000
+#: a sweep file larger than this is not read [bytes]
+MAX_FILE_BYTES = 16 * 1024 * 1024
+#: the range of an FMI 2.0 Integer (fmi2Integer is a C int)
+INT_RANGE = (-2 ** 31, 2 ** 31 - 1)
 
 
 @dataclass(frozen=True)
@@ -74,10 +89,29 @@ class Sweep:
     seed: int
     axes: tuple[Axis, ...]
     runs: tuple[tuple[tuple[str, Value], ...], ...]
+    samples: int = 0
+    #: the experiment every run has (identity.EXPERIMENT: stop, step [s], algorithm, FMI version)
+    experiment: tuple[tuple[str, Any], ...] = ()
+    #: identity.base_digest of the base scenario after the overrides, and each FMU's sha256
+    base: str = ""
+    fmus: tuple[tuple[str, str], ...] = ()
 
     @property
     def keys(self) -> tuple[str, ...]:
         return tuple(a.key for a in self.axes)
+
+    def digest(self, run: int) -> str:
+        """The row digest of run ``run`` (see :mod:`.identity`)."""
+        return identity.run_digest(self.base, self.runs[run], dict(self.experiment))
+
+    def definition(self) -> dict:
+        """What sweep.json records: the definition ``--resume`` compares, and the base's digests."""
+        axes = [{"key": a.key, "values": list(a.values)} if a.values else
+                {"key": a.key, "kind": a.kind, "args": list(a.args)} for a in self.axes]
+        return {"format": identity.FORMAT, "name": self.name, "sweep_file": str(self.file),
+                "scenario": str(self.scenario_file), "mode": self.mode, "seed": self.seed,
+                "samples": self.samples, "runs": len(self.runs), "axes": axes,
+                "experiment": dict(self.experiment), "base": self.base, "fmus": dict(self.fmus)}
 
     def run_overrides(self, run: int) -> scen.Overrides:
         """The base overrides plus this run's parameter values as ``--set`` overrides."""
@@ -103,9 +137,12 @@ def load(path: Union[str, Path], resolve_model: scen.ResolveModel) -> Sweep:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: sweep file not found")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise InputError(f"{path}: is {path.stat().st_size} bytes; expected a sweep file of at most "
+                         f"{MAX_FILE_BYTES} bytes")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a 4300+ digit integer
         raise InputError(f"{path}: not a valid TOML file: {exc}") from None
     return from_dict(data, path, resolve_model)
 
@@ -114,6 +151,7 @@ def from_dict(data: dict, file: Path, resolve_model: scen.ResolveModel) -> Sweep
     """Validate a parsed sweep file (see :func:`load`); the base scenario is loaded once."""
     w = _Where(file)
     _known(w, data, _TOP_KEYS, "")
+    name = _name(w, data.get("name", file.stem))
     scenario_file = _scenario_file(w, data, file)
     overrides = _experiment(w, data.get("experiment", {}))
     sw = data.get("sweep")
@@ -122,13 +160,72 @@ def from_dict(data: dict, file: Path, resolve_model: scen.ResolveModel) -> Sweep
     _known(w, sw, _SWEEP_KEYS, "sweep")
     mode = _choice(w, sw, "mode", "grid", MODES)
     samples, seed = _sampling(w, sw, mode)
-    base = scen.load(scenario_file, overrides, resolve_model=resolve_model)
+    base = _base(w, scenario_file, overrides, resolve_model)
     axes = _axes(w, sw.get("parameters"), mode, base)
-    runs = grid(axes) if mode == "grid" else sample(axes, mode, samples, seed)
-    name = data.get("name", file.stem)
-    if not isinstance(name, str) or not name or "/" in name:
-        raise w.fail("name", f"is {name!r}", "a non-empty name without '/'")
-    return Sweep(name, file, scenario_file, overrides, mode, seed, axes, tuple(runs))
+    if mode == "grid":
+        _count(w, axes)
+        runs = grid(axes)
+    else:
+        runs = sample(axes, mode, samples, seed)
+        _finite_draws(w, axes, runs)
+    fmus = tuple((c.name, identity.file_sha256(Path(c.fmu))) for c in base.components)
+    return Sweep(name, file, scenario_file, overrides, mode, seed, axes, tuple(runs), samples,
+                 _experiment_of(base), identity.base_digest(base, dict(fmus)), fmus)
+
+
+def _name(w: _Where, name: Any) -> str:
+    """The sweep's name: one plain folder name (it makes the default output results/<name>)."""
+    if (not isinstance(name, str) or name in ("", ".", "..") or any(c in name for c in "/\\")
+            or not name.isprintable() or Path(name).name != name):
+        raise w.fail("name", f"is {name!r}", "a single plain folder name (no '/', not '.' or '..'; the "
+                     "default output is results/<name>; to write elsewhere use --out DIR)")
+    return name
+
+
+def _base(w: _Where, scenario_file: Path, overrides: scen.Overrides, resolve_model) -> scen.Scenario:
+    """The base scenario with the experiment overrides, its steps per run bounded."""
+    try:
+        base = scen.load(scenario_file, overrides, resolve_model=resolve_model)
+    except OverflowError as exc:  # stop / step beyond a double
+        raise w.fail("experiment", f"stop / step of {scenario_file} with these overrides is out of range ({exc})",
+                     f"at most {MAX_STEPS} steps per run") from None
+    if base.experiment.steps > MAX_STEPS:
+        ex = base.experiment
+        raise w.fail("experiment", f"a run would be {ex.steps} steps (stop {ex.stop!r} s, step {ex.step!r} s)",
+                     f"at most {MAX_STEPS} steps per run")
+    return base
+
+
+def _experiment_of(base: scen.Scenario) -> tuple[tuple[str, Any], ...]:
+    """(stop, step, algorithm, fmi) of the base scenario after the overrides: what every row ran."""
+    from ..cosim.slave3 import fmi_version
+
+    versions = sorted({fmi_version(Path(c.fmu)) for c in base.components})
+    ex = base.experiment
+    return (("stop", float(ex.stop)), ("step", float(ex.step)), ("algorithm", ex.algorithm),
+            ("fmi", ",".join(versions)))
+
+
+def _count(w: _Where, axes: tuple[Axis, ...]) -> None:
+    """Refuse a grid of more than MAX_RUNS runs, counted before it is built."""
+    n = math.prod(len(a.values) for a in axes)
+    if n > MAX_RUNS:
+        sizes = " x ".join(str(len(a.values)) for a in axes)
+        raise w.fail("sweep.parameters", f"the grid is {n} runs ({sizes} values)", f"at most {MAX_RUNS} runs")
+
+
+def _finite_draws(w: _Where, axes: tuple[Axis, ...], runs) -> None:
+    for j, a in enumerate(axes):
+        if a.kind != "choice" and not all(math.isfinite(r[j][1]) for r in runs):
+            raise w.fail(f"sweep.parameters.\"{a.key}\".{a.kind}", f"{list(a.args)!r} draws values beyond a "
+                         "double's range", "a distribution of finite values")
+
+
+def _real(x: Any) -> bool:
+    """A number (not a boolean) that is a finite double, an integer within a double's range included."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    return abs(x) <= sys.float_info.max if isinstance(x, int) else math.isfinite(x)
 
 
 def _known(w: _Where, data: dict, allowed: set, key: str) -> None:
@@ -164,12 +261,19 @@ def _experiment(w: _Where, ex: Any) -> scen.Overrides:
         raise w.fail("experiment", f"is {type(ex).__name__}", "a table")
     _known(w, ex, _EXPERIMENT_KEYS, "experiment")
     for k in ("stop", "step"):
-        if k in ex and (isinstance(ex[k], bool) or not isinstance(ex[k], (int, float))
-                        or not math.isfinite(ex[k]) or ex[k] <= 0):
-            raise w.fail(f"experiment.{k}", f"is {ex[k]!r}", "a positive time in s")
+        if k in ex and (not _real(ex[k]) or ex[k] <= 0):
+            raise w.fail(f"experiment.{k}", f"is {_short(ex[k])}", "a positive finite time in s")
     if "algorithm" in ex and ex["algorithm"] not in scen.ALGORITHMS:
         raise w.fail("experiment.algorithm", f"is {ex['algorithm']!r}", "one of " + ", ".join(scen.ALGORITHMS))
-    return scen.Overrides(step=ex.get("step"), stop=ex.get("stop"), algorithm=ex.get("algorithm"))
+    return scen.Overrides(step=None if "step" not in ex else float(ex["step"]),
+                          stop=None if "stop" not in ex else float(ex["stop"]), algorithm=ex.get("algorithm"))
+
+
+def _short(v: Any) -> str:
+    """repr of a value, a huge integer by its number of digits."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10 ** 30:
+        return f"an integer of {len(str(abs(v)))} digits"
+    return repr(v)
 
 
 def _sampling(w: _Where, sw: dict, mode: str) -> tuple[int, int]:
@@ -179,11 +283,11 @@ def _sampling(w: _Where, sw: dict, mode: str) -> tuple[int, int]:
                 raise w.fail(f"sweep.{k}", "is given in grid mode", "samples and seed only with random or lhs")
         return 0, 0
     samples, seed = sw.get("samples"), sw.get("seed", 0)
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise w.fail("sweep.samples", "missing" if samples is None else f"is {samples!r}",
-                     f"a whole number >= 1 of runs for mode {mode!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise w.fail("sweep.seed", f"is {seed!r}", "a non-negative integer")
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_RUNS:
+        raise w.fail("sweep.samples", "missing" if samples is None else f"is {_short(samples)}",
+                     f"a whole number >= 1 and <= {MAX_RUNS} of runs for mode {mode!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 64:
+        raise w.fail("sweep.seed", f"is {_short(seed)}", "a non-negative integer below 2**64")
     return samples, seed
 
 
@@ -226,7 +330,14 @@ def _variable(w: _Where, where: str, key: str, base: scen.Scenario) -> scen.Vari
 
 
 def _value(w: _Where, where: str, value: Any, var: scen.VariableInfo, model: str) -> Value:
-    """A value checked the way the scenario checks a parameter value."""
+    """A value checked the way the scenario checks a parameter value, and within the range of
+    its type (a double; an FMI 2.0 Integer: a C int)."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if var.type in ("Integer", "Enumeration") and not INT_RANGE[0] <= value <= INT_RANGE[1]:
+            raise w.fail(where, f"is {_short(value)}", f"an integer in [{INT_RANGE[0]}, {INT_RANGE[1]}] "
+                         f"({var.type} of {model})")
+        if var.type == "Real" and not _real(value):
+            raise w.fail(where, f"is {_short(value)}", f"a finite number within a double's range (Real of {model})")
     try:
         return scen.check_value(where, model, {var.name: var}, var.name, value)
     except InputError as exc:
@@ -245,12 +356,15 @@ def _distribution(w: _Where, where: str, key: str, spec: dict, mode: str, var, m
         return Axis(key, kind=kind, args=tuple(_value(w, where, v, var, model) for v in args))
     if var.type != "Real":
         raise w.fail(where, f"{kind} needs a Real parameter, {key} is {var.type}", "{ choice = [..] }")
-    if len(args) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
-                             for a in args):
-        raise w.fail(f"{where}.{kind}", f"is {args!r}", "two finite numbers")
+    if len(args) != 2 or not all(_real(a) for a in args):
+        raise w.fail(f"{where}.{kind}", f"is [{', '.join(_short(a) for a in args)}]",
+                     "two finite numbers within a double's range")
     lo, hi = float(args[0]), float(args[1])
     if kind == "uniform" and not lo < hi:
         raise w.fail(f"{where}.uniform", f"lower bound {lo!r} is not below the upper bound {hi!r}", "[lo, hi], lo < hi")
+    if kind == "uniform" and not math.isfinite(hi - lo):
+        raise w.fail(f"{where}.uniform", f"the width {hi!r} - ({lo!r}) is beyond a double's range",
+                     "bounds less than 1.7e308 apart")
     if kind == "normal" and hi < 0:
         raise w.fail(f"{where}.normal", f"standard deviation {hi!r} is negative", "[mean, std], std >= 0")
     return Axis(key, kind=kind, args=(lo, hi))
