@@ -222,6 +222,7 @@ def test_reused_instances_give_the_same_bits_as_fresh_ones(tmp_path):
 def test_resume_runs_only_what_is_missing(mixed_sweep, tmp_path):
     _, out, f = mixed_sweep
     shutil.copy(out / "runs.csv", tmp_path / "runs.csv")
+    shutil.copy(out / "sweep.json", tmp_path / "sweep.json")
     lines = (tmp_path / "runs.csv").read_text().splitlines(keepends=True)
     (tmp_path / "runs.csv").write_text("".join(lines[:3]))  # header + two finished rows, as after a Ctrl-C
     kept = rows_by_run(tmp_path / "runs.csv")
