@@ -72,15 +72,17 @@ def differences(here: dict, there: dict, where: str) -> list[str]:
     """What differs between two sweep definitions (this sweep file's, and the one recorded
     in ``where``), one phrase each: ``"stop 8.0 here, 4.0 in <where>"``."""
     out = []
+    ex_b = there.get("experiment") if isinstance(there.get("experiment"), dict) else {}
+    axes_there = there.get("axes") if isinstance(there.get("axes"), list) else []
     for key in ("mode", "seed", "samples", "runs"):
         if here.get(key) != there.get(key):
             out.append(f"{key} {here.get(key)!r} here, {there.get(key)!r} in {where}")
     for key in EXPERIMENT:
-        a, b = here.get("experiment", {}).get(key), there.get("experiment", {}).get(key)
+        a, b = here["experiment"].get(key), ex_b.get(key)
         if a != b:
             out.append(f"{key} {a!r} here, {b!r} in {where}")
-    axes_a = {a["key"]: a for a in here.get("axes", [])}
-    axes_b = {a["key"]: a for a in there.get("axes", []) if isinstance(a, dict) and "key" in a}
+    axes_a = {a["key"]: a for a in here["axes"]}
+    axes_b = {a["key"]: a for a in axes_there if isinstance(a, dict) and isinstance(a.get("key"), str)}
     if list(axes_a) != list(axes_b):
         out.append(f"swept parameters {list(axes_a)} here, {list(axes_b)} in {where}")
     else:
@@ -91,7 +93,7 @@ def differences(here: dict, there: dict, where: str) -> list[str]:
 
 
 def _axis_text(axis: dict) -> str:
-    if "values" in axis:
+    if isinstance(axis.get("values"), list) and axis["values"]:
         v = axis["values"]
         return repr(v) if len(v) <= 6 else f"[{len(v)} values: {v[0]!r}, {v[1]!r}, ..., {v[-1]!r}]"
     return f"{axis.get('kind')} {axis.get('args')!r}"
