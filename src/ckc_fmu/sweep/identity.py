@@ -3,8 +3,8 @@
 A row of ``runs.csv`` carries the experiment it ran (``stop`` [s], ``step`` [s],
 ``algorithm``, ``fmi``, the FMI version of the FMUs) and ``digest``, the first 16 hex
 digits of the sha256 of (the base scenario's content after the sweep's experiment
-overrides, with each FMU named by the sha256 of its file; the run's swept values; the
-experiment). Two rows with the same digest ran the same co-simulation.
+overrides, with each FMU named by the sha256 of its file, and the ckc-fmu version; the
+run's swept values; the experiment). Two rows with the same digest ran the same co-simulation.
 
 The sweep definition (mode, seed, samples, axes, number of runs, experiment) is written
 as ``sweep.json`` beside runs.csv; ``--resume`` compares it with the sweep file's
@@ -45,8 +45,12 @@ def _sha(obj: Any) -> str:
 def scenario_content(scenario, fmu_hashes: dict[str, str]) -> dict:
     """The parts of a validated :class:`~ckc_fmu.cosim.scenario.Scenario` that decide its
     results, with each component's FMU as the sha256 of its file (``fmu_hashes``: instance
-    -> hex) instead of its path; name, description and file paths are left out."""
+    -> hex) instead of its path, and the version of ckc-fmu (its master steps them); name,
+    description and file paths are left out."""
+    from .. import __version__
+
     return {
+        "ckc_fmu": __version__,  # the master that steps them
         "experiment": asdict(scenario.experiment),
         "components": [{"name": c.name, "model": c.model, "guid": c.guid, "fmu_sha256": fmu_hashes[c.name],
                         "parameters": [[n, v] for n, v in c.parameters]} for c in scenario.components],

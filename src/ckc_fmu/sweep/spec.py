@@ -106,12 +106,15 @@ class Sweep:
 
     def definition(self) -> dict:
         """What sweep.json records: the definition ``--resume`` compares, and the base's digests."""
+        from .. import __version__
+
         axes = [{"key": a.key, "values": list(a.values)} if a.values else
                 {"key": a.key, "kind": a.kind, "args": list(a.args)} for a in self.axes]
         return {"format": identity.FORMAT, "name": self.name, "sweep_file": str(self.file),
                 "scenario": str(self.scenario_file), "mode": self.mode, "seed": self.seed,
                 "samples": self.samples, "runs": len(self.runs), "axes": axes,
-                "experiment": dict(self.experiment), "base": self.base, "fmus": dict(self.fmus)}
+                "experiment": dict(self.experiment), "base": self.base, "fmus": dict(self.fmus),
+                "ckc_fmu": __version__}
 
     def run_overrides(self, run: int) -> scen.Overrides:
         """The base overrides plus this run's parameter values as ``--set`` overrides."""

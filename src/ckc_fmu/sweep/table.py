@@ -217,12 +217,15 @@ class RunTable:
         return all(_same(row[k], v) for k, v in expected)
 
     def _what_changed(self, recorded: dict) -> str:
+        """What differs between this sweep's base and the one sweep.json recorded, in words."""
         here = self.sweep.definition()
-        fmus_a, fmus_b = here["fmus"], recorded.get("fmus") or {}
-        changed = [f"the FMU of {k}" for k in fmus_a if fmus_a[k] != fmus_b.get(k)]
+        fmus = recorded.get("fmus") if isinstance(recorded.get("fmus"), dict) else {}
+        changed = [f"the FMU of {k} changed" for k, v in here["fmus"].items() if v != fmus.get(k)]
+        if here["ckc_fmu"] != recorded.get("ckc_fmu"):
+            changed.append(f"ckc-fmu {here['ckc_fmu']} here, {recorded.get('ckc_fmu')} in {self.json.name}")
         if not changed and here["base"] != recorded.get("base"):
-            changed = [f"the base scenario {self.sweep.scenario_file.name}"]
-        return (", ".join(changed) + " changed") if changed else "digest differs"
+            changed = [f"the base scenario {self.sweep.scenario_file.name} changed"]
+        return ", ".join(changed) or "digest differs"
 
     # -- recording --------------------------------------------------------------------------
 
