@@ -161,6 +161,15 @@ def test_a_changed_fmu_invalidates_the_rows(base, tmp_path):
     assert t.done == set() and "the FMU of plant changed" in t.notes[0], t.notes
 
 
+def test_another_ckc_fmu_version_invalidates_the_rows(base, tmp_path, monkeypatch):
+    import ckc_fmu
+
+    f, out = clone(base, tmp_path)
+    monkeypatch.setattr(ckc_fmu, "__version__", ckc_fmu.__version__ + ".post1")
+    t = resumed(f, out)
+    assert t.done == set() and f"ckc-fmu {ckc_fmu.__version__} here" in t.notes[0], t.notes
+
+
 def test_resume_reruns_exactly_the_deleted_rows(base, tmp_path):
     f, out = clone(base, tmp_path)
     full = {r["run"]: r for r in T.read(out / "runs.csv")}
