@@ -3,8 +3,8 @@
 Writes ``runs.csv`` (appended as runs finish; each row carries its experiment and a
 digest of what determines it), ``runs.parquet``, ``sweep.json`` (the sweep's definition)
 and plots into ``--out`` (default ``results/<sweep name>/``); ``--resume`` keeps the rows
-whose digest this sweep reproduces and refuses a folder of another sweep definition; with ``--keep-results`` each run's results.csv under
-``runs/<id>/``. Without ``--scheduler`` a LocalCluster of ``--workers`` processes is
+whose digest this sweep reproduces and refuses a folder of another sweep definition;
+with ``--keep-results`` each run's results.csv under ``runs/<id>/``. Without ``--scheduler`` a LocalCluster of ``--workers`` processes is
 started and stopped; with ``--scheduler tcp://HOST:PORT`` the runs go to that cluster.
 """
 from __future__ import annotations
