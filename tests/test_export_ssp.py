@@ -108,6 +108,29 @@ def test_fmpy_reads_back_every_parameter_connection_connector_and_unit(exported,
     assert float(fixed.get("baseStepSize")) == line.experiment.step
 
 
+def test_one_parameter_set_name_selects_every_value_of_the_scenario(exported, line):
+    # Gather the sets as an engine that applies ONE named set does (Ecos: by the
+    # ssv:ParameterSet's name over every component's bindings) and as libcosim's default
+    # configuration does (each component's first set): both must give all of the scenario's values.
+    by_name: dict[str, set] = {}
+    first: set = set()
+    with zipfile.ZipFile(exported) as z:
+        root = etree.fromstring(z.read(ssp.SSD_NAME))
+        for comp in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+            for i, b in enumerate(comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
+                pset = etree.fromstring(z.read(b.get("source")))
+                values = {(comp.get("name"), p.get("name"), p[0].get("value"))
+                          for p in pset.findall("ssv:Parameters/ssv:Parameter", NS)}
+                by_name.setdefault(pset.get("name"), set()).update(values)
+                first |= values if i == 0 else set()
+    want = {(c.name, n) for c in line.components for n, _ in c.parameters}
+    assert {c for c, _ in want} == {"path", "controller", "plant"} and len(want) >= 10
+    assert len(by_name) == 1, sorted(by_name)                      # one name ...
+    assert list(by_name) == [ssp.PARAMETER_SET]
+    assert {(c, n) for c, n, _ in by_name[ssp.PARAMETER_SET]} == want
+    assert by_name[ssp.PARAMETER_SET] == first
+
+
 # ---------------------------------------------------------------------------------------------
 # the round trip
 

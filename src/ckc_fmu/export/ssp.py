@@ -6,13 +6,20 @@ Archive layout written by :func:`export_ssp`::
     SystemStructure.ssd          the system: components, connectors (type, unit), connections,
                                  units, default experiment
     resources/<Model>.fmu        the built FMUs (one file per distinct FMU)
-    resources/<instance>.ssv     one parameter set per component with the scenario's values
+    resources/<instance>.ssv     the component's values of the scenario, as an ssv:ParameterSet
+                                 named PARAMETER_SET ("scenario") in every file
 
 The default experiment carries two annotations: libcosim's (``com.opensimulationplatform``:
 a fixed-step algorithm with the communication step) and this project's
 (``org.ckc-fmu.scenario`` at the end of the SSD: step, algorithm, output interval, what is
 recorded, metrics roles, guard), so that ``ckc-fmu run FILE.ssp`` reproduces the scenario's
 run exactly. Tools that do not know the annotations ignore them (SSP 1.0, section 2.2.6).
+
+Every component's parameter set carries the one name :data:`PARAMETER_SET`, so one name
+selects every value of the scenario: tools that gather the sets of all components by name
+and apply one named set (Ecos: ``--parameterSet scenario``) apply all of them, and tools
+that apply each component's first set (libcosim's default configuration, this project's
+import) apply the same values.
 
 :func:`load_ssp` reads archives from other SSP tools too, within what the master runs: one
 system of FMU components, connections between component connectors without
@@ -52,6 +59,8 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_MIME = "application/x-fmu-sharedlibrary"
 OSP_ANNOTATION = "com.opensimulationplatform"
 CKC_ANNOTATION = "org.ckc-fmu.scenario"
+#: the name of every component's parameter set: one name selects all of the scenario's values
+PARAMETER_SET = "scenario"
 #: SSP connector kinds this exporter writes (the FMI causality of the same name)
 _CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 
@@ -129,10 +138,11 @@ def _fmu_file_names(components) -> dict[Path, str]:
 
 
 def _ssv(instance: str, parameters, variables) -> bytes:
+    """One component's parameter set (named PARAMETER_SET, like every component's)."""
     from lxml import etree
 
     root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
-                         version="1.0", name=instance)
+                         version="1.0", name=PARAMETER_SET)
     params = etree.SubElement(root, _q("ssv", "Parameters"))
     for name, value in parameters:
         typ = variables[name].type
