@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import re
+import tomllib
 
 import numpy as np
 import pytest
@@ -60,9 +61,49 @@ def test_every_published_number_has_a_row_with_value_and_reason(table):
     for row in table["rows"].values():
         assert row["ours_text"] and row["ours_text"] != "n/a", row["key"]
         assert row["reason"] and row["link"], row["key"]
-        if row["ours"] is not None and row["report_value"] is not None:
+        if row["ours"] is not None and row["report_value"] is not None and row["comparable"]:
             assert row["difference"] == pytest.approx(row["ours"] - row["report_value"])
     assert table["stdout"].startswith(table["md"])
+
+
+def scenario_stop(file) -> float:
+    """[experiment] stop [s] of a scenario file, read with tomllib: the full length of its runs."""
+    with open(file, "rb") as f:
+        return float(tomllib.load(f)["experiment"]["stop"])
+
+
+def md_cells(table, p):
+    """The cells of report_table.md's line of a published number."""
+    lines = [ln for ln in table["md"].splitlines() if ln.startswith(f"| {p.quantity} | {p.report} |")]
+    assert len(lines) == 1, p.key
+    return cells(lines[0])
+
+
+def test_rows_of_shortened_runs_show_their_value_and_are_not_compared(table):
+    by_key = {p.key: p for p in PUBLISHED}
+    shortened = set()
+    for key, row in table["rows"].items():
+        p, md = by_key[key], md_cells(table, by_key[key])
+        run = row["run"]
+        if run is not None:   # the run's own record: its stop and the recording against the file's stop
+            info = json.loads((table["out"] / "runs" / run / "metrics.json").read_text())
+            stop, full = info["stop_s"], scenario_stop(info["file"])
+            assert recorded(table, run)["time"][-1] == pytest.approx(stop, abs=1e-9)
+        if run is not None and stop < full:
+            shortened.add(run)
+            why = f"shortened to {stop:g} s of {full:g} s"
+            assert row["difference"] is None, key                           # no difference ...
+            assert why in row["reason"] and p.reason not in row["reason"], key   # ... no verdict, says why
+            assert row["comparable"] is False and row["ours"] is not None
+            assert md[2] == f"{row['ours_text']} (shortened by --quick)"   # the value, marked
+            assert md[3] == "—" and why in md[4] and p.reason not in md[4] and "[why]" not in md[4], key
+        else:                 # a full-length run: the row as in the full table
+            assert row["reason"] == p.reason and row["comparable"] is True, key
+            assert md[2] == row["ours_text"] and md[4] == f"{p.reason} ([why]({p.link}))", key
+            if row["ours"] is not None and p.report_value is not None:
+                assert row["difference"] == pytest.approx(row["ours"] - p.report_value), key
+                assert md[3] != "—"
+    assert shortened == {"lab_circle", "lab_circle_l1", "lab_circle_both"}
 
 
 def test_every_link_names_an_existing_section():
@@ -242,13 +283,17 @@ def test_readme_tables_equal_the_command_output(table):
     from ckc_fmu.analysis.report.published import PUBLISHED as P
 
     by_key = {p.key: p for p in P}
-    rows = [Row(by_key[k], r["ours"], r["ours_text"], r["source"], r["shortened"]) for k, r in table["rows"].items()]
+    # the README holds the full run's table: rows as without --quick (a shortened run's value
+    # and difference differ, the rest must not)
+    rows = [Row(by_key[k], r["ours"], r["ours_text"], r["source"], None, r["run"]) for k, r in table["rows"].items()]
+    quick = {by_key[k].quantity for k, r in table["rows"].items() if r["shortened"]}
+    assert len(quick) == 7
     for group, _ in GROUPS:
         want = markdown(rows, group).strip().splitlines()
         got = readme_block(group)
         assert len(got) == len(want), group
         for g, w, in zip(got, want):
-            if "(shortened by --quick)" in w:   # a shortened run: all but its value and difference
+            if cells(w)[0] in quick:   # a shortened run: all but its value and difference
                 g, w = cells(g), cells(w)
                 assert (g[0], g[1], g[4]) == (w[0], w[1], w[4])
             else:

@@ -3,6 +3,8 @@
 Runs the linearization, the gain design, the three simulated paths and the 3 samples/s
 experiment on the lab emulator (each run is ``ckc-fmu run`` in a subprocess), writes
 ``report_table.md`` and ``report_table.json`` into DIR and prints the Markdown table.
+With ``--quick`` the lab circle runs stop early; their rows are not compared (no
+difference; the reason says to how many seconds of how many the run was shortened).
 Exit status 0; 2 for an output folder that cannot be made (one line); 1 when a run the
 table needs fails in a way its rows cannot describe.
 """
@@ -25,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--out", metavar="DIR", default="results/reproduce",
                     help="output folder (default results/reproduce); the runs go to DIR/runs/")
     ap.add_argument("--quick", action="store_true",
-                    help="shortened lab circle runs (about a minute; the rows they feed are marked)")
+                    help="shortened lab circle runs (about a minute); the rows they feed show their value, "
+                         "marked, with no difference: 'not comparable', shortened to N s of M s")
     ap.set_defaults(func=run)
 
 

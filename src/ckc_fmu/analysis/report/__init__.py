@@ -20,21 +20,23 @@ from typing import Callable
 from .analytic import design_values, force_offset_values
 from .measured import measured_values
 from .published import PUBLISHED
-from .runs import run_all, specs
-from .table import Row, as_json, markdown
+from .runs import full_stop, run_all, specs
+from .table import Row, Shortened, as_json, markdown
 
-__all__ = ["reproduce", "rows_of", "write", "markdown", "as_json", "Row", "PUBLISHED"]
+__all__ = ["reproduce", "rows_of", "write", "markdown", "as_json", "Row", "Shortened", "PUBLISHED"]
 
 
 def rows_of(runs: dict, quick: bool) -> list[Row]:
-    """The table's rows, in PUBLISHED order, from the run folders (by run name)."""
-    shortened = {s.name for s in specs() if quick and s.quick_stop is not None}
+    """The table's rows, in PUBLISHED order, from the run folders (by run name); a row of a
+    run that ``--quick`` shortened is marked with the run's stop and the full one."""
+    shortened = {s.name: Shortened(float(runs[s.name].info["stop_s"]), full_stop(s))
+                 for s in specs() if quick and s.quick_stop is not None}
     values = {k: (*v, None) for k, v in {**design_values(), **force_offset_values()}.items()}
     values.update(measured_values(runs))
     rows = []
     for p in PUBLISHED:
         value, text, source, run = values[p.key]
-        rows.append(Row(p, value, text, source, shortened=run in shortened))
+        rows.append(Row(p, value, text, source, shortened=shortened.get(run), run=run))
     return rows
 
 

@@ -3,7 +3,11 @@ subprocess: FMUs, master and, for the experiment, a local ``--with-server lab`` 
 read back from its run folder.
 
 ``--quick`` shortens only the lab circle runs (their stop time); every other run is the
-same in both modes, so their rows are the full table's.
+same in both modes, so their rows are the full table's. The rows of a shortened run show
+their value but are not compared (see :class:`~.table.Row`): a circle fit over a part of
+the lap is no reading of the report's number. Running them long enough instead would
+cost as much as the full table: one lab circle run took 6.8 s at 16 s and 25.5 s at 45 s
+here (a full lap needs 38 s), so the three would add about a minute to --quick's.
 """
 from __future__ import annotations
 
@@ -77,6 +81,20 @@ def specs() -> tuple[RunSpec, ...]:
             RunSpec("lab_circle_l1", "circle_hardware", sps3, server_params=(f"lvdt_offset={l1_offset()!r},0",),
                     quick_stop=16.0),
             RunSpec("lab_circle_both", "circle_hardware", sps3, server_params=both, quick_stop=16.0))
+
+
+def full_stop(spec: RunSpec) -> float:
+    """The stop time [s] of a run without --quick: its scenario file's [experiment] stop."""
+    import tomllib
+
+    from ...cosim.scenario import find_scenario
+
+    source = find_scenario(spec.scenario)
+    with open(source, "rb") as f:
+        stop = tomllib.load(f).get("experiment", {}).get("stop")
+    if not isinstance(stop, (int, float)):
+        raise RunError(f"{source}: expected a number for [experiment] stop (the length of run {spec.name})")
+    return float(stop)
 
 
 def command(spec: RunSpec, scenario: str, out: Path, quick: bool) -> list[str]:

@@ -2,7 +2,8 @@
 
 A :class:`Published` is one number as the report prints it, with the one-line reason for
 the difference and the docs section that argues it; a :class:`Row` adds our value, what
-produced it and whether ``--quick`` shortened that run. Units are the report's (mm, %,
+produced it and how ``--quick`` shortened that run (:class:`Shortened`; such a row is not
+comparable: no difference, and the reason says so). Units are the report's (mm, %,
 N/m, ...), never SI, because the table is read beside the report.
 """
 from __future__ import annotations
@@ -37,22 +38,53 @@ class Published:
 
 
 @dataclass(frozen=True)
+class Shortened:
+    """How ``--quick`` cut a run: its stop and the stop of the full run [s]."""
+
+    stop_s: float
+    full_stop_s: float
+
+
+#: how a row of a shortened run shows its value (the value stays: it is what the run gave)
+SHORTENED_MARK = " (shortened by --quick)"
+
+
+@dataclass(frozen=True)
 class Row:
     """A published number beside ours. ours: the value (None: not a number), ours_text: as
-    printed, source: the computation or run that gave it, shortened: ``--quick`` cut that run."""
+    printed, source: the computation or run that gave it, run: that run's name (None: no
+    run), shortened: how ``--quick`` cut that run (None: full length).
+
+    A row of a shortened run is not comparable: it shows its value, marked, but no
+    difference and, for reason, that the run was shortened (e.g. a 16 s run of the 45 s
+    circle fits only a part of the lap, so its value says nothing about the report's)."""
 
     published: Published
     ours: Optional[float]
     ours_text: str
     source: str
-    shortened: bool = False
+    shortened: Optional[Shortened] = None
+    run: Optional[str] = None
+
+    @property
+    def comparable(self) -> bool:
+        return self.shortened is None
 
     @property
     def difference(self) -> Optional[float]:
         a, b = self.published.report_value, self.ours
-        if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
+        if not self.comparable or a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
             return None
         return b - a
+
+    @property
+    def reason(self) -> str:
+        """The published reason for the difference, or why there is no comparison."""
+        if self.comparable:
+            return self.published.reason
+        s = self.shortened
+        return (f"not comparable: the run ({self.run}) was shortened to {s.stop_s:g} s of {s.full_stop_s:g} s "
+                f"by --quick; run without --quick to compare")
 
     def difference_text(self) -> str:
         d = self.difference
@@ -63,8 +95,9 @@ class Row:
 
     def as_dict(self) -> dict:
         p = asdict(self.published)
-        p.update(ours=_finite(self.ours), ours_text=self.ours_text, difference=self.difference,
-                 source=self.source, shortened=self.shortened)
+        p.update(ours=_finite(self.ours), ours_text=self.ours_text, difference=self.difference, reason=self.reason,
+                 source=self.source, run=self.run, comparable=self.comparable,
+                 shortened=None if self.shortened is None else asdict(self.shortened))
         return p
 
 
@@ -88,9 +121,10 @@ def markdown(rows: Sequence[Row], group: Optional[str] = None) -> str:
 
 def _line(r: Row) -> str:
     p = r.published
-    mark = " (shortened by --quick)" if r.shortened else ""
-    return (f"| {p.quantity} | {p.report} | {r.ours_text}{mark} | {r.difference_text()} | "
-            f"{p.reason} ([why]({p.link})) |")
+    if not r.comparable:
+        return f"| {p.quantity} | {p.report} | {r.ours_text}{SHORTENED_MARK} | — | {r.reason} |"
+    return (f"| {p.quantity} | {p.report} | {r.ours_text} | {r.difference_text()} | "
+            f"{r.reason} ([why]({p.link})) |")
 
 
 def as_json(rows: Iterable[Row], quick: bool) -> dict:
