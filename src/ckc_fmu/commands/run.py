@@ -1,7 +1,12 @@
 """``ckc-fmu run SCENARIO``: run a co-simulation; write results.csv, metrics.json and plots.
 
 Exit status 0 on success, 2 for a bad scenario or argument (before any FMU loads), 1 when
-the run fails (an FMU error, a divergence) after writing what was recorded.
+the run fails (an FMU error, a divergence) after writing what was recorded, or when the
+output folder is in use by another run or an output cannot be written (one line naming the
+file and the OS error); 130 when SIGINT (Ctrl-C) or SIGTERM stopped it, after writing what
+was recorded. The outputs are written as a whole into a locked folder
+(:class:`~ckc_fmu.cosim.results.RunFolder`): it holds the earlier run's or this one's, never
+a mix.
 
 Extending (e.g. an option that starts a server around the run): add arguments in
 :func:`add_arguments` and wrap :func:`execute` in :func:`run`; both are small on purpose.
@@ -14,7 +19,9 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import Callable, Optional
 
+from ..core.errors import RunError
 from ..cosim.scenario import LOG_LEVELS
 from .common import add_scenario_overrides, load_scenario, output_dir, scenario_overrides
 
@@ -59,6 +66,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """The verb: SIGTERM is handled as SIGINT from here on (see :mod:`ckc_fmu.cosim.interrupt`)."""
+    from ..cosim.interrupt import raise_on_sigterm
+
+    raise_on_sigterm()
     _realtime_priority(args)
     if getattr(args, "with_server", None):
         from ..hardware.launch import ServerRun, run_with_server
@@ -67,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
         return run_with_server(ServerRun(
             profile=args.with_server, server_args=tuple(args.server_arg or ()) + rt,
             load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args)),
-            execute=lambda scenario: execute(scenario, args),
-            out_dir=lambda scenario: out_dir(args, scenario)))
+            execute=lambda scenario, stop_server: execute(scenario, args, finish=stop_server)))
     return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args)), args)
 
 
@@ -131,8 +141,12 @@ class _Progress:
             sys.stderr.flush()
 
 
-def execute(scenario, args: argparse.Namespace) -> int:
-    """Run a validated scenario and write its outputs; RunError (exit 1) if the run fails."""
+def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], dict]] = None) -> int:
+    """Run a validated scenario and write its outputs; RunError (exit 1) if the run fails or
+    the output folder is in use by another run. ``finish()``, if given, is called once the
+    stepping has ended (on every path) and returns more entries for metrics.json (the
+    --with-server counters)."""
+    from ..cosim.results import RunFolder
     from ..cosim.slave import LEVELS, LogSink
 
     ex = scenario.experiment
@@ -140,50 +154,76 @@ def execute(scenario, args: argparse.Namespace) -> int:
     level = getattr(args, "log_level", None) or ex.log_level
     quiet = bool(getattr(args, "quiet", False))
     log = LogSink(level=max(LEVELS[level], LEVELS["error"]) if quiet else LEVELS[level])
-    print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. {ex.stop:g} s, "
-          f"{ex.steps} steps) -> {out}", file=sys.stderr if quiet else sys.stdout)
     renderer = None
     if not getattr(args, "no_plots", False):  # plot workers get matplotlib ready while the run goes on
         from ..analysis.plots import Renderer
 
-        renderer = Renderer.start()
+        renderer = Renderer.start()  # (forked before the lock is taken: they never hold it)
     try:
-        return _simulate_and_write(scenario, args, out, log, _Progress(not quiet), renderer)
+        with RunFolder(out) as folder:
+            print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
+                  f"{ex.stop:g} s, {ex.steps} steps) -> {out}", file=sys.stderr if quiet else sys.stdout)
+            return _simulate_and_write(scenario, args, folder, log, _Progress(not quiet), renderer, finish)
     finally:
         if renderer is not None:
             renderer.close()
 
 
-def _simulate_and_write(scenario, args: argparse.Namespace, out: Path, log, progress, renderer) -> int:
-    """simulate, then results.csv, metrics.json, the plots and the summary (see :func:`execute`)."""
-    from ..core.errors import RunError
+def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progress, renderer, finish) -> int:
+    """simulate, then the outputs (:func:`_write_outputs`) and the summary (see :func:`execute`).
+    SIGINT and SIGTERM are deferred from before the run to the end of the writing: the loop
+    stops at its next communication point, the writing finishes, then Interrupted (exit 130)."""
+    from ..cosim.interrupt import Interrupted, defer_signals, restore_signals
     from ..cosim.master import simulate
-    from ..cosim.results import write_csv
 
-    ex = scenario.experiment
     failure = None
+    caught, deferral = defer_signals()
     try:
-        result = simulate(scenario, log=log, progress=progress)
-    except (RunError, KeyboardInterrupt) as exc:
-        result = getattr(exc, "result", None)
-        failure = exc
+        try:
+            result = simulate(scenario, log=log, progress=progress)
+        except (RunError, KeyboardInterrupt) as exc:
+            result = getattr(exc, "result", None)
+            failure = exc
+        finally:
+            progress.done()
+        extra = finish() if finish is not None else {}
+        status = _write_outputs(scenario, args, folder, result, failure, extra, renderer, caught)
     finally:
-        progress.done()
+        restore_signals(deferral)
+    if caught[0] and failure is None:  # the run completed, the signal came while its outputs were written
+        failure = Interrupted(caught[0])
+    if isinstance(failure, KeyboardInterrupt):
+        _kept(failure, result, folder.path)
+        raise failure
+    return status
+
+
+def _write_outputs(scenario, args, folder, result, failure, extra: dict, renderer, caught) -> int:
+    """results.csv, metrics.json (the run's record and, for a completed run, its metrics), the
+    plots and, with --animate, the animation: staged, then committed as a whole
+    (:class:`~ckc_fmu.cosim.results.RunFolder`). Plots and animation are skipped once a signal
+    was caught. Returns 0 for a completed run; RunError for a failed one (after writing)."""
+    from ..cosim.interrupt import message
+    from ..cosim.results import sha256_of, write_csv
+
+    ex, out = scenario.experiment, folder.path
     info = {"scenario": scenario.name, "file": str(scenario.file) if scenario.file else None,
             "algorithm": ex.algorithm, "start_s": ex.start, "stop_s": ex.stop, "step_s": ex.step,
             "completed": failure is None, **what_ran(scenario)}
     if result is not None:
-        write_csv(out / "results.csv", result.columns, result.data)
-        info.update(steps=result.steps, recorded_rows=int(result.data.shape[0]))
+        digest = folder.write("results.csv", lambda p: (write_csv(p, result.columns, result.data), sha256_of(p))[1])
+        info.update(steps=result.steps, recorded_rows=int(result.data.shape[0]), results_sha256=digest)
         if result.timing:
             info["timing"] = result.timing
     if failure is not None:
-        info["error"] = str(failure) if not isinstance(failure, KeyboardInterrupt) else "interrupted (Ctrl-C)"
-        _write_json(out / "metrics.json", info)
+        info["error"] = message(failure)
+        info.update(extra)
+        folder.write("metrics.json", lambda p: _write_json(p, info))
+        folder.commit(stale=_run_outputs())
         if isinstance(failure, KeyboardInterrupt):
-            raise failure
-        if result is not None and len(result.data) > 1:
-            _animation(args, out)  # a run stopped by the guard shows the arm falling away
+            return 130  # (the caller raises the interrupt)
+        if result is not None and len(result.data) > 1 and not caught[0]:
+            _animation(args, folder)  # a run stopped by the guard shows the arm falling away
         rows = 0 if result is None else result.data.shape[0]
         raise RunError(f"{failure} (wrote {rows} recorded rows to {out / 'results.csv'})") from None
     info["wall_time_s"] = result.wall_time
@@ -195,15 +235,38 @@ def _simulate_and_write(scenario, args: argparse.Namespace, out: Path, log, prog
 
         m = from_result(result, scenario)
         info["metrics"] = m.as_dict()
-    _write_json(out / "metrics.json", info)
+    info.update(extra)
+    folder.write("metrics.json", lambda p: _write_json(p, info))
     written = []
-    if not getattr(args, "no_plots", False):
+    if not getattr(args, "no_plots", False) and not caught[0]:
         from ..analysis.plots import plot_all
 
-        written = plot_all(result, scenario, out, m, renderer=renderer)
-    written += _animation(args, out)
+        written = folder.write(None, lambda staging: plot_all(result, scenario, staging, m, renderer=renderer))
+    folder.commit(stale=_run_outputs())
+    if not caught[0]:
+        written += _animation(args, folder)
     _summary(ex, result, info, m, out, written)
     return 0
+
+
+def _run_outputs() -> tuple[str, ...]:
+    """The names a run writes into its folder (those of an earlier run that a run does not
+    write are removed when it commits: a folder never mixes two runs)."""
+    from ..analysis.plots import FIGURES
+
+    return ("results.csv", "metrics.json", *FIGURES, "animation.gif")
+
+
+def _kept(failure: BaseException, result, out: Path) -> None:
+    """The line an interrupted run prints before the CLI's "interrupted" (exit 130): what it kept."""
+    rows = 0 if result is None else int(result.data.shape[0])
+    where = f"{rows} recorded rows" + (f", t = {result.data[0, 0]:g} .. {result.data[-1, 0]:g} s," if rows else "")
+    if result is not None and result.completed:  # the signal came while the outputs were written
+        print(f"ckc-fmu run: {failure} while writing the outputs: the run had completed; kept all {where} "
+              f"in {out / 'results.csv'} and its metrics", file=sys.stderr, flush=True)
+    else:
+        print(f"ckc-fmu run: {failure}: kept {where} in {out / 'results.csv'} (metrics.json: completed "
+              f"false)", file=sys.stderr, flush=True)
 
 
 def _write_json(path: Path, info: dict) -> None:
@@ -221,14 +284,16 @@ def _write_json(path: Path, info: dict) -> None:
     path.write_text(json.dumps(plain(info), indent=2, allow_nan=False) + "\n")
 
 
-def _animation(args, out: Path) -> list[Path]:
-    """With --animate: out/animation.gif of the recorded run (ckc-fmu animate's defaults)."""
+def _animation(args, folder) -> list[Path]:
+    """With --animate: animation.gif of the committed run in ``folder`` (ckc-fmu animate's
+    defaults), staged and committed in its turn."""
     if not getattr(args, "animate", False):
         return []
     from ..analysis.animate import animate_run
     from ..export.fmubuild import resolve_model
 
-    return [animate_run(out, out / "animation.gif", resolve_model).path]
+    folder.write("animation.gif", lambda p: animate_run(folder.path, p, resolve_model))
+    return [folder.path / name for name in folder.commit(last="animation.gif")]
 
 
 def _summary(ex, result, info: dict, m, out: Path, written) -> None:

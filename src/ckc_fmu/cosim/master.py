@@ -7,7 +7,7 @@ The run reads like the FMI 2.0 call sequence (per component):
     -> loop { set inputs, get outputs, observe, doStep }  (t_k = t0 + k h, integer k)
     -> terminate -> freeInstance
 
-on every path out (normal end, FMU error, divergence, Ctrl-C): :func:`simulate` frees
+on every path out (normal end, FMU error, divergence, Ctrl-C or SIGTERM): :func:`simulate` frees
 every instance it instantiated in a ``finally``. :class:`_Run` holds one run's state and has
 one method per stage: ``initialize`` (up to exitInitializationMode; the first error an FMU
 logs ends it), ``loop``, ``finish`` (the Result) and ``shutdown`` (terminate, free).
@@ -33,8 +33,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
-import threading
 import time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass, field
@@ -45,6 +43,7 @@ import numpy as np
 from ..core.errors import INVALID_PARAMETER, InputError, RunError
 from ..core.roles import GRIPPER, SETPOINT
 from ..core.units import MM
+from .interrupt import Interrupted, defer_signals, message, restore_signals
 from .scenario import Component, Scenario
 from .slave import LEVELS, LogSink, Slave, failed, fmi2Error, fmi2Warning, make_fmu_slaves, status_name
 
@@ -304,7 +303,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
     progress : called as progress(t, stop) about ten times per second of wall time;
     realtime : pace the steps to the wall clock (default: the scenario's setting).
 
-    An FMU error, a divergence (guard) or Ctrl-C stops the run; the returned Result (or the
+    An FMU error, a divergence (guard), Ctrl-C or SIGTERM stops the run; the returned Result (or the
     exception's ``.result``) holds every communication point recorded before it, and every
     instance is terminated (if initialized) and freed.
     """
@@ -312,11 +311,9 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
     run = _Run(scenario, make_fmu_slaves(scenario.components) if slaves is None else slaves,
                LogSink(level=LEVELS[ex.log_level]) if log is None else log)  # nothing instantiated yet
     pacing = Pacing(ex.step, ex.steps) if (ex.realtime if realtime is None else realtime) else None
-    # Ctrl-C is deferred to the next communication point: a KeyboardInterrupt raised inside an
-    # FMU's Python code would turn into an FMI fatal error of that FMU and could crash its
-    # shutdown, so the handler only sets a flag that the loop checks between FMI calls.
-    interrupted = [False]
-    previous_handler = _defer_sigint(interrupted)
+    # Ctrl-C and SIGTERM are deferred to the next communication point (see .interrupt): the
+    # handler only sets a flag that the loop checks between FMI calls (it raises Interrupted).
+    interrupted, deferral = defer_signals()
     try:
         run.initialize()
         run.loop(pacing, progress, interrupted)
@@ -325,7 +322,7 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
         raise
     finally:
         run.shutdown()
-        _restore_sigint(previous_handler)
+        restore_signals(deferral)
     return run.finish(pacing)
 
 
@@ -412,7 +409,7 @@ class _Run:
             for k in range(n_steps + 1):
                 t = t0 + k * h
                 if interrupted[0]:
-                    raise KeyboardInterrupt
+                    raise Interrupted(interrupted[0])
                 if paced:
                     ts = wait(k)
                 for call, vr, n, buf, src, npbuf, g in ev:    # get outputs / set inputs at t_k
@@ -455,7 +452,7 @@ class _Run:
         if exc is None:
             result.wall_time = self.wall
         else:
-            result.error = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
+            result.error = message(exc)
         if pacing is not None:
             result.timing = pacing.summary(self.k)
         return result
@@ -524,22 +521,6 @@ class Pacing:
                 "step_latency_p50_s": float(np.percentile(lat, 50)) if lat.size else 0.0,
                 "step_latency_p99_s": float(np.percentile(lat, 99)) if lat.size else 0.0,
                 "step_latency_max_s": float(lat.max()) if lat.size else 0.0}
-
-
-def _defer_sigint(flag: list) -> object:
-    """Route SIGINT to ``flag[0] = True`` while the run lasts (main thread only); returns the old handler."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def handler(signum, frame):
-        flag[0] = True
-
-    return signal.signal(signal.SIGINT, handler)
-
-
-def _restore_sigint(previous: object) -> None:
-    if previous is not None:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _run_groups(evaluate: Sequence[_Group], before: Sequence[_Group], values: np.ndarray, log: LogSink,

@@ -6,7 +6,10 @@
 
 The server binds 127.0.0.1 on an ephemeral port; the context waits (bounded) for its
 "listening on" line, and on exit stops it with SIGTERM (SIGKILL after a grace period) on
-every path, exceptions included.
+every path, exceptions and interrupts included. Should this process die without running its
+exit path (SIGKILL), the kernel sends the server SIGTERM (Linux ``PR_SET_PDEATHSIG``, set by
+a small launcher that then executes the server; it fires when the thread that started the
+server ends, so start it from a thread that outlives it, as ``run --with-server`` does).
 """
 from __future__ import annotations
 
@@ -20,7 +23,6 @@ import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable, Iterator, Optional, Sequence
 
 _READY = re.compile(r"listening on ([0-9.]+):(\d+)")
@@ -55,6 +57,22 @@ def server_command(profile: str = "ideal", args: Sequence[str] = ()) -> list[str
             "--profile", profile, "--quiet", *args]
 
 
+#: run as ``python -c _WITH_PARENT PARENT_PID CMD...``: SIGTERM when the parent dies
+#: (prctl(PR_SET_PDEATHSIG) = 1; it survives the exec), exit at once if the parent already
+#: died before the prctl, then become CMD
+_WITH_PARENT = ("import ctypes, os, signal, sys\n"
+                "if ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM) != 0: sys.exit(70)\n"
+                "if os.getppid() != int(sys.argv[1]): sys.exit(0)\n"
+                "os.execv(sys.argv[2], sys.argv[2:])\n")
+
+
+def _tied_to_this_process(cmd: list[str]) -> list[str]:
+    """``cmd`` behind the launcher that stops it when this process dies (Linux; elsewhere ``cmd``)."""
+    if not sys.platform.startswith("linux"):
+        return cmd
+    return [sys.executable, "-c", _WITH_PARENT, str(os.getpid()), *cmd]
+
+
 @contextmanager
 def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout: float = 20.0,
                  stop_timeout: float = 5.0) -> Iterator[ServerProcess]:
@@ -64,7 +82,8 @@ def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout
     cmd = server_command(profile, [*args, "--stats", stats_path])
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     err_file = tempfile.TemporaryFile(mode="w+")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err_file, text=True, env=env)
+    proc = subprocess.Popen(_tied_to_this_process(cmd), stdout=subprocess.PIPE, stderr=err_file, text=True,
+                            env=env)
     srv: Optional[ServerProcess] = None
     try:
         deadline = time.monotonic() + start_timeout
@@ -128,14 +147,15 @@ class ServerRun:
 
     profile : the emulator profile (``ideal`` or ``lab``); server_args : extra
     ``robot-server`` arguments; load(sets) -> scenario : the validated scenario with extra
-    ``--set`` values ((instance, parameter, value), ...) after the command line's; execute(
-    scenario) -> exit status : the run, which writes ``metrics.json`` into out_dir(scenario).
+    ``--set`` values ((instance, parameter, value), ...) after the command line's;
+    execute(scenario, stop_server) -> exit status : the run, which calls ``stop_server()``
+    once the stepping has ended (on every path) and writes the dict it returns
+    (``{"robot_server": counters}``) into ``metrics.json``.
     """
 
     profile: str
     load: Callable[[tuple], Any]
-    execute: Callable[[Any], int]
-    out_dir: Callable[[Any], Path]
+    execute: Callable[[Any, Callable[[], dict]], int]
     server_args: tuple[str, ...] = ()
 
 
@@ -144,9 +164,10 @@ def run_with_server(run: ServerRun) -> int:
 
     The scenario is loaded once to find its HardwarePlant components (none: InputError),
     then again, after the server started, with every HardwarePlant's ``host`` and ``port``
-    set to the local server's. The server's counters (datagrams dropped, duplicates,
-    watchdog trips, ...) are added to ``metrics.json`` under ``robot_server``, also when the
-    run fails.
+    set to the local server's. The server is stopped as soon as the stepping ends, and its
+    counters (datagrams dropped, duplicates, watchdog trips, ...) go into ``metrics.json``
+    under ``robot_server``, also when the run fails or is interrupted; it is stopped on
+    every other path out too (an error before the run, an interrupt, SIGTERM).
     """
     from ..core.errors import InputError, RunError
 
@@ -155,30 +176,25 @@ def run_with_server(run: ServerRun) -> int:
     if not targets:
         raise InputError(f"--with-server: scenario {scenario.file or scenario.name} has no HardwarePlant "
                          f"component to connect to a local robot server")
-    srv = None
     try:
-        try:
-            cm = local_server(run.profile, list(run.server_args))
-            srv = cm.__enter__()
-        except LaunchError as exc:
-            if getattr(exc, "returncode", None) == 2:  # the server refused its arguments: bad input
-                raise InputError(f"--with-server / --server-arg: {exc}") from None
-            raise RunError(str(exc)) from None
-        try:
-            sets = tuple((n, "host", srv.host) for n in targets) + tuple((n, "port", srv.port) for n in targets)
-            print(f"ckc-fmu run: local robot server ({run.profile}) on {srv.address}", flush=True)
-            return run.execute(run.load(sets))
-        finally:
+        cm = local_server(run.profile, list(run.server_args))
+        srv = cm.__enter__()
+    except LaunchError as exc:
+        if getattr(exc, "returncode", None) == 2:  # the server refused its arguments: bad input
+            raise InputError(f"--with-server / --server-arg: {exc}") from None
+        raise RunError(str(exc)) from None
+    running = [True]
+
+    def stop_server() -> dict:
+        """Stop the server (the first call) and return its counters for metrics.json."""
+        if running[0]:
+            running[0] = False
             cm.__exit__(None, None, None)
-    finally:
-        if srv is not None:
-            _merge_stats(run.out_dir(scenario) / "metrics.json", srv.stats)
+        return {"robot_server": srv.stats}
 
-
-def _merge_stats(path: Path, stats: dict) -> None:
     try:
-        info = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return
-    info["robot_server"] = stats
-    path.write_text(json.dumps(info, indent=2) + "\n")
+        sets = tuple((n, "host", srv.host) for n in targets) + tuple((n, "port", srv.port) for n in targets)
+        print(f"ckc-fmu run: local robot server ({run.profile}) on {srv.address}", flush=True)
+        return run.execute(run.load(sets), stop_server)
+    finally:
+        stop_server()
