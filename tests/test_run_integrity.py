@@ -266,3 +266,29 @@ def test_a_full_disk_is_one_line_exit_1_and_the_earlier_result_stays(tmp_path):
     assert f"cannot write {disk / 'X' / 'results.csv'}: No space left on device" in err
     assert assert_whole(saved, stop=0.2)["recorded_rows"] == 201
     assert sorted(p.name for p in saved.iterdir()) == ["metrics.json", "results.csv"]
+
+
+def test_run_folder_lock_staging_and_commit(tmp_path):
+    """In process: a held folder refuses a second holder naming this pid; a commit replaces
+    the earlier run's results.csv and metrics.json, removes its outputs this run did not write
+    (a plot) and leaves no lock and no staging folder behind."""
+    from ckc_fmu.core.errors import RunError
+    from ckc_fmu.cosim.results import RunFolder, write_csv
+
+    out = tmp_path / "X"
+    out.mkdir()
+    for name, text in (("results.csv", "time\n0\n"), ("metrics.json", "{}\n"), ("path_xy.png", "old"),
+                       ("notes.txt", "the user's")):
+        (out / name).write_text(text)
+    with RunFolder(out) as folder:
+        with pytest.raises(RunError, match=rf"{re.escape(str(out))} is in use by another run \(pid {os.getpid()}\)"):
+            RunFolder(out).__enter__()
+        folder.write("results.csv", lambda p: write_csv(p, ("time", "a.x"), np.array([[0.0, 1.5], [0.1, 2.5]])))
+        folder.write("metrics.json", lambda p: p.write_text('{"recorded_rows": 2}\n'))
+        assert (out / "results.csv").read_text() == "time\n0\n"   # nothing in place before the commit
+        assert folder.commit(stale=("results.csv", "metrics.json", "path_xy.png")) == ["results.csv", "metrics.json"]
+    assert (out / "results.csv").read_text() == "time,a.x\n0,1.5\n0.1,2.5\n"
+    assert json.loads((out / "metrics.json").read_text()) == {"recorded_rows": 2}
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "notes.txt", "results.csv"]
+    with RunFolder(out):   # free again
+        pass

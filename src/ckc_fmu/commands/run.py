@@ -186,7 +186,7 @@ def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progres
             failure = exc
         finally:
             progress.done()
-        extra = finish() if finish is not None else {}
+        extra = _finish(finish)
         status = _write_outputs(scenario, args, folder, result, failure, extra, renderer, caught)
     finally:
         restore_signals(deferral)
@@ -204,14 +204,13 @@ def _write_outputs(scenario, args, folder, result, failure, extra: dict, rendere
     (:class:`~ckc_fmu.cosim.results.RunFolder`). Plots and animation are skipped once a signal
     was caught. Returns 0 for a completed run; RunError for a failed one (after writing)."""
     from ..cosim.interrupt import message
-    from ..cosim.results import sha256_of, write_csv
 
     ex, out = scenario.experiment, folder.path
     info = {"scenario": scenario.name, "file": str(scenario.file) if scenario.file else None,
             "algorithm": ex.algorithm, "start_s": ex.start, "stop_s": ex.stop, "step_s": ex.step,
             "completed": failure is None, **what_ran(scenario)}
     if result is not None:
-        digest = folder.write("results.csv", lambda p: (write_csv(p, result.columns, result.data), sha256_of(p))[1])
+        digest = folder.write("results.csv", lambda p: _write_results(p, result))
         info.update(steps=result.steps, recorded_rows=int(result.data.shape[0]), results_sha256=digest)
         if result.timing:
             info["timing"] = result.timing
@@ -249,6 +248,25 @@ def _write_outputs(scenario, args, folder, result, failure, extra: dict, rendere
     return 0
 
 
+def _write_results(path: Path, result) -> str:
+    """results.csv of ``result`` at ``path``; returns its SHA-256 (recorded in metrics.json)."""
+    from ..cosim.results import sha256_of, write_csv
+
+    write_csv(path, result.columns, result.data)
+    return sha256_of(path)
+
+
+def _finish(finish: Optional[Callable[[], dict]]) -> dict:
+    """``finish()``'s entries for metrics.json; a failure of it is a warning: the outputs are still written."""
+    if finish is None:
+        return {}
+    try:
+        return finish()
+    except Exception as exc:
+        print(f"ckc-fmu run: warning: {exc or type(exc).__name__}", file=sys.stderr, flush=True)
+        return {}
+
+
 def _run_outputs() -> tuple[str, ...]:
     """The names a run writes into its folder (those of an earlier run that a run does not
     write are removed when it commits: a folder never mixes two runs)."""
@@ -261,7 +279,9 @@ def _kept(failure: BaseException, result, out: Path) -> None:
     """The line an interrupted run prints before the CLI's "interrupted" (exit 130): what it kept."""
     rows = 0 if result is None else int(result.data.shape[0])
     where = f"{rows} recorded rows" + (f", t = {result.data[0, 0]:g} .. {result.data[-1, 0]:g} s," if rows else "")
-    if result is not None and result.completed:  # the signal came while the outputs were written
+    if result is None:
+        print(f"ckc-fmu run: {failure}: nothing was recorded", file=sys.stderr, flush=True)
+    elif result.completed:  # the signal came while the outputs were written
         print(f"ckc-fmu run: {failure} while writing the outputs: the run had completed; kept all {where} "
               f"in {out / 'results.csv'} and its metrics", file=sys.stderr, flush=True)
     else:

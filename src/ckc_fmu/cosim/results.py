@@ -28,6 +28,7 @@ import fcntl
 import hashlib
 import os
 import shutil
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator, Optional, Sequence, TypeVar
@@ -58,7 +59,7 @@ def replacing(path: Path, mode: str = "w") -> Iterator:
     """A file object on a temporary file beside ``path``; when the block ends without an
     exception it replaces ``path`` (os.replace), else it is removed. OSError as raised."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
     try:
         with open(tmp, mode, **({} if "b" in mode else {"encoding": "utf-8"})) as f:
             yield f
@@ -89,8 +90,8 @@ class RunFolder:
             folder.commit(stale=("path_xy.png", ...))  # the staged files into OUT
 
     ``write`` and ``commit`` turn an OSError into a RunError naming the file in OUT and the OS
-    error. A staging folder whose commit failed is kept (the message names it) until the next
-    run into OUT.
+    error. A staging folder whose commit failed (the message names it), or that an unforeseen
+    exception left, is kept until the next run into OUT.
     """
 
     def __init__(self, path) -> None:
@@ -106,7 +107,9 @@ class RunFolder:
                 shutil.rmtree(left, ignore_errors=True)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is not None and not issubclass(kind, (RunError, KeyboardInterrupt)) and self.staging.is_dir():
+            self._keep = True  # an unforeseen error while writing: what was staged stays for the user
         if not self._keep:
             shutil.rmtree(self.staging, ignore_errors=True)
         try:
