@@ -66,10 +66,14 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """The verb: SIGTERM is handled as SIGINT from here on (see :mod:`ckc_fmu.cosim.interrupt`)."""
-    from ..cosim.interrupt import raise_on_sigterm
+    """The verb: SIGTERM is handled as SIGINT while it lasts (see :mod:`ckc_fmu.cosim.interrupt`)."""
+    from ..cosim.interrupt import sigterm_raises
 
-    raise_on_sigterm()
+    with sigterm_raises():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     _realtime_priority(args)
     if getattr(args, "with_server", None):
         from ..hardware.launch import ServerRun, run_with_server

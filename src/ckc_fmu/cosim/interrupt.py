@@ -8,7 +8,7 @@ once the outputs are written. Deferrals nest: an inner one (the master's) shares
 one's flag, so a signal caught before the loop started still stops it at its first point.
 
 Outside a deferral ``ckc-fmu run`` makes SIGTERM raise :class:`Interrupted`, as Python's
-default SIGINT raises KeyboardInterrupt (:func:`raise_on_sigterm`). Signal handlers exist
+default SIGINT raises KeyboardInterrupt (:func:`sigterm_raises`). Signal handlers exist
 only in the main thread: elsewhere (a sweep's worker threads) these are no-ops.
 """
 from __future__ import annotations
@@ -16,6 +16,8 @@ from __future__ import annotations
 import os
 import signal
 import threading
+from contextlib import contextmanager
+from typing import Iterator
 
 #: the signals that interrupt a run
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -76,10 +78,13 @@ def restore_signals(token: object) -> None:
             signal.signal(s, signal.SIG_DFL if previous is None else previous)
 
 
-def raise_on_sigterm() -> None:
-    """Make SIGTERM raise :class:`Interrupted` in this process (main thread only); a process
-    forked from it (a plot worker) keeps SIGTERM's default action."""
+@contextmanager
+def sigterm_raises() -> Iterator[None]:
+    """For the block, SIGTERM raises :class:`Interrupted` in this process (main thread only),
+    as SIGINT raises KeyboardInterrupt; a process forked from it (a plot worker) keeps
+    SIGTERM's default action. The earlier handler is put back after the block."""
     if threading.current_thread() is not threading.main_thread():
+        yield
         return
     owner = os.getpid()
 
@@ -90,4 +95,8 @@ def raise_on_sigterm() -> None:
             return
         raise Interrupted(signum)
 
-    signal.signal(signal.SIGTERM, handler)
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
