@@ -198,7 +198,25 @@ def test_a_csv_without_the_plant_columns_is_refused(work, tmp_path):
     head = lines[0].split(",")
     keep = [i for i, c in enumerate(head) if c not in ("plant.l1", "plant.l2")]
     (folder / "results.csv").write_text("\n".join(",".join(r.split(",")[i] for i in keep) for r in lines) + "\n")
+    info = json.loads((folder / "metrics.json").read_text())
+    info.pop("results_sha256")   # as written before runs recorded the digest of their results
+    (folder / "metrics.json").write_text(json.dumps(info))
     _one_line_error(ckc_fmu("animate", folder, cwd=work), "results.csv", "plant.l1", "plant.l2")
+
+
+def test_a_results_csv_changed_after_its_run_is_refused(work, tmp_path):
+    """metrics.json records the SHA-256 of its results.csv; a same-shape edit of one value
+    (which would otherwise be animated as if the run had recorded it) is refused."""
+    folder = tmp_path / "edited"
+    shutil.copytree(work / "line", folder)
+    text = (folder / "results.csv").read_text()
+    head, first, rest = text.split("\n", 2)
+    cells = first.split(",")
+    cells[1] = repr(float(cells[1]) + 1e-3)
+    (folder / "results.csv").write_text("\n".join([head, ",".join(cells), rest]))
+    _one_line_error(ckc_fmu("animate", folder, cwd=work), "results.csv", "results_sha256")
+    _one_line_error(ckc_fmu("compare", work / "line", folder, "-o", tmp_path / "c.png", cwd=work),
+                    "edited", "results_sha256")
 
 
 def test_unwritable_output_and_unknown_suffix_are_refused(work, tmp_path):

@@ -33,6 +33,7 @@ from ..core.errors import CkcError, InputError
 from ..core.params import NAMES, RobotParams
 from ..core.paths import PathSpec, Trajectory
 from ..core.roles import CONTROLLER, PATH, PLANT, ROLES
+from ..cosim.results import sha256_of
 
 #: PathSpec fields whose NaN parameter value means "None" (use the default)
 _OPTIONAL = ("start_x", "start_y", "path_start_x", "circle_start_angle")
@@ -86,6 +87,7 @@ def load(folder, resolve_model=None) -> Run:
     if missing:
         raise InputError(f"{folder}: not a run folder (no {' and no '.join(missing)})")
     info = _read_json(folder / "metrics.json")
+    _check_pairing(folder, info)
     columns, data = read_csv(folder / "results.csv")
     components, roles, source = _components_and_roles(folder, info, resolve_model)
     plant = roles.get(PLANT.name)
@@ -95,6 +97,19 @@ def load(folder, resolve_model=None) -> Run:
                          f"({', '.join(lacking) if plant else 'no plant role'})")
     robot, trajectory = _robot_and_path(folder, components, roles)
     return Run(folder, info, columns, data, roles, components, robot, trajectory, source)
+
+
+def _check_pairing(folder: Path, info: dict) -> None:
+    """Refuse a results.csv that is not the one its metrics.json was written with
+    (``results_sha256``, recorded since runs write their folder as a whole): an edited file,
+    or a run killed in the microseconds of its commit. Older runs carry no digest."""
+    recorded = info.get("results_sha256")
+    if recorded is None:
+        return
+    if sha256_of(folder / "results.csv") != recorded:
+        raise InputError(f"{folder / 'results.csv'}: not the results.csv its metrics.json was written with "
+                         f"(SHA-256 differs from metrics.json results_sha256): the file was changed after the run, "
+                         f"or the run was killed while committing; run the scenario again")
 
 
 def _read_json(path: Path) -> dict:
