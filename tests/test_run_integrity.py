@@ -227,6 +227,36 @@ def test_with_server_stops_its_server_when_the_run_is_signalled(tmp_path, sig):
         assert info["error"] == "interrupted (SIGTERM)" and info["robot_server"]["commands"] >= 200
 
 
+def test_ctrl_c_at_a_terminal_stops_the_run_not_its_server_first(tmp_path):
+    """A terminal's Ctrl-C is SIGINT to the whole foreground process group. The server runs in a
+    session of its own, so only the run gets it: the run stops as for Ctrl-C (exit 130, every row
+    kept), then stops the server, whose counters are in metrics.json."""
+    out = tmp_path / "X"
+    proc = subprocess.Popen(cli("run", SC / "line_hardware.toml", "--with-server", "--realtime", "--out", out,
+                                "--no-plots"), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=ENV, start_new_session=True)   # the run leads a process group, as in a shell
+    server = None
+    try:
+        seen = stepping(proc)
+        servers = [k for k in _children(proc.pid) if b"robot-server" in Path(f"/proc/{k}/cmdline").read_bytes()]
+        assert len(servers) == 1, servers
+        server = servers[0]
+        assert os.getpgid(server) != os.getpgid(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, rest = proc.communicate(timeout=DEADLINE)
+        until(lambda: _gone(server), f"the robot server (pid {server}) to end", timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if server is not None and not _gone(server):
+            os.kill(server, signal.SIGKILL)
+    err = (seen + rest).decode(errors="replace")
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    info = assert_whole(out, stop=8.0, completed=False)
+    assert info["error"] == "interrupted (Ctrl-C)" and info["robot_server"]["commands"] >= 200
+
+
 def test_results_csv_taken_by_a_folder_is_one_line_exit_1_and_the_run_is_kept(tmp_path):
     out = tmp_path / "X"
     (out / "results.csv").mkdir(parents=True)

@@ -82,8 +82,10 @@ def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout
     cmd = server_command(profile, [*args, "--stats", stats_path])
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     err_file = tempfile.TemporaryFile(mode="w+")
+    # a session of its own: a terminal's Ctrl-C (SIGINT to the run's process group) reaches the
+    # run only, which stops stepping, then stops the server here (its counters kept)
     proc = subprocess.Popen(_tied_to_this_process(cmd), stdout=subprocess.PIPE, stderr=err_file, text=True,
-                            env=env)
+                            env=env, start_new_session=True)
     srv: Optional[ServerProcess] = None
     try:
         deadline = time.monotonic() + start_timeout
