@@ -4,21 +4,28 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from ..core import bounds
 from ..core.errors import InputError
 from ..cosim.scenario import ALGORITHMS, Overrides, Scenario
 
 
-def parse_floats(text: str, count: int | None, option: str, expected: str) -> list[float]:
-    """Parse 'a,b,...' into finite floats; InputError naming the option otherwise."""
+def parse_floats(text: str, count: int | None, option: str, expected: str, lo: float = -math.inf,
+                 hi: float = math.inf, unit: str = "", what: str = "a number") -> list[float]:
+    """Parse 'a,b,...' into finite floats (at most core.bounds.MAX_LIST of them), each in
+    [lo, hi] [unit] when a range is given; InputError naming the option otherwise."""
     parts = [s.strip() for s in text.split(",")]
+    if len(parts) > bounds.MAX_LIST:
+        raise InputError(f"{option}: {len(parts)} numbers; expected at most {bounds.MAX_LIST} ({expected})")
     try:
         values = [float(s) for s in parts]
     except ValueError:
-        raise InputError(f"{option} {text!r}: expected {expected}, comma-separated numbers") from None
+        raise InputError(f"{option} {bounds.show(text)}: expected {expected}, comma-separated numbers") from None
     if count is not None and len(values) != count:
-        raise InputError(f"{option} {text!r}: expected {count} numbers ({expected}), got {len(values)}")
+        raise InputError(f"{option} {bounds.show(text)}: expected {count} numbers ({expected}), got {len(values)}")
     if not all(math.isfinite(v) for v in values):
-        raise InputError(f"{option} {text!r}: expected finite numbers ({expected})")
+        raise InputError(f"{option} {bounds.show(text)}: expected finite numbers ({expected})")
+    for v in values:
+        bounds.finite(f"{option} {bounds.show(text)}", v, lo, hi, unit=unit, what=what)
     return values
 
 
@@ -72,8 +79,32 @@ def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2) -
     from ..cosim.scenario import find_scenario, load
     from ..export.fmubuild import resolve_model
 
+    from ..cosim.master import check_run
+
     if str(text).lower().endswith(".ssp"):  # ssp.is_ssp, without importing the SSP module for TOML runs
         from ..export.ssp import load_ssp
 
-        return load_ssp(text, overrides)
-    return load(find_scenario(text), overrides, resolve_model=functools.partial(resolve_model, fmi=fmi))
+        scenario = load_ssp(text, overrides)
+    else:
+        scenario = load(find_scenario(text), overrides, resolve_model=functools.partial(resolve_model, fmi=fmi))
+    check_run(scenario)  # no algebraic loop, and the run's recorder fits in memory
+    return scenario
+
+
+def warn_long_run(scenario: Scenario, verb: str = "run") -> None:
+    """One line on stderr before a run of more than core.bounds.LONG_RUN_STEPS communication
+    steps: how many, and roughly how long they will take."""
+    import sys
+
+    ex = scenario.experiment
+    if ex.steps <= bounds.LONG_RUN_STEPS:
+        return
+    estimate = bounds.run_time_estimate(ex.steps, len(scenario.components))
+    span = ex.stop - ex.start
+    if ex.realtime:
+        when = (f"need roughly {bounds.duration(estimate)} of computing for {bounds.duration(span)} paced to "
+                f"the wall clock{' (deadlines will be missed)' if estimate > span else ''}")
+    else:
+        when = f"will take roughly {bounds.duration(estimate)}"
+    print(f"ckc-fmu {verb}: warning: {ex.steps:,} communication steps of {ex.step:g} s {when} "
+          "(a longer --step or experiment.step is faster)", file=sys.stderr, flush=True)

@@ -16,6 +16,7 @@ import argparse
 import json
 import math
 
+from ..core import bounds
 from ..core.errors import CkcError, InputError
 from ..core.params import REPORT_GAINS
 from .common import parse_floats
@@ -50,16 +51,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="--rates: the loop with gravity feed-forward G(l_k) added at each sample (P -> P - K)")
     ap.add_argument("--plot", metavar="FILE.png", default="spectral_radius.png",
                     help="where --rates writes its plot (default ./spectral_radius.png)")
-    ap.add_argument("--path-points", type=int, default=60, metavar="N",
-                    help="configurations sampled along each path for the workspace min/max (default 60)")
+    ap.add_argument("--path-points", default="60", metavar="N",
+                    help="configurations sampled along each path for the workspace min/max (default 60, "
+                         f"{bounds.PATH_POINTS[0]} to {bounds.PATH_POINTS[1]:,})")
     ap.add_argument("--json", action="store_true", help="print everything as one JSON object")
     ap.set_defaults(func=run)
 
 
 def parse_poles(text: str) -> list[complex]:
-    """'a+bj,c-dj,...' -> complex poles; InputError naming --poles otherwise."""
+    """'a+bj,c-dj,...' -> complex poles [1/s], each of magnitude in core.bounds.POLE_RANGE;
+    InputError naming --poles otherwise."""
     out = []
-    for part in text.split(","):
+    parts = text.split(",")
+    if len(parts) > bounds.MAX_LIST:
+        raise InputError(f"--poles: {len(parts)} poles; expected 4")
+    for part in parts:
         s = part.strip().replace(" ", "").replace("i", "j")
         try:
             v = complex(s)
@@ -68,6 +74,8 @@ def parse_poles(text: str) -> list[complex]:
                              f"poles like -16.95+61.83j)") from None
         if not (math.isfinite(v.real) and math.isfinite(v.imag)):
             raise InputError(f"--poles {text!r}: pole {part.strip()!r} is not finite")
+        bounds.finite(f"--poles {text!r}: pole {part.strip()}", abs(v), *bounds.POLE_RANGE, unit="1/s",
+                      what="a pole of magnitude")
         out.append(v)
     return out
 
@@ -111,8 +119,8 @@ def _configuration(args: argparse.Namespace, p) -> tuple[float, float, float, fl
         x, y = forward(l1, l2, p)
     except ValueError as exc:
         raise InputError(f"--at {l1:g},{l2:g}: {exc}") from None
-    if args.path_points < 2:
-        raise InputError(f"--path-points {args.path_points}: expected an integer >= 2")
+    args.path_points = bounds.parse_count("--path-points", args.path_points, *bounds.PATH_POINTS,
+                                          what="a number of configurations per path")
     return l1, l2, x, y
 
 
@@ -126,6 +134,8 @@ def _gains(args: argparse.Namespace, l1: float, l2: float, p) -> tuple:
         gains = tuple(parse_floats(args.gains, 4, "--gains", "KP1,KP2,KD1,KD2 in N/m and N s/m"))
         if min(gains) < 0.0:
             raise InputError(f"--gains {args.gains!r}: gains must be non-negative")
+        for g in gains:
+            bounds.finite(f"--gains {args.gains!r}", g, 0.0, bounds.GAIN_MAX, what="a gain (N/m or N s/m)")
         return None, gains
     if args.gains is not None:
         raise InputError("--gains analyses given gains; it cannot be combined with --poles/--wn/--zeta")
@@ -151,6 +161,14 @@ def _poles(args: argparse.Namespace) -> tuple[list[complex], str]:
         raise InputError("--wn and --zeta go together (per-axis natural frequency and damping ratio)")
     wn = parse_floats(args.wn, 2, "--wn", "W1,W2 in rad/s")
     ze = parse_floats(args.zeta, 2, "--zeta", "Z1,Z2")
+    try:
+        D.axis_poles(wn, ze)  # its own messages first (a damping ratio <= 0: not in the left half-plane)
+    except CkcError as exc:
+        raise InputError(f"--wn {args.wn} --zeta {args.zeta}: {exc}") from None
+    for v in wn:
+        bounds.finite(f"--wn {args.wn}", v, *bounds.WN_RANGE, unit="rad/s", what="a natural frequency")
+    for v in ze:
+        bounds.finite(f"--zeta {args.zeta}", v, *bounds.ZETA_RANGE, what="a damping ratio")
     try:
         return D.axis_poles(wn, ze), "--wn/--zeta"
     except CkcError as exc:
@@ -179,6 +197,8 @@ def _sampled(args: argparse.Namespace, gains, l1: float, l2: float, p) -> dict:
     rates = list(DEFAULT_RATES) if args.rates == "" else parse_floats(args.rates, None, "--rates", "rates in Hz")
     if any(f <= 0.0 for f in rates):
         raise InputError(f"--rates {args.rates!r}: sample rates must be positive (Hz)")
+    for f in rates:
+        bounds.finite(f"--rates {bounds.show(args.rates)}", f, *bounds.RATE_RANGE, unit="Hz", what="a sample rate")
     ff = bool(args.gravity_feedforward)
     rho = [D.spectral_radius(gains, f, l1, l2, p, ff) for f in rates]
     f_star = D.slowest_stable_rate(gains, l1, l2, p, gravity_feedforward=ff)

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from ..cosim.scenario import LOG_LEVELS
+from . import common
 from .common import add_scenario_overrides, load_scenario, output_dir, scenario_overrides
 
 
@@ -136,6 +137,7 @@ def execute(scenario, args: argparse.Namespace) -> int:
     from ..cosim.slave import LEVELS, LogSink
 
     ex = scenario.experiment
+    common.warn_long_run(scenario)  # one line on stderr before a very long run
     out = output_dir(out_dir(args, scenario), "--out")
     level = getattr(args, "log_level", None) or ex.log_level
     quiet = bool(getattr(args, "quiet", False))

@@ -42,6 +42,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from ..core.bounds import check_memory
 from ..core.errors import INVALID_PARAMETER, InputError, RunError
 from ..core.roles import GRIPPER, SETPOINT
 from ..core.units import MM
@@ -98,7 +99,7 @@ class Observer:
         self.columns = ("time",) + tuple(columns)
         self.index = np.asarray(index, dtype=np.intp)
         self.every = int(every)
-        self.rows = np.empty((steps // self.every + 2, 1 + len(index)))
+        self.rows = np.empty((self.rows_for(steps, self.every), 1 + len(index)))
         self.n = 0
 
     def observe(self, t: float, values: np.ndarray) -> np.ndarray:
@@ -107,6 +108,11 @@ class Observer:
         values.take(self.index, out=row[1:])
         self.n += 1
         return row
+
+    @staticmethod
+    def rows_for(steps: int, every: int) -> int:
+        """The rows preallocated for ``steps`` communication steps recorded every ``every``-th."""
+        return steps // every + 2
 
     @property
     def data(self) -> np.ndarray:
@@ -282,6 +288,35 @@ def plan_order(scenario: Scenario) -> list[str]:
     return _Plan(scenario, [None] * len(scenario.components)).order  # type: ignore[list-item]
 
 
+def check_run(scenario: Scenario) -> None:
+    """What the master decides before it instantiates anything, checked as bad input (InputError,
+    exit status 2, naming the file): the connections make no algebraic loop, and the memory the
+    run preallocates fits (:func:`check_allocation`). The commands call it after loading."""
+    try:
+        plan_order(scenario)
+    except AlgebraicLoopError as exc:
+        raise InputError(f"{scenario.file or '<scenario>'}: connections: {exc}") from None
+    check_allocation(scenario)
+
+
+def preallocated_bytes(scenario: Scenario, realtime: Optional[bool] = None) -> int:
+    """[bytes] a run preallocates: the observer's rows x (1 + recorded columns) x 8, and with
+    real-time pacing one latency per step (``realtime`` None: the scenario's setting)."""
+    ex = scenario.experiment
+    n = Observer.rows_for(ex.steps, ex.output_every) * (1 + len(scenario.record)) * 8
+    if ex.realtime if realtime is None else realtime:
+        n += (ex.steps + 1) * 8
+    return n
+
+
+def check_allocation(scenario: Scenario, realtime: Optional[bool] = None) -> None:
+    """InputError when :func:`preallocated_bytes` exceeds the memory limit (core.bounds.memory_limit)."""
+    ex = scenario.experiment
+    check_memory(f"{scenario.file or '<scenario>'}: experiment", preallocated_bytes(scenario, realtime),
+                 f"recording {Observer.rows_for(ex.steps, ex.output_every):,} rows x {1 + len(scenario.record)} "
+                 "columns", "a larger experiment.output_interval, fewer [record] variables or a shorter run")
+
+
 # ---------------------------------------------------------------------------------------------
 # the run
 
@@ -344,6 +379,7 @@ class _Run:
         self.evaluate, self.before = self.plan.build(scenario.experiment.algorithm)
         self.exchange = self.plan.build("gauss-seidel")   # the initialization exchange
         ex = scenario.experiment
+        check_allocation(scenario)  # InputError before the observer allocates what cannot fit
         self.observer = Observer([f"{i}.{v}" for i, v in scenario.record],
                                  [self.plan.rec_index(i, v) for i, v in scenario.record],
                                  ex.output_every, ex.steps)

@@ -36,6 +36,8 @@ import tomllib
 
 from ..bundled import scenarios_dir
 from .slave import LOG_LEVELS  # fmi2Status order: messages at or above the level are shown
+from ..core import bounds
+from ..core.bounds import TIME_LIMIT
 from ..core.errors import InputError
 from ..core.roles import GRIPPER, ROLES, SETPOINT
 from ..core.units import MM
@@ -338,13 +340,11 @@ class _Checker:
                 raise self.fail(where, "unknown key", f"one of {', '.join(sorted(allowed))}")
 
     def number(self, data: dict, name: str, key: str, default: float) -> float:
-        """data[name] as a float (its range is checked later, by :meth:`in_range`)."""
+        """data[name] as a float (a number, not too large for one; its range is checked later,
+        by :meth:`bounded`)."""
         if name not in data:
             return default
-        v = data[name]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.fail(f"{key}.{name}", f"is {_type_name(v)} ({v!r})", "a number in SI units")
-        return float(v)
+        return self.bounded(f"{key}.{name}", data[name], what="a number in SI units")
 
     def string(self, data: dict, name: str, key: str, default: Optional[str]) -> Optional[str]:
         if name not in data:
@@ -360,17 +360,10 @@ class _Checker:
             raise self.fail(key, f"{text!r} is not a variable reference", "'instance.variable'")
         return ref
 
-    def in_range(self, key: str, v: float, positive: bool = False, non_negative: bool = False,
-                 shown: Optional[float] = None) -> float:
-        """v if finite (and positive / non-negative as asked); ``shown`` is v in the file's unit."""
-        text = repr(v if shown is None else shown)
-        if not math.isfinite(v):
-            raise self.fail(key, f"is {text}", "a finite number")
-        if positive and v <= 0:
-            raise self.fail(key, f"is {text}", "a positive number")
-        if non_negative and v < 0:
-            raise self.fail(key, f"is {text}", "a non-negative number")
-        return v
+    def bounded(self, key: str, v: Any, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False,
+                unit: str = "", what: str = "a number") -> float:
+        """v as a finite float in [lo, hi] (:func:`ckc_fmu.core.bounds.finite`, the key after the file)."""
+        return bounds.finite(f"{self.file}: {key}", v, lo, hi, lo_open=lo_open, unit=unit, what=what)
 
     def choice(self, key: str, v: str, choices: Sequence[str]) -> str:
         if v not in choices:
@@ -518,13 +511,10 @@ def apply_overrides(spec: ScenarioSpec, ov: Overrides) -> ScenarioSpec:
     option); the resulting experiment and values are checked by :func:`build_scenario`."""
     changes: dict[str, Any] = {}
     if ov.step is not None:
-        if not (ov.step > 0 and math.isfinite(ov.step)):
-            raise InputError(f"--step {ov.step!r}: expected a positive time in s")
-        changes["step"] = float(ov.step)
+        changes["step"] = bounds.finite("--step", ov.step, 0.0, TIME_LIMIT, lo_open=True, unit="s",
+                                        what="a positive time")
     if ov.stop is not None:
-        if not math.isfinite(ov.stop):
-            raise InputError(f"--stop {ov.stop!r}: expected a finite time in s")
-        changes["stop"] = float(ov.stop)
+        changes["stop"] = bounds.finite("--stop", ov.stop, -TIME_LIMIT, TIME_LIMIT, unit="s", what="a time")
     if ov.algorithm is not None:
         if ov.algorithm not in ALGORITHMS:
             raise InputError(f"--algorithm {ov.algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
@@ -555,9 +545,11 @@ def build_scenario(spec: ScenarioSpec, overrides: Overrides = Overrides(), descr
     the roles and the guard, which all need every component described first.
     """
     ck = _Checker(spec.file)
+    check_name(ck, spec.name)
     spec = apply_overrides(spec, overrides)
     stop_key = "--stop" if overrides.stop is not None else "experiment.stop"
-    experiment = check_experiment(ck, spec.experiment, stop_key)
+    step_key = "--step" if overrides.step is not None else "experiment.step"
+    experiment = check_experiment(ck, spec.experiment, stop_key, step_key)
     components = tuple(_component(ck, c, describe, resolve_model) for c in spec.components)
     by_name = {c.name: c for c in components}
     for c in spec.connections:
@@ -568,25 +560,45 @@ def build_scenario(spec: ScenarioSpec, overrides: Overrides = Overrides(), descr
                     _check_record(ck, spec.record, by_name), metrics, _check_guard(ck, spec.guard, metrics))
 
 
-def check_experiment(ck: _Checker, ex: Experiment, stop_key: str = "experiment.stop") -> Experiment:
-    """The experiment's ranges: times finite, step positive, stop after start and a whole number
-    of steps, output interval a multiple of the step. ``stop_key`` names where stop came from."""
-    ck.in_range("experiment.start", ex.start)
-    ck.in_range(stop_key, ex.stop)
-    step = ck.in_range("experiment.step", ex.step, positive=True)
-    out_int = ck.in_range("experiment.output_interval", ex.output_interval, non_negative=True)
+def check_name(ck: _Checker, name: str) -> str:
+    """The scenario's name is one plain path component (the default output folder is
+    results/<name>/): not empty, not '.' or '..', no path separator, no control character."""
+    if (not name or name in (".", "..") or "/" in name or "\\" in name or not name.isprintable()
+            or name != name.strip()):
+        raise ck.fail("name", f"{name!r} is not a plain folder name (the default output folder is "
+                      "results/<name>/)", "one path component without '/' or '\\' (use --out to write elsewhere)")
+    return name
+
+
+def check_experiment(ck: _Checker, ex: Experiment, stop_key: str = "experiment.stop",
+                     step_key: str = "experiment.step") -> Experiment:
+    """The experiment's ranges (:mod:`ckc_fmu.core.bounds`): times finite and within
+    +-TIME_LIMIT, step positive, stop after start and a whole number of steps, at most
+    :func:`~ckc_fmu.core.bounds.max_steps` of them, output interval a multiple of the step.
+    ``stop_key``, ``step_key`` name where stop and step came from (the file or an option)."""
+    t_span = dict(lo=-TIME_LIMIT, hi=TIME_LIMIT, unit="s", what="a time")
+    ck.bounded("experiment.start", ex.start, **t_span)
+    ck.bounded(stop_key, ex.stop, **t_span)
+    step = ck.bounded(step_key, ex.step, 0.0, TIME_LIMIT, lo_open=True, unit="s", what="a positive time")
+    out_int = ck.bounded("experiment.output_interval", ex.output_interval, 0.0, TIME_LIMIT, unit="s",
+                         what="a non-negative time")
     ck.choice("experiment.algorithm", ex.algorithm, ALGORITHMS)
     ck.choice("experiment.log_level", ex.log_level, LOG_LEVELS)
     if ex.stop <= ex.start:
         raise ck.fail(stop_key, f"stop time {ex.stop!r} s is not after the start time {ex.start!r} s",
                       "experiment.stop > experiment.start")
+    limit = bounds.max_steps()
+    bounds.check_count(f"{ck.file}: {stop_key}, {step_key}", (ex.stop - ex.start) / step, limit,
+                           f"the number of communication steps (stop - start) / step with step {step:g} s",
+                           f"a longer step or a shorter run (or a higher limit in the environment variable "
+                           f"{bounds.MAX_STEPS_ENV})")
     n = (ex.stop - ex.start) / step
     if abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise ck.fail(stop_key, f"stop - start = {ex.stop - ex.start!r} s is not a whole number of steps of "
                       f"{step!r} s", "a duration that is a multiple of experiment.step")
     if out_int:
         m = out_int / step
-        if abs(m - round(m)) > 1e-6 * max(1.0, m) or round(m) < 1:
+        if not math.isfinite(m) or abs(m - round(m)) > 1e-6 * max(1.0, m) or round(m) < 1:
             raise ck.fail("experiment.output_interval", f"{out_int!r} s is not a whole multiple of the "
                           f"step {step!r} s", "a multiple of experiment.step (or 0 for every step)")
     return ex
@@ -684,7 +696,8 @@ def _check_roles(ck: _Checker, spec: RolesSpec, by_name: Mapping[str, Component]
                 _check_role(ck, role, named[role], by_name)
         else:
             roles[role] = role if role in by_name and not _missing(role, by_name[role]) else None
-    settling = ck.in_range("metrics.settling_time", spec.settling_time, non_negative=True)
+    settling = ck.bounded("metrics.settling_time", spec.settling_time, 0.0, TIME_LIMIT, unit="s",
+                          what="a non-negative time")
     return MetricsRoles(**roles, settling_time=settling)
 
 
@@ -705,7 +718,7 @@ def _missing(role: str, comp: Component) -> list[str]:
 
 def _check_guard(ck: _Checker, guard: Guard, metrics: MetricsRoles) -> Guard:
     key = "guard.max_tracking_error_mm"
-    ck.in_range(key, guard.max_tracking_error, non_negative=True, shown=guard.max_tracking_error / MM)
+    ck.bounded(key, guard.max_tracking_error / MM, 0.0, unit="mm", what="a non-negative distance")
     if guard.max_tracking_error and (metrics.path is None or metrics.plant is None):
         raise ck.fail(key, "needs a path and a plant instance",
                       f"metrics.path and metrics.plant naming instances with {', '.join(SETPOINT)} "
@@ -736,21 +749,24 @@ def check_value(key: str, model: str, variables: Mapping[str, VariableInfo], nam
         raise InputError(f"{key}: {name} is a constant of {model}; expected a parameter")
     t = var.type
     if t == "Real":
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{key}: is {_type_name(value)} ({value!r}); expected a finite number "
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected a finite number "
                              f"(Real parameter of {model})")
-        return float(value)
+        return bounds.finite(key, value, what=f"a finite number (Real parameter of {model})")
     if t in ("Integer", "Enumeration"):
         if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f"{key}: is {_type_name(value)} ({value!r}); expected an integer ({t} of {model})")
-        return int(value)
+            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected an integer ({t} of {model})")
+        return bounds.count(key, value, *bounds.INT32, what=f"an integer ({t} of {model}, a 32-bit int)")
     if t == "Boolean":
         if not isinstance(value, bool):
-            raise InputError(f"{key}: is {_type_name(value)} ({value!r}); expected true or false "
+            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected true or false "
                              f"(Boolean of {model})")
         return value
     if not isinstance(value, str):
-        raise InputError(f"{key}: is {_type_name(value)} ({value!r}); expected a string (String of {model})")
+        raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected a string (String of {model})")
+    if "\0" in value or len(value) > bounds.MAX_STRING:
+        raise InputError(f"{key}: is a string of {len(value)} characters{' with a NUL' if chr(0) in value else ''}; "
+                         f"expected at most {bounds.MAX_STRING} characters and no NUL (String of {model})")
     return value
 
 

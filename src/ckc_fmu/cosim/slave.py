@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-from ..core.errors import RunError
+from ..core.errors import INVALID_PARAMETER, RunError
 
 #: the fmi2Status values (FMI 2.0, fmi2FunctionTypes.h)
 fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending = range(6)
@@ -61,7 +61,8 @@ class LogSink:
             self.errors += 1
         if len(self.messages) > 10 * self.keep:
             del self.messages[: len(self.messages) - self.keep * 5]
-        if status >= self.level:
+        if status >= self.level and not (status >= fmi2Error and INVALID_PARAMETER in message):
+            # (a refused parameter value is not echoed: the master reports it as bad input, one line)
             print(f"[{instance}] {status_name(status)}: {message}", file=self.stream or sys.stderr)
 
     def last(self, instance: str, min_status: int = fmi2Discard, n: int = 3) -> list[str]:
