@@ -267,6 +267,13 @@ def test_animate_refuses_more_frames_than_the_limit(tmp_path, run_dir, args):
     assert not (tmp_path / "a.gif").exists()
 
 
+def test_animate_refuses_a_frame_rate_below_its_range(tmp_path, run_dir):
+    """--fps 1e-300 made a frame delay too large for the GIF format (OverflowError in pillow)."""
+    _one_line_exit_2(run_cli("animate", str(run_dir), "-o", str(tmp_path / "a.gif"), "--fps", "1e-300",
+                             timeout=120), "--fps", "0.01")
+    assert not (tmp_path / "a.gif").exists()
+
+
 # ---------------------------------------------------------------------------------------------
 # the bounds in process
 

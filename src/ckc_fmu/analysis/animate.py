@@ -122,6 +122,7 @@ def animate(run, out: Path, fps: float = 25.0, speed: float = 1.0, trail: Option
     fmt = format_of(out)
     if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
         raise InputError(f"--fps {fps!r}, --speed {speed!r}: expected positive numbers")
+    bounds.finite("--fps", fps, *bounds.FPS_RANGE, unit="frames/s", what="a frame rate")
     if fmt == "gif" and 1.0 / fps < GIF_MIN_DELAY - 1e-12:
         raise InputError(f"--fps {fps:g}: a GIF plays at most {1 / GIF_MIN_DELAY:g} frames per second "
                          "(delays are centiseconds, viewers slow shorter ones down); lower --fps or write .mp4")

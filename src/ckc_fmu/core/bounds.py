@@ -57,6 +57,12 @@ PATH_POINTS = (2, 10_000)
 # ``ckc-fmu animate``
 #: the most frames of one animation (33 minutes at 25 frames per second)
 MAX_FRAMES = 50_000
+#: [1/s] frames per second of playback (a GIF's frame delay is a 16-bit count of centiseconds)
+FPS_RANGE = (0.01, 1000.0)
+
+# ``ckc-fmu sweep``
+#: the most runs of one sweep (``sweep.samples``, a grid's product of axis sizes)
+MAX_RUNS = 10 ** 6
 
 
 def show(v: Any) -> str:
