@@ -121,15 +121,17 @@ def test_a_recorder_larger_than_memory_is_refused_with_its_size(tmp_path, monkey
     recorded = scenario.load(LINE, resolve_model=resolve_model).record   # every Real output
     assert cols == 1 + len(recorded)
     size = float(line.split("would need ")[1].split()[0])
-    assert size == pytest.approx((10 ** 11 + 2) * cols * 8 / 2 ** 40, rel=5e-3)   # rows x columns x 8 [TiB], 3 digits
+    # rows x columns x 8 bytes, in TiB to the message's 3 digits
+    assert size == pytest.approx((10 ** 11 + 2) * cols * 8 / 2 ** 40, rel=5e-3)
 
 
 def test_a_long_run_warns_with_its_steps_and_time(tmp_path):
     """Under the limit but over a million steps: one warning line on stderr before the run
     starts (the run itself is then stopped: only the warning is under test)."""
-    proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "run", "line", "--step", "1e-9", "--stop", "0.0011",
-                             "--out", str(tmp_path / "out"), "--no-plots"], cwd=tmp_path, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    cmd = [sys.executable, "-m", "ckc_fmu", "run", "line", "--step", "1e-9", "--stop", "0.0011",
+           "--out", str(tmp_path / "out"), "--no-plots"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
     watchdog = threading.Timer(300, proc.kill)   # a generous bound on the wait for the warning
     watchdog.start()
     lines = []
@@ -311,6 +313,13 @@ def test_huge_numbers_show_by_their_length():
     assert bounds.show(10 ** 399) == "100000... (400 digits)"
     assert bounds.show(-(10 ** 30)) == "-100000... (31 digits)"
     assert bounds.show(12345) == "12345" and len(bounds.show("x" * 10_000)) <= 80
+
+
+@pytest.mark.parametrize("stop", [4.5e-142, 1e-10, 4e-4])
+def test_a_run_shorter_than_one_step_is_refused(stop):
+    """(found by the property test below: stop = 4.5e-142 passed as "a whole number of steps", zero)"""
+    with pytest.raises(InputError, match="shorter than one step of 0.001 s"):
+        scenario.load(LINE, Overrides(stop=stop), resolve_model=resolve_model)
 
 
 def test_the_step_limit_lets_the_limit_itself_through(monkeypatch):

@@ -126,8 +126,9 @@ def animate(run, out: Path, fps: float = 25.0, speed: float = 1.0, trail: Option
     if fmt == "gif" and 1.0 / fps < GIF_MIN_DELAY - 1e-12:
         raise InputError(f"--fps {fps:g}: a GIF plays at most {1 / GIF_MIN_DELAY:g} frames per second "
                          "(delays are centiseconds, viewers slow shorter ones down); lower --fps or write .mp4")
-    bounds.check_count("--fps, --speed", (run.time[-1] - run.time[0]) * fps / speed + 1, bounds.MAX_FRAMES,
-                       f"the number of frames of the {run.time[-1] - run.time[0]:g} s run (duration x fps / speed + 1)",
+    span = run.time[-1] - run.time[0]
+    bounds.check_count("--fps, --speed", span * fps / speed + 1, bounds.MAX_FRAMES,
+                       f"the number of frames of the {span:g} s run (duration x fps / speed + 1)",
                        "fewer frames: a higher --speed or a lower --fps")
     scene = Scene(run, frame_rows(run.time, fps, speed), trail, speed)
     frames = (scene.render(k) for k in range(scene.count))

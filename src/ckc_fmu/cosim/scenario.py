@@ -589,10 +589,13 @@ def check_experiment(ck: _Checker, ex: Experiment, stop_key: str = "experiment.s
                       "experiment.stop > experiment.start")
     limit = bounds.max_steps()
     bounds.check_count(f"{ck.file}: {stop_key}, {step_key}", (ex.stop - ex.start) / step, limit,
-                           f"the number of communication steps (stop - start) / step with step {step:g} s",
-                           f"a longer step or a shorter run (or a higher limit in the environment variable "
-                           f"{bounds.MAX_STEPS_ENV})")
+                       f"the number of communication steps (stop - start) / step with step {step:g} s",
+                       f"a longer step or a shorter run (or a higher limit in the environment variable "
+                       f"{bounds.MAX_STEPS_ENV})")
     n = (ex.stop - ex.start) / step
+    if round(n) < 1:
+        raise ck.fail(stop_key, f"stop - start = {ex.stop - ex.start!r} s is shorter than one step of {step!r} s",
+                      "a duration of at least one experiment.step")
     if abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise ck.fail(stop_key, f"stop - start = {ex.stop - ex.start!r} s is not a whole number of steps of "
                       f"{step!r} s", "a duration that is a multiple of experiment.step")
@@ -750,23 +753,26 @@ def check_value(key: str, model: str, variables: Mapping[str, VariableInfo], nam
     t = var.type
     if t == "Real":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected a finite number "
-                             f"(Real parameter of {model})")
+            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected a finite "
+                             f"number (Real parameter of {model})")
         return bounds.finite(key, value, what=f"a finite number (Real parameter of {model})")
     if t in ("Integer", "Enumeration"):
         if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected an integer ({t} of {model})")
+            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected an integer "
+                             f"({t} of {model})")
         return bounds.count(key, value, *bounds.INT32, what=f"an integer ({t} of {model}, a 32-bit int)")
     if t == "Boolean":
         if not isinstance(value, bool):
-            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected true or false "
-                             f"(Boolean of {model})")
+            raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected true or "
+                             f"false (Boolean of {model})")
         return value
     if not isinstance(value, str):
-        raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected a string (String of {model})")
+        raise InputError(f"{key}: is {_type_name(value)} ({bounds.show(value)}); expected a string "
+                         f"(String of {model})")
     if "\0" in value or len(value) > bounds.MAX_STRING:
-        raise InputError(f"{key}: is a string of {len(value)} characters{' with a NUL' if chr(0) in value else ''}; "
-                         f"expected at most {bounds.MAX_STRING} characters and no NUL (String of {model})")
+        nul = " with a NUL" if "\0" in value else ""
+        raise InputError(f"{key}: is a string of {len(value)} characters{nul}; expected at most "
+                         f"{bounds.MAX_STRING} characters and no NUL (String of {model})")
     return value
 
 
