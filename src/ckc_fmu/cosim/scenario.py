@@ -489,6 +489,13 @@ class Overrides:
     algorithm: Optional[str] = None
     realtime: Optional[bool] = None
     sets: tuple[tuple[str, str, Value], ...] = ()
+    #: where step, stop and algorithm came from, as messages name them: None for the command
+    #: line (``--step``), else a prefix (a sweep file's ``"s.toml: experiment"`` gives ``s.toml: experiment.step``)
+    origin: Optional[str] = None
+
+    def key(self, name: str) -> str:
+        """How a message names override ``name`` (step, stop, algorithm)."""
+        return f"--{name}" if self.origin is None else f"{self.origin}.{name}"
 
     @staticmethod
     def parse_sets(items: Sequence[str]) -> tuple[tuple[str, str, Value], ...]:
@@ -511,13 +518,13 @@ def apply_overrides(spec: ScenarioSpec, ov: Overrides) -> ScenarioSpec:
     option); the resulting experiment and values are checked by :func:`build_scenario`."""
     changes: dict[str, Any] = {}
     if ov.step is not None:
-        changes["step"] = bounds.finite("--step", ov.step, 0.0, TIME_LIMIT, lo_open=True, unit="s",
+        changes["step"] = bounds.finite(ov.key("step"), ov.step, 0.0, TIME_LIMIT, lo_open=True, unit="s",
                                         what="a positive time")
     if ov.stop is not None:
-        changes["stop"] = bounds.finite("--stop", ov.stop, -TIME_LIMIT, TIME_LIMIT, unit="s", what="a time")
+        changes["stop"] = bounds.finite(ov.key("stop"), ov.stop, -TIME_LIMIT, TIME_LIMIT, unit="s", what="a time")
     if ov.algorithm is not None:
         if ov.algorithm not in ALGORITHMS:
-            raise InputError(f"--algorithm {ov.algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
+            raise InputError(f"{ov.key('algorithm')} {ov.algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
         changes["algorithm"] = ov.algorithm
     if ov.realtime is not None:
         changes["realtime"] = bool(ov.realtime)
@@ -547,8 +554,8 @@ def build_scenario(spec: ScenarioSpec, overrides: Overrides = Overrides(), descr
     ck = _Checker(spec.file)
     check_name(ck, spec.name)
     spec = apply_overrides(spec, overrides)
-    stop_key = "--stop" if overrides.stop is not None else "experiment.stop"
-    step_key = "--step" if overrides.step is not None else "experiment.step"
+    stop_key = overrides.key("stop") if overrides.stop is not None else "experiment.stop"
+    step_key = overrides.key("step") if overrides.step is not None else "experiment.step"
     experiment = check_experiment(ck, spec.experiment, stop_key, step_key)
     components = tuple(_component(ck, c, describe, resolve_model) for c in spec.components)
     by_name = {c.name: c for c in components}

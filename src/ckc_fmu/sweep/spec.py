@@ -21,7 +21,7 @@ run is checked against the base scenario's model descriptions exactly as a ``--s
 ``ckc-fmu run`` would be; every problem is an :class:`~ckc_fmu.core.errors.InputError`
 naming the sweep file and key. Every size the file sets is bounded before anything is
 built: the runs (a grid is counted, the product of its axes' lengths, before its runs are
-made; ``samples``) at :data:`MAX_RUNS`, the steps of a run at :data:`MAX_STEPS`, the file
+made; ``samples``) at :data:`MAX_RUNS` (core.bounds; a run's steps and memory are bounded by the scenario and the master), the file
 itself at :data:`MAX_FILE_BYTES`; numbers out of a double's (an FMI 2.0 Integer's) range
 are refused, and ``name`` must be one plain folder name.
 """
@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional, Union
 
+from ..core import bounds
 from ..core.errors import InputError
 from ..cosim import scenario as scen
 from . import identity
@@ -48,13 +49,11 @@ _EXPERIMENT_KEYS = {"stop", "step", "algorithm"}
 Value = Union[float, int, bool, str]
 
 #: at most this many runs in one sweep (a grid's product of axis lengths, or ``samples``)
-MAX_RUNS = 100_000
-#: at most this many communication steps per run (the master keeps every recorded point in memory)
-MAX_STEPS = 10_000_000
+MAX_RUNS = bounds.MAX_RUNS
 #: a sweep file larger than this is not read [bytes]
 MAX_FILE_BYTES = 16 * 1024 * 1024
 #: the range of an FMI 2.0 Integer (fmi2Integer is a C int)
-INT_RANGE = (-2 ** 31, 2 ** 31 - 1)
+INT_RANGE = bounds.INT32
 
 
 @dataclass(frozen=True)
@@ -186,16 +185,12 @@ def _name(w: _Where, name: Any) -> str:
 
 
 def _base(w: _Where, scenario_file: Path, overrides: scen.Overrides, resolve_model) -> scen.Scenario:
-    """The base scenario with the experiment overrides, its steps per run bounded."""
-    try:
-        base = scen.load(scenario_file, overrides, resolve_model=resolve_model)
-    except OverflowError as exc:  # stop / step beyond a double
-        raise w.fail("experiment", f"stop / step of {scenario_file} with these overrides is out of range ({exc})",
-                     f"at most {MAX_STEPS} steps per run") from None
-    if base.experiment.steps > MAX_STEPS:
-        ex = base.experiment
-        raise w.fail("experiment", f"a run would be {ex.steps} steps (stop {ex.stop!r} s, step {ex.step!r} s)",
-                     f"at most {MAX_STEPS} steps per run")
+    """The base scenario with the experiment overrides; the scenario's own checks bound its
+    times and steps (core.bounds), the master's what one run preallocates."""
+    from ..cosim.master import check_run
+
+    base = scen.load(scenario_file, overrides, resolve_model=resolve_model)
+    check_run(base)
     return base
 
 
@@ -265,18 +260,12 @@ def _experiment(w: _Where, ex: Any) -> scen.Overrides:
     _known(w, ex, _EXPERIMENT_KEYS, "experiment")
     for k in ("stop", "step"):
         if k in ex and (not _real(ex[k]) or ex[k] <= 0):
-            raise w.fail(f"experiment.{k}", f"is {_short(ex[k])}", "a positive finite time in s")
+            raise w.fail(f"experiment.{k}", f"is {bounds.show(ex[k])}", "a positive finite time in s")
     if "algorithm" in ex and ex["algorithm"] not in scen.ALGORITHMS:
         raise w.fail("experiment.algorithm", f"is {ex['algorithm']!r}", "one of " + ", ".join(scen.ALGORITHMS))
     return scen.Overrides(step=None if "step" not in ex else float(ex["step"]),
-                          stop=None if "stop" not in ex else float(ex["stop"]), algorithm=ex.get("algorithm"))
-
-
-def _short(v: Any) -> str:
-    """repr of a value, a huge integer by its number of digits."""
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10 ** 30:
-        return f"an integer of {len(str(abs(v)))} digits"
-    return repr(v)
+                          stop=None if "stop" not in ex else float(ex["stop"]), algorithm=ex.get("algorithm"),
+                          origin=f"{w.file}: experiment")
 
 
 def _sampling(w: _Where, sw: dict, mode: str) -> tuple[int, int]:
@@ -287,10 +276,10 @@ def _sampling(w: _Where, sw: dict, mode: str) -> tuple[int, int]:
         return 0, 0
     samples, seed = sw.get("samples"), sw.get("seed", 0)
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_RUNS:
-        raise w.fail("sweep.samples", "missing" if samples is None else f"is {_short(samples)}",
+        raise w.fail("sweep.samples", "missing" if samples is None else f"is {bounds.show(samples)}",
                      f"a whole number >= 1 and <= {MAX_RUNS} of runs for mode {mode!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 64:
-        raise w.fail("sweep.seed", f"is {_short(seed)}", "a non-negative integer below 2**64")
+        raise w.fail("sweep.seed", f"is {bounds.show(seed)}", "a non-negative integer below 2**64")
     return samples, seed
 
 
@@ -337,10 +326,10 @@ def _value(w: _Where, where: str, value: Any, var: scen.VariableInfo, model: str
     its type (a double; an FMI 2.0 Integer: a C int)."""
     if isinstance(value, int) and not isinstance(value, bool):
         if var.type in ("Integer", "Enumeration") and not INT_RANGE[0] <= value <= INT_RANGE[1]:
-            raise w.fail(where, f"is {_short(value)}", f"an integer in [{INT_RANGE[0]}, {INT_RANGE[1]}] "
+            raise w.fail(where, f"is {bounds.show(value)}", f"an integer in [{INT_RANGE[0]}, {INT_RANGE[1]}] "
                          f"({var.type} of {model})")
         if var.type == "Real" and not _real(value):
-            raise w.fail(where, f"is {_short(value)}", f"a finite number within a double's range (Real of {model})")
+            raise w.fail(where, f"is {bounds.show(value)}", f"a finite number within a double's range (Real of {model})")
     try:
         return scen.check_value(where, model, {var.name: var}, var.name, value)
     except InputError as exc:
@@ -360,7 +349,7 @@ def _distribution(w: _Where, where: str, key: str, spec: dict, mode: str, var, m
     if var.type != "Real":
         raise w.fail(where, f"{kind} needs a Real parameter, {key} is {var.type}", "{ choice = [..] }")
     if len(args) != 2 or not all(_real(a) for a in args):
-        raise w.fail(f"{where}.{kind}", f"is [{', '.join(_short(a) for a in args)}]",
+        raise w.fail(f"{where}.{kind}", f"is [{', '.join(bounds.show(a) for a in args)}]",
                      "two finite numbers within a double's range")
     lo, hi = float(args[0]), float(args[1])
     if kind == "uniform" and not lo < hi:
