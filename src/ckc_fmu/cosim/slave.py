@@ -155,11 +155,15 @@ class FmuSlave(Slave):
                 return str(self._extraction.folder), self._extraction.model_identifier
             except OSError:  # no writable cache folder (a read-only home): extract privately
                 pass
-        from fmpy import extract, read_model_description
+        from .fmucache import private_extraction
 
-        self._unzipped = extract(str(self.fmu))
-        md = read_model_description(str(Path(self._unzipped) / "modelDescription.xml"), validate=False)
-        return self._unzipped, md.coSimulation.modelIdentifier
+        self._unzipped, model_identifier = private_extraction(self.fmu)
+        return self._unzipped, model_identifier
+
+    def _load_failed(self, exc: Exception, folder: str) -> RunError:
+        """The one-line error of a binary that cannot be loaded (missing, no shared library, ...)."""
+        reason = " ".join(str(exc).replace(folder.rstrip("/") + "/", "").split())
+        return RunError(f"{self.name}: cannot load the binary of {self.fmu}: {reason} (a failed load)")
 
     def _check(self, what: str, status: int) -> None:
         if failed(status):
@@ -183,8 +187,11 @@ class FmuSlave(Slave):
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(cb))
         self._callbacks = cb  # keep the C structure alive as long as the instance
-        self._fmu = FMU2Slave(guid=self.guid, unzipDirectory=folder, modelIdentifier=model_identifier,
-                              instanceName=name)
+        try:
+            self._fmu = FMU2Slave(guid=self.guid, unzipDirectory=folder, modelIdentifier=model_identifier,
+                                  instanceName=name)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception for a missing or bad binary
+            raise self._load_failed(exc, folder) from None
         try:
             self._fmu.instantiate(callbacks=cb, loggingOn=True)
         except Exception as exc:

@@ -30,7 +30,8 @@ def fmi_version(fmu: Path) -> str:
     """The ``fmiVersion`` attribute of an FMU's modelDescription.xml ("2.0", "3.0", ...; "" if unreadable)."""
     try:
         with zipfile.ZipFile(fmu) as z:
-            m = _VERSION_RE.search(z.read("modelDescription.xml")[:4096])
+            with z.open("modelDescription.xml") as f:
+                m = _VERSION_RE.search(f.read(4096))  # the head only: never a whole (bomb) member
     except (OSError, KeyError, zipfile.BadZipFile):
         return ""
     return m.group(1).decode() if m else ""
@@ -63,8 +64,11 @@ class Fmu3Slave(FmuSlave):
         name = self.name
         _ROUTES[name] = log
         encoded = name.encode("utf-8")
-        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder,
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder,
+                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception for a missing or bad binary
+            raise self._load_failed(exc, folder) from None
         try:
             self._fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
                                   _route(env, encoded, status, category, message))
