@@ -340,6 +340,18 @@ def test_validate_reports_a_garbage_binary(cli, cache, fmus, tmp_path, binary):
     assert "CkcPlant.fmu: 1 problem" in r.stdout and "cannot load" in r.stdout, r.stdout
 
 
+def test_validate_reports_a_truncated_binary_without_crashing(cli, cache, fmus, tmp_path):
+    """Loading it would crash (SIGBUS): validate loads the binaries in a child process."""
+    folder = tmp_path / "v"
+    folder.mkdir()
+    with zipfile.ZipFile(fmus["CkcPlant"]) as zin, zipfile.ZipFile(folder / "CkcPlant.fmu", "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            zout.writestr(info, data[:len(data) // 2] if info.filename == PLANT_BINARY else data)
+    r = _validate(cli, folder)
+    assert r.returncode == 1 and "CkcPlant.fmu: 1 problem" in r.stdout and "CkcPlant_pythonfmu.so" in r.stdout, r.stdout
+
+
 def test_validate_reports_a_missing_binary(cli, cache, fmus, tmp_path):
     folder = tmp_path / "v"
     folder.mkdir()

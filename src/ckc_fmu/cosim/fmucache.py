@@ -18,9 +18,10 @@ Nothing is used unchecked. Every use of an extraction compares the folder with i
 (:func:`verify`): a file missing, of another size, of other contents or not in the manifest
 (bytecode that another interpreter wrote beside a listed source excepted) is damage; the
 entry is then moved away and made again, with a one-line warning on stderr. The contents are
-hashed at each first use in a process (measured: about 4 ms per extraction of 1.2 MB, a few
-per cent of a run's start-up); later uses in the same process hash again only the files whose
-inode, size, mtime or ctime changed (ctime cannot be set back by a user).
+hashed at the first use in a process (measured: about 3 ms per extraction of 55 files and
+1.2 MB, 9 ms of the 0.9 s start-up of a ``line`` run: 1 %); a later use in the same process
+compares the files' inode, size, mtime and ctime with that check (0.6 ms; ctime cannot be
+set back by a user) and hashes again if any changed.
 
 Archives are checked before anything is unpacked (:func:`check_archive`): members with an
 absolute path or ``..``, more than :data:`MAX_MEMBERS` members, a member with a compression
@@ -382,14 +383,15 @@ def verify(folder: Path) -> Optional[str]:
     return None
 
 
-def _walk(folder: Path):
+def _walk(folder: Path, prefix: str = ""):
     """(posix name relative to folder, lstat) of every file under it but the lock and manifest."""
-    for dirpath, _dirs, names in os.walk(folder):
-        for n in names:
-            path = os.path.join(dirpath, n)
-            name = Path(os.path.relpath(path, folder)).as_posix()
-            if name not in (_LOCK, _MANIFEST):
-                yield name, os.lstat(path)
+    with os.scandir(folder) as it:
+        for entry in it:
+            name = prefix + entry.name
+            if entry.is_dir(follow_symlinks=False):
+                yield from _walk(Path(entry.path), name + "/")
+            elif name not in (_LOCK, _MANIFEST):
+                yield name, entry.stat(follow_symlinks=False)
 
 
 def _foreign_bytecode(name: str, files: dict, tag: str) -> bool:
