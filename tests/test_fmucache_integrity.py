@@ -192,6 +192,44 @@ def test_a_damaged_description_is_read_again(cli, baseline, tmp_path, cache, fmu
     assert len(warned) == 1 and "description" in warned[0] and "CkcPlant.fmu" in warned[0], r.stderr
 
 
+_RACER = """import sys, time
+from pathlib import Path
+from ckc_fmu.cosim import fmucache
+go = Path(sys.argv[2])
+deadline = time.monotonic() + 60
+while not go.exists() and time.monotonic() < deadline:
+    time.sleep(0.001)
+x = fmucache.extraction(Path(sys.argv[1]))
+assert fmucache.verify(x.folder) is None
+print(x.folder)
+"""
+
+
+def test_concurrent_runs_repair_a_damaged_entry_once(baseline, fmus, tmp_path):
+    """Four processes find the same damaged entry at once: one moves it away and says so, all
+    get a whole extraction at the same place."""
+    import subprocess
+    import sys
+
+    sc, expected, entry = baseline
+    os.truncate(entry / PLANT_BINARY, 1000)
+    go = tmp_path / "go"
+    racers = [subprocess.Popen([sys.executable, "-c", _RACER, str(fmus["CkcPlant"]), str(go)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(4)]
+    go.touch()
+    done = [r.communicate(timeout=120) for r in racers]
+    assert all(r.returncode == 0 for r in racers), done
+    assert {out.strip() for out, _err in done} == {str(entry)}
+    assert sum(len(_warnings(err)) for _out, err in done) == 1, done
+    from ckc_fmu.cosim import fmucache
+
+    assert fmucache.verify(entry) is None
+    assert not [p for p in entry.parent.iterdir() if p.name.startswith(".new-")]
+    # the damaged copy went, or goes with the next extraction (once nobody held it)
+    fmucache.extraction(_variant(fmus["PathGenerator"], tmp_path, 0)).release()
+    assert not [p for p in entry.parent.iterdir() if p.name.startswith(".bad-")]
+
+
 # ---------------------------------------------------------------------------------------------
 # size bound
 
@@ -372,6 +410,33 @@ def _fails_to_load(cli, tmp_path, fmus, bad: Path):
 def test_run_with_a_garbage_binary_is_a_failed_load(cli, cache, fmus, tmp_path):
     bad = _garbage_binary(fmus["CkcPlant"], tmp_path / "Garbage.fmu", "binaries/linux64/CkcPlant.so")
     _fails_to_load(cli, tmp_path, fmus, bad)
+
+
+def test_run_with_a_truncated_binary_in_the_fmu_is_a_failed_load(cli, cache, fmus, tmp_path):
+    """The cache holds what the FMU holds, so the manifest passes; loading it would crash (SIGBUS)."""
+    bad = tmp_path / "Truncated.fmu"
+    with zipfile.ZipFile(fmus["CkcPlant"]) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            zout.writestr(info, data[:len(data) // 2] if info.filename == PLANT_BINARY else data)
+    r = _fails_to_load(cli, tmp_path, fmus, bad)
+    assert r.returncode == 1 and "CkcPlant_pythonfmu.so: truncated" in r.stderr, r.stderr
+
+
+def test_truncated_library_reads_the_elf_headers(tmp_path, fmus):
+    """Against the file's own size: whole -> None; any cut -> the size its headers need."""
+    from ckc_fmu.cosim.slave import truncated_library
+
+    with zipfile.ZipFile(fmus["CkcPlant"]) as z:
+        data = z.read(PLANT_BINARY)
+    lib = tmp_path / "lib.so"
+    lib.write_bytes(data)
+    assert truncated_library(lib) is None
+    for cut in (len(data) - 1, len(data) // 2, 100):
+        lib.write_bytes(data[:cut])
+        assert truncated_library(lib) == f"truncated: {cut} bytes, its headers need {len(data)}"
+    lib.write_bytes(b"no ELF file" * 10)
+    assert truncated_library(lib) is None
 
 
 def test_run_with_a_missing_binary_is_a_failed_load(cli, cache, fmus, tmp_path):

@@ -359,11 +359,14 @@ def verify(folder: Path) -> Optional[str]:
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         return f"{_MANIFEST}: unreadable ({exc})"
     seen = {}
-    for name, st in _walk(folder):
-        if name in files:
-            seen[name] = st
-        elif not _foreign_bytecode(name, files, tag):
-            return f"{name}: not in the FMU"
+    try:
+        for name, st in _walk(folder):
+            if name in files:
+                seen[name] = st
+            elif not _foreign_bytecode(name, files, tag):
+                return f"{name}: not in the FMU"
+    except OSError as exc:  # moved away or changed while walking it
+        return f"{exc.filename}: {exc.strerror or exc}"
     for name, (size, _digest) in files.items():
         st = seen.get(name)
         if st is None:

@@ -14,6 +14,7 @@ Python stand-ins (no FMU). FMU log messages go to a :class:`LogSink` with the in
 """
 from __future__ import annotations
 
+import os
 import sys
 from functools import partial
 from ctypes import byref, c_double, c_int, c_uint, c_char_p
@@ -160,6 +161,13 @@ class FmuSlave(Slave):
         self._unzipped, model_identifier = private_extraction(self.fmu)
         return self._unzipped, model_identifier
 
+    @staticmethod
+    def _check_libraries(folder: str) -> None:
+        """OSError naming a truncated shared library of the extraction (it would crash the load)."""
+        why = _check_libraries(folder)
+        if why:
+            raise OSError(why)
+
     def _load_failed(self, exc: Exception, folder: str) -> RunError:
         """The one-line error of a binary that cannot be loaded (missing, no shared library, ...)."""
         reason = " ".join(str(exc).replace(folder.rstrip("/") + "/", "").split())
@@ -188,6 +196,7 @@ class FmuSlave(Slave):
         addLoggerProxy(byref(cb))
         self._callbacks = cb  # keep the C structure alive as long as the instance
         try:
+            self._check_libraries(folder)
             self._fmu = FMU2Slave(guid=self.guid, unzipDirectory=folder, modelIdentifier=model_identifier,
                                   instanceName=name)
         except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception for a missing or bad binary
@@ -266,6 +275,48 @@ class FmuSlave(Slave):
             if self._extraction is not None:  # the cached extraction stays for the next run
                 self._extraction.release()
                 self._extraction = None
+
+
+def truncated_library(path: Path) -> Optional[str]:
+    """Why the ELF shared library at ``path`` is shorter than its own headers say (None if it
+    is not, or is no ELF file): loading a truncated library maps pages past its end, and the
+    first touch of one kills the process (SIGBUS) instead of failing the load."""
+    import struct
+
+    with open(path, "rb") as f:
+        head = f.read(64)
+        size = os.fstat(f.fileno()).st_size
+        if len(head) < 52 or head[:4] != b"\x7fELF" or head[4] not in (1, 2) or head[5] not in (1, 2):
+            return None
+        wide, end = head[4] == 2, "<" if head[5] == 1 else ">"
+        if wide and len(head) < 64:
+            return f"truncated: {size} bytes, less than an ELF header"
+        phoff, shoff = struct.unpack_from(end + ("QQ" if wide else "II"), head, 32 if wide else 28)
+        phentsize, phnum, shentsize, shnum = struct.unpack_from(end + "HHHH", head, 54 if wide else 42)
+        need = max(phoff + phentsize * phnum, shoff + shentsize * shnum)
+        f.seek(phoff)
+        table = f.read(phentsize * phnum)
+        word, at_offset, at_filesz = ("Q", 8, 32) if wide else ("I", 4, 16)  # Elf64_Phdr / Elf32_Phdr
+        for k in range(phnum if len(table) == phentsize * phnum else 0):
+            (offset,) = struct.unpack_from(end + word, table, k * phentsize + at_offset)
+            (filesz,) = struct.unpack_from(end + word, table, k * phentsize + at_filesz)
+            need = max(need, offset + filesz)
+    if size < need:
+        return f"truncated: {size} bytes, its headers need {need}"
+    return None
+
+
+def _check_libraries(folder: str) -> Optional[str]:
+    """The first shared library in an extraction's binaries that is truncated, and why."""
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+    for plat in (platform, platform_tuple):
+        where = Path(folder) / "binaries" / plat
+        for lib in sorted(where.glob(f"*{sharedLibraryExtension}")) if where.is_dir() else ():
+            why = truncated_library(lib)
+            if why:
+                return f"{lib.relative_to(folder).as_posix()}: {why}"
+    return None
 
 
 def make_fmu_slaves(components: Sequence) -> list[Slave]:
