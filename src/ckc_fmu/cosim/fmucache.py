@@ -16,7 +16,7 @@ sha256 of the FMU file's contents (exact: any change of the file is another key)
 
 Nothing is used unchecked. Every use of an extraction compares the folder with its manifest
 (:func:`verify`): a file missing, of another size, of other contents or not in the manifest
-(bytecode that another interpreter wrote beside a listed source excepted) is damage; the
+(bytecode Python wrote later beside a listed source excepted) is damage; the
 entry is then moved away and made again, with a one-line warning on stderr. The contents are
 hashed at the first use in a process (measured: about 3 ms per extraction of 55 files and
 1.2 MB, 9 ms of the 0.9 s start-up of a ``line`` run: 1 %); a later use in the same process
@@ -160,10 +160,13 @@ def check_archive(fmu: Path) -> None:
         if not _safe_name(info.filename):
             raise ArchiveError(f"{fmu}: refused: member {info.filename!r} would be unpacked outside "
                                f"its folder (an absolute path or '..')")
-        size = info.file_size
-        if size > RATIO_FROM and size > ratio * max(info.compress_size, 1):
+        if info.filename in (_LOCK, _MANIFEST, _MODEL):
+            raise ArchiveError(f"{fmu}: refused: member {info.filename!r} has a name the extraction "
+                               f"cache keeps for itself")
+        size, packed = info.file_size, max(info.compress_size, 1)
+        if size > RATIO_FROM and size > ratio * packed:
             raise ArchiveError(f"{fmu}: refused (a zip bomb?): member {info.filename} would unpack to "
-                               f"{size / MB:.0f} MB at a compression ratio of {size / max(info.compress_size, 1):.0f}:1, "
+                               f"{size / MB:.0f} MB at a compression ratio of {size / packed:.0f}:1, "
                                f"above the limit of {ratio:g}:1 ({RATIO_VARIABLE})")
         total += size
     if total > total_mb * MB:
@@ -353,7 +356,6 @@ def verify(folder: Path) -> Optional[str]:
     try:
         manifest = json.loads((folder / _MANIFEST).read_text(encoding="utf-8"))
         files = {name: (int(size), str(digest)) for name, (size, digest) in manifest["files"].items()}
-        tag = str(manifest.get("tag", ""))
     except FileNotFoundError:
         return f"{_MANIFEST}: missing (an older ckc-fmu's or an incomplete extraction)"
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
@@ -363,7 +365,7 @@ def verify(folder: Path) -> Optional[str]:
         for name, st in _walk(folder):
             if name in files:
                 seen[name] = st
-            elif not _foreign_bytecode(name, files, tag):
+            elif not _later_bytecode(name, files):
                 return f"{name}: not in the FMU"
     except OSError as exc:  # moved away or changed while walking it
         return f"{exc.filename}: {exc.strerror or exc}"
@@ -397,11 +399,12 @@ def _walk(folder: Path, prefix: str = ""):
                 yield name, entry.stat(follow_symlinks=False)
 
 
-def _foreign_bytecode(name: str, files: dict, tag: str) -> bool:
-    """Bytecode another interpreter (not the one that extracted) wrote beside a listed source."""
+def _later_bytecode(name: str, files: dict) -> bool:
+    """Bytecode that Python wrote after the extraction beside a listed source (another Python
+    version's, or ``-O``'s ``opt-1``); Python checks it against that source, itself verified."""
     p = PurePosixPath(name)
     parts = p.name.split(".")
-    if p.parent.name != "__pycache__" or len(parts) < 3 or parts[-1] != "pyc" or parts[1] == tag:
+    if p.parent.name != "__pycache__" or len(parts) < 3 or parts[-1] != "pyc":
         return False
     return (p.parent.parent / f"{parts[0]}.py").as_posix() in files
 
@@ -418,8 +421,8 @@ def _write_manifest(folder: Path) -> None:
     """``.ckc_manifest.json``: size and sha256 of every file (written last: it marks a whole entry)."""
     files = {name: [st.st_size, _file_digest(folder / name)] for name, st in _walk(folder)}
     tmp = folder / f"{_MANIFEST}.tmp"
-    tmp.write_text(json.dumps({"tag": sys.implementation.cache_tag or "", "bytes": sum(v[0] for v in files.values()),
-                               "files": files}), encoding="utf-8")
+    record = {"tag": sys.implementation.cache_tag or "", "bytes": sum(v[0] for v in files.values()), "files": files}
+    tmp.write_text(json.dumps(record), encoding="utf-8")
     os.replace(tmp, folder / _MANIFEST)
 
 
