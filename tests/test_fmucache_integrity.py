@@ -162,6 +162,17 @@ def test_a_whole_entry_never_looks_damaged(cli, baseline, tmp_path):
         r = _run(cli, sc, tmp_path / f"r{k}")
         assert r.returncode == 0 and not _warnings(r.stderr), r.stderr
         assert (tmp_path / f"r{k}" / "results.csv").read_bytes() == expected
+    # python -O imports (and writes) opt-1 bytecode beside the verified sources
+    import subprocess
+    import sys
+
+    writing = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    for k in range(2):
+        r = subprocess.run([sys.executable, "-O", "-m", "ckc_fmu", "run", str(sc), "--out", str(tmp_path / f"o{k}"),
+                            "--no-plots", "--quiet", "--stop", "0.5"], capture_output=True, text=True, timeout=600,
+                           env=writing)
+        assert r.returncode == 0 and not _warnings(r.stderr), r.stderr
+    assert list(entry.rglob("*.opt-1.pyc"))
 
 
 def test_an_extra_module_in_an_entry_is_damage(cli, baseline, tmp_path):
