@@ -109,6 +109,13 @@ def test_an_empty_model_record_is_re_extracted(cli, baseline, tmp_path):
     _assert_repaired(cli, sc, tmp_path, expected, entry, ".ckc_model.json")
 
 
+def test_an_entry_without_its_manifest_is_re_extracted(cli, baseline, tmp_path):
+    """Interrupted before its manifest was written, or made by an older ckc-fmu."""
+    sc, expected, entry = baseline
+    (entry / ".ckc_manifest.json").unlink()
+    _assert_repaired(cli, sc, tmp_path, expected, entry, ".ckc_manifest.json: missing")
+
+
 def _edit_gravity(entry: Path, keep_mtime: bool) -> Path:
     """g = 9.81 -> 9.71 in the plant's vendored core, same size (the results would change)."""
     (params,) = (entry / "resources").glob("ckc_core_*/core/params.py")

@@ -342,12 +342,20 @@ def extraction(fmu: Path) -> Extraction:
         if problem is None:
             try:
                 model = json.loads((final / _MODEL).read_text(encoding="utf-8"))
-                os.utime(final / _LOCK)  # most recently used
+                _touch(final / _LOCK)  # most recently used
                 return Extraction(final, model["modelIdentifier"], model["guid"], fd)
             except (OSError, ValueError, KeyError, TypeError) as exc:  # changed since verified
                 problem = f"{_MODEL}: {exc}"
         _discard(base, final, fd, fmu, problem)
     raise OSError(f"cannot keep an extraction of {fmu} in {base} (evicted or damaged while starting four times)")
+
+
+def _touch(path: Path) -> None:
+    """Mark as most recently used (not possible in a read-only cache, which is still used)."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
 
 
 def verify(folder: Path) -> Optional[str]:
