@@ -15,6 +15,7 @@ Python stand-ins (no FMU). FMU log messages go to a :class:`LogSink` with the in
 from __future__ import annotations
 
 import os
+import re
 import sys
 from functools import partial
 from ctypes import byref, c_double, c_int, c_uint, c_char_p
@@ -162,7 +163,7 @@ class FmuSlave(Slave):
         return self._unzipped, model_identifier
 
     @staticmethod
-    def _check_libraries(folder: str) -> None:
+    def _refuse_truncated(folder: str) -> None:
         """OSError naming a truncated shared library of the extraction (it would crash the load)."""
         why = _check_libraries(folder)
         if why:
@@ -171,6 +172,9 @@ class FmuSlave(Slave):
     def _load_failed(self, exc: Exception, folder: str) -> RunError:
         """The one-line error of a binary that cannot be loaded (missing, no shared library, ...)."""
         reason = " ".join(str(exc).replace(folder.rstrip("/") + "/", "").split())
+        # fmpy: "Failed to load shared library P. P: why" / "Cannot find shared library P."
+        reason = re.sub(r"^Failed to load shared library (\S+)\. \1: ", r"\1: ", reason)
+        reason = re.sub(r"^Cannot find shared library (\S+)\.$", r"\1 is missing", reason)
         return RunError(f"{self.name}: cannot load the binary of {self.fmu}: {reason} (a failed load)")
 
     def _check(self, what: str, status: int) -> None:
@@ -196,7 +200,7 @@ class FmuSlave(Slave):
         addLoggerProxy(byref(cb))
         self._callbacks = cb  # keep the C structure alive as long as the instance
         try:
-            self._check_libraries(folder)
+            self._refuse_truncated(folder)
             self._fmu = FMU2Slave(guid=self.guid, unzipDirectory=folder, modelIdentifier=model_identifier,
                                   instanceName=name)
         except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception for a missing or bad binary

@@ -65,7 +65,7 @@ class Fmu3Slave(FmuSlave):
         _ROUTES[name] = log
         encoded = name.encode("utf-8")
         try:
-            self._check_libraries(folder)
+            self._refuse_truncated(folder)
             self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder,
                                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception for a missing or bad binary
