@@ -11,11 +11,12 @@ from fmpy import read_model_description
 from lxml import etree
 
 from ckc_fmu import __version__, bundled
-from ckc_fmu.export import fmubuild
+from ckc_fmu.export import buildinputs, fmubuild
 
 from ckc_fmu.core import interfaces
 from ckc_fmu.core.errors import InputError, RunError
 from conftest import ROOT
+from source_trees import copy_tree
 
 
 def test_built_fmus_validate_with_zero_problems(built_fmus):
@@ -143,35 +144,51 @@ def test_cli_build(cli, tmp_path):
 
 
 def test_up_to_date_check_reads_stats_only_and_stays_exact(built_fmus, tmp_path, monkeypatch):
-    shutil.copy(built_fmus["CkcPlant"], tmp_path)
-    target = tmp_path / "CkcPlant.fmu"
-    assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # exact check, then stamped
-    real_hash = fmubuild.build_hash
+    tree = copy_tree(tmp_path / "tree")  # sources to touch: a copy, never the repository
+    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
+    monkeypatch.setattr(fmubuild, "FMU_SOURCES", tree / "fmus")
+    monkeypatch.setattr(buildinputs, "RACY_NS", 0)  # the copies are fresh files: trust their stats
+    out = tmp_path / "out"
+    out.mkdir()
+    shutil.copy(built_fmus["CkcPlant"], out)
+    target = out / "CkcPlant.fmu"
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # exact check, then stamped
+    real_digest = buildinputs.digest
 
-    def no_hashing(interface):
+    def no_hashing(inputs):
         raise AssertionError("the stamp should have answered")
 
-    monkeypatch.setattr(fmubuild, "build_hash", no_hashing)
-    assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # stats only
+    monkeypatch.setattr(buildinputs, "digest", no_hashing)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # stats only
     # an input touched but not changed: the stamp no longer answers, the hash does (no rebuild)
-    vendored = fmubuild._module_file("core.dynamics")
+    vendored = tree / "src" / "ckc_fmu" / "core" / "dynamics.py"
     st = vendored.stat()
     os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
-    try:
-        with pytest.raises(AssertionError, match="stamp"):
-            fmubuild.build_one(interfaces.CKC_PLANT, tmp_path)
-        monkeypatch.setattr(fmubuild, "build_hash", real_hash)
-        before = target.read_bytes()
-        assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)
-        assert target.read_bytes() == before
-        monkeypatch.setattr(fmubuild, "build_hash", no_hashing)
-        assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # re-stamped
-    finally:
-        os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns))
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(interfaces.CKC_PLANT, out)
+    monkeypatch.setattr(buildinputs, "digest", real_digest)
+    before = target.read_bytes()
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)
+    assert target.read_bytes() == before
+    monkeypatch.setattr(buildinputs, "digest", no_hashing)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # re-stamped
     # a changed table is never taken for the stamped one
     changed = dataclasses.replace(interfaces.CKC_PLANT, version="9.9.9")
     with pytest.raises(AssertionError, match="stamp"):
-        fmubuild.build_one(changed, tmp_path)
+        fmubuild.build_one(changed, out)
+    # an input changed just before the stamp's stats were taken is checked by its hash: a second
+    # change of the same size within the file system's timestamp resolution would not show
+    monkeypatch.setattr(buildinputs, "RACY_NS", 10 ** 18)
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(interfaces.CKC_PLANT, out)
+    monkeypatch.setattr(buildinputs, "RACY_NS", 0)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)
+    # a stamp made from another source tree never answers for this one
+    other = copy_tree(tmp_path / "other")
+    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", other / "src" / "ckc_fmu")
+    monkeypatch.setattr(fmubuild, "FMU_SOURCES", other / "fmus")
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(interfaces.CKC_PLANT, out)
 
 
 def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path):

@@ -16,6 +16,9 @@ What differs from the FMI 2 build (:mod:`ckc_fmu.export.fmubuild`, whose staging
    ``DefaultExperiment``; ``ModelStructure`` with ``Output`` (dependencies),
    ``ContinuousStateDerivative`` and ``InitialUnknown``; ``derivative`` on the model-exchange
    derivatives; the capability flags from the table.
+4. **The inputs** (:func:`build_inputs`): the FMI 3 glue, this module, pythonfmu3's files and
+   the FMI 3 shim instead of their FMI 2 counterparts; kept up to date by the same stamp
+   (``fmi3/.<Model>.fmu.stamp.json``) and hash as the FMI 2 builds (:mod:`.buildinputs`).
 
 FMI 3 FMUs of a model live in ``<build dir>/fmi3/<Model>.fmu`` (the model identifier is the
 model name in both versions). The model-exchange tables (:data:`MODEL_EXCHANGE`) exist only
@@ -23,7 +26,6 @@ as FMI 3 builds. pythonfmu3 is an optional dependency (``pip install 'ckc-fmu[fm
 """
 from __future__ import annotations
 
-import hashlib
 import importlib
 import sys
 import tempfile
@@ -33,7 +35,7 @@ from typing import Iterable, Optional
 from .. import __version__
 from ..core.errors import InputError, RunError
 from ..core.interfaces import DERIVATIVES, MODEL_EXCHANGE, REGISTRY, UNITS, Interface
-from . import fmubuild
+from . import buildinputs, fmubuild
 from .archive import validated_replace, xml_value
 
 GLUE3 = "fmu_glue3.py"
@@ -69,13 +71,40 @@ def build_dir(out_dir: Optional[Path] = None) -> Path:
     return Path(out_dir or fmubuild.default_build_dir()) / SUBDIR
 
 
+#: this module beside the FMI 2 builder and its helpers: inputs of every FMI 3.0 build
+BUILDER_FILES = (*fmubuild.BUILDER_FILES, "export/fmi3build.py")
+
+
+def build_inputs(interface: Interface) -> buildinputs.BuildInputs:
+    """Everything the FMI 3.0 FMU of ``interface`` is made from, the one list its hash and its
+    stamp derive from: the vendored sources with the FMI 3 glue, this module and the FMI 2
+    builder whose staging and checks it uses, the FMI 3 shim step's files and values, the
+    files of pythonfmu3 that go into the FMU, the table and the ckc-fmu version."""
+    from .nativehost import FMI3, shim_inputs
+
+    shim_files, shim_values = shim_inputs(FMI3)
+
+    def files():
+        yield from ((tree, path) for tree, path, _dest in fmubuild.vendored_sources(interface, GLUE3))
+        yield from ((fmubuild.PACKAGE, path) for path in (*BUILDER_FILES, *shim_files))
+        yield from (("pythonfmu3", path) for path in fmubuild.library_files("pythonfmu3"))
+
+    roots = {**fmubuild.source_trees(), "pythonfmu3": fmubuild.installed_package("pythonfmu3")}
+    return buildinputs.BuildInputs(roots, {"table": repr(interface), "ckc_fmu": __version__, **shim_values},
+                                   files)
+
+
 def build_hash(interface: Interface) -> str:
-    """sha256 over the FMI 2 build's inputs plus the FMI 3 glue, this module and pythonfmu3's version."""
-    version = require_pythonfmu3()
-    h = hashlib.sha256(fmubuild.build_hash(interface).encode())
-    for part in ((fmubuild.FMU_SOURCES / GLUE3).read_text(), Path(__file__).read_text(), version):
-        h.update(b"\0" + part.encode())
-    return h.hexdigest()
+    """sha256 over everything that determines the FMI 3 FMU's contents (:func:`build_inputs`)."""
+    require_pythonfmu3()
+    return buildinputs.digest(build_inputs(interface))
+
+
+def is_up_to_date(interface: Interface, target: Path) -> bool:
+    """Whether the FMI 3 FMU at ``target`` is the build of the current inputs (its stamp, else
+    its hash; :mod:`ckc_fmu.export.buildinputs`)."""
+    require_pythonfmu3()
+    return buildinputs.is_up_to_date(build_inputs(interface), Path(target), fmubuild.recorded_hash)
 
 
 def _entry_script(interface: Interface, adapter: Path, short: str) -> str:
@@ -119,9 +148,11 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
     version = require_pythonfmu3()
     folder = build_dir(out_dir)
     target = folder / f"{interface.model_name}.fmu"
-    digest = build_hash(interface)
-    if not force and target.is_file() and (fmubuild.read_build_info(target) or {}).get("hash") == digest:
+    inputs = build_inputs(interface)
+    if not force and buildinputs.is_up_to_date(inputs, target, fmubuild.recorded_hash):
         return target, False
+    snap = buildinputs.snapshot(inputs)  # before the sources are read
+    digest = buildinputs.digest(inputs)
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="ckc_fmu_build3_") as tmp:
         stage = Path(tmp) / "stage"
@@ -136,6 +167,7 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
                                f"{interface.model_name} (FMI 3.0): the built FMU is not valid") as partial:
             fmubuild.write_completed(raw, partial, lambda xml: complete_model_description(xml, interface), info)
             _native(partial)
+    buildinputs.write_stamp(inputs, target, digest, snap)
     return target, True
 
 

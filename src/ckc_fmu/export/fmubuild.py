@@ -2,12 +2,14 @@
 
 One FMU per entry of :data:`ckc_fmu.core.interfaces.REGISTRY`. For each:
 
-1. **Hash the inputs**: the adapter script, the shared glue (``fmus/fmu_glue.py``; both
-   found by :func:`ckc_fmu.bundled.adapters_dir`, package data when installed from a wheel),
-   the vendored core modules, the interface table, this module and its archive helpers, the
-   native-host shim step and the pythonfmu version. If the FMU already in the output folder
-   carries the same hash (``resources/ckc_build.json``) the build is skipped: a rebuild
-   with nothing changed only reads one small file per FMU.
+1. **Name and hash the inputs** (:func:`build_inputs`, the one list of them): the adapter
+   script, the glue (``fmus/fmu_glue.py``, ``fmus/fmu_table.py``; found by
+   :func:`ckc_fmu.bundled.adapters_dir`, package data when installed from a wheel), the
+   vendored core modules, this builder and its helpers, the native-host shim step's files and
+   values, pythonfmu's files that go into the FMU, the interface table and the ckc-fmu
+   version. If the FMU already in the output folder is their build, it is kept: a stamp beside
+   it answers with a few stat calls, else the hash recorded in the FMU
+   (``resources/ckc_build.json``) does (:mod:`ckc_fmu.export.buildinputs`).
 2. **Stage** a self-contained copy: the core modules the adapter needs (the closure of its
    ``core_modules`` under relative imports) and the glue go into a package named
    ``ckc_core_<hash>``; the script is copied as ``<script>_<hash>.py`` with its
@@ -43,7 +45,7 @@ from typing import Iterable, Iterator, Optional
 from .. import __version__, bundled
 from ..core.errors import CkcError, InputError, RunError
 from ..core.interfaces import MODEL_EXCHANGE, REGISTRY, UNITS, Interface
-from . import archive
+from . import buildinputs
 from .archive import validated_replace, xml_value
 
 PACKAGE_DIR = bundled.PACKAGE_DIR  # the ckc_fmu package: src/ckc_fmu, or site-packages/ckc_fmu
@@ -92,6 +94,26 @@ def _is_package(name: str) -> bool:
     return (PACKAGE_DIR / name.replace(".", "/")).is_dir()
 
 
+def _relative_imports(path: Path, package: list[str]) -> list[str]:
+    """The modules of the ckc_fmu package that file ``path``, a module of subpackage ``package``
+    (its dotted parts; [] at the top), imports relatively: 'from .m import x' names m, and x too
+    when x is a module or subpackage."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if not (isinstance(node, ast.ImportFrom) and node.level > 0):
+            continue
+        if node.level - 1 > len(package):
+            raise RunError(f"{path}: relative import beyond the ckc_fmu package")
+        target = package[:len(package) - (node.level - 1)] + (node.module.split(".") if node.module else [])
+        if node.module:
+            out.append(".".join(target))
+        for alias in node.names:  # 'from . import x' / 'from .pkg import mod'
+            cand = ".".join(target + [alias.name])
+            if (PACKAGE_DIR / cand.replace(".", "/")).with_suffix(".py").is_file() or _is_package(cand):
+                out.append(cand)
+    return out
+
+
 def core_closure(modules: Iterable[str]) -> list[str]:
     """The package modules reachable from ``modules`` (and :mod:`interfaces`) through
     relative imports, with the ``__init__`` of every subpackage on the way (sorted)."""
@@ -106,22 +128,7 @@ def core_closure(modules: Iterable[str]) -> list[str]:
         seen.add(name)
         parts = name.split(".")
         todo.extend(".".join(parts[:i]) for i in range(1, len(parts)))  # enclosing subpackages
-        package = parts if _is_package(name) else parts[:-1]
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if not (isinstance(node, ast.ImportFrom) and node.level > 0):
-                continue
-            if node.level - 1 > len(package):
-                raise RunError(f"{path}: relative import beyond the ckc_fmu package")
-            base = package[:len(package) - (node.level - 1)]
-            if node.module:
-                todo.append(".".join(base + node.module.split(".")))
-                target = base + node.module.split(".")
-            else:
-                target = base
-            for alias in node.names:  # 'from . import x' / 'from .pkg import mod'
-                cand = ".".join(target + [alias.name])
-                if (PACKAGE_DIR / cand.replace(".", "/")).with_suffix(".py").is_file() or _is_package(cand):
-                    todo.append(cand)
+        todo.extend(_relative_imports(path, parts if _is_package(name) else parts[:-1]))
     seen.discard("")
     return sorted(seen)
 
@@ -142,110 +149,83 @@ def _check_imports(path: Path, text: str, allowed: frozenset = frozenset(ALLOWED
                                f"and without scipy installed)")
 
 
-def _sources(interface: Interface) -> dict[str, str]:
+#: the source trees of an FMU build, read when an FMU's inputs are named (a test may point
+#: PACKAGE_DIR and FMU_SOURCES at a copy)
+PACKAGE, ADAPTERS = "package", "adapters"
+#: this builder and its helpers (paths in the package folder): inputs of every FMI 2.0 build
+BUILDER_FILES = ("export/fmubuild.py", "export/archive.py", "export/buildinputs.py")
+
+
+def source_trees() -> dict[str, Path]:
+    """The source trees by name: the ckc_fmu package folder and the adapters' folder."""
+    return {PACKAGE: PACKAGE_DIR, ADAPTERS: FMU_SOURCES}
+
+
+def vendored_sources(interface: Interface, glue: str = GLUE) -> list[tuple[str, str, Optional[str]]]:
+    """(tree, path in the tree, path in the vendored package) of every file of this project the
+    FMU of ``interface`` carries: the adapter script (staged beside the package, renamed: None),
+    the FMI version's ``glue`` as the package's ``fmu_glue.py``, the shared glue, and the closure
+    of the table's core modules and of the glues' relative imports."""
     script = FMU_SOURCES / interface.script
     if not script.is_file():
         raise RunError(f"FMU script for {interface.model_name} not found: {script}")
-    out = {"script": script.read_text(), "glue": (FMU_SOURCES / GLUE).read_text(),
-           "glue_shared": (FMU_SOURCES / GLUE_SHARED).read_text()}
-    for name in core_closure(interface.core_modules):
-        out[f"core/{name}"] = _module_file(name).read_text()
+    glues = {glue: "fmu_glue.py", GLUE_SHARED: GLUE_SHARED}
+    seeds = list(interface.core_modules)
+    for name in glues:
+        seeds += [m for m in _relative_imports(FMU_SOURCES / name, []) if m not in ("fmu_glue", GLUE_SHARED[:-3])]
+    out: list[tuple[str, str, Optional[str]]] = [(ADAPTERS, interface.script, None)]
+    out += [(ADAPTERS, name, dest) for name, dest in glues.items()]
+    for name in core_closure(seeds):
+        rel = _module_file(name).relative_to(PACKAGE_DIR).as_posix()
+        out.append((PACKAGE, rel, rel))
     return out
+
+
+def library_files(name: str = "pythonfmu") -> list[str]:
+    """The files of the installed pythonfmu (or pythonfmu3) that its builder copies into every
+    FMU (paths in :func:`installed_package`): its top-level modules, its binaries and
+    (pythonfmu3) the C++ sources of its binary under ``pythonfmu-export``."""
+    root = installed_package(name)
+    found = [*root.glob("*.py"),
+             *(p for p in root.glob("resources/binaries/**/*") if p.suffix in (".so", ".dll", ".dylib")),
+             *(p for p in root.glob("pythonfmu-export/**/*") if (p.suffix in (".hpp", ".cpp") or p.name == "CMakeLists.txt")
+               and "build" not in p.relative_to(root / "pythonfmu-export").parts)]
+    return sorted(p.relative_to(root).as_posix() for p in found if p.is_file())
+
+
+def build_inputs(interface: Interface) -> buildinputs.BuildInputs:
+    """Everything the FMI 2.0 FMU of ``interface`` is made from, the one list its hash and its
+    stamp derive from: the vendored sources, this builder and its helpers, the native-host
+    shim step's files and values (:func:`ckc_fmu.export.nativehost.shim_inputs`), the files of
+    pythonfmu that go into the FMU (its version among them), the table and the ckc-fmu version."""
+    from .nativehost import FMI2, shim_inputs
+
+    shim_files, shim_values = shim_inputs(FMI2)
+
+    def files() -> Iterator[tuple[str, str]]:
+        yield from ((tree, path) for tree, path, _dest in vendored_sources(interface))
+        yield from ((PACKAGE, path) for path in (*BUILDER_FILES, *shim_files))
+        yield from (("pythonfmu", path) for path in library_files("pythonfmu"))
+
+    return buildinputs.BuildInputs({**source_trees(), "pythonfmu": installed_package("pythonfmu")},
+                                   {"table": repr(interface), "ckc_fmu": __version__, **shim_values}, files)
 
 
 def build_hash(interface: Interface) -> str:
-    """sha256 over everything that determines the FMU's contents."""
-    h = hashlib.sha256()
-    parts = _sources(interface)
-    parts["table"] = repr(interface)
-    parts["builder"] = Path(__file__).read_text()
-    parts["archive"] = Path(archive.__file__).read_text()  # the XML spelling of start values
-    parts["pythonfmu"] = _pythonfmu_version()
-    from .nativehost import fingerprint  # the native-host shim step (ckc_fmu.export.nativehost)
-
-    parts["nativehost"] = fingerprint()
-    for key in sorted(parts):
-        h.update(key.encode() + b"\0" + parts[key].encode() + b"\0")
-    return h.hexdigest()
+    """sha256 over everything that determines the FMU's contents (:func:`build_inputs`)."""
+    return buildinputs.digest(build_inputs(interface))
 
 
-# ------------------------------------------------------------------------------------------
-# the up-to-date check: a few stat calls when nothing changed, the exact hash otherwise
-
-STAMP = ".{}.stamp.json"  # beside the FMU in its build folder
-
-
-def _input_files(interface: Interface) -> list[Path]:
-    """Every file whose contents enter :func:`build_hash` (and pythonfmu's version file and
-    binaries, which stand for its version)."""
-
-    from . import nativehost
-
-    files = [FMU_SOURCES / interface.script, FMU_SOURCES / GLUE, Path(__file__), Path(archive.__file__),
-             Path(nativehost.__file__), Path(nativehost.__file__).parent / "native" / nativehost.SHIM_SOURCE]
-    files += [_module_file(name) for name in core_closure(interface.core_modules)]
-    root = installed_package()
-    files += sorted(f for f in [root / "_version.py", *root.glob("resources/binaries/*/*")] if f.is_file())
-    return files
-
-
-def _environment() -> str:
-    """The inputs of the hash that are not files: the interpreter the native shim loads and the compiler."""
-    from .nativehost import discover_python, find_compiler
-
-    return f"{discover_python()!r}\0{find_compiler()}"
-
-
-def _stats(files: Iterable[Path]) -> list:
-    out = []
-    for f in files:
-        st = os.stat(f)
-        out.append([str(f), st.st_mtime_ns, st.st_size])
-    return out
-
-
-def _stamp_path(target: Path) -> Path:
-    return target.with_name(STAMP.format(target.name))
-
-
-def _write_stamp(interface: Interface, target: Path, digest: str) -> None:
-    """Record the stats of the inputs that gave ``digest`` and of the FMU built from them."""
-    stamp = {"hash": digest, "environment": _environment(), "table": repr(interface),
-             "fmu": _stats([target])[0], "files": _stats(_input_files(interface))}
-    tmp = _stamp_path(target).with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(stamp))
-    os.replace(tmp, _stamp_path(target))
-
-
-def _stamp_is_current(interface: Interface, target: Path) -> bool:
-    """True when the table is the one stamped and the FMU and every input recorded in its stamp
-    have the stats recorded (no file read but the stamp): nothing was touched since."""
-    try:
-        stamp = json.loads(_stamp_path(target).read_text())
-        if (_stats([target])[0] != stamp["fmu"] or stamp["environment"] != _environment()
-                or stamp["table"] != repr(interface)):
-            return False
-        return _stats(Path(f) for f, _m, _s in stamp["files"]) == stamp["files"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
+def recorded_hash(fmu: Path) -> Optional[str]:
+    """The input hash recorded in a built FMU (None if it has none)."""
+    return (read_build_info(fmu) or {}).get("hash")
 
 
 def is_up_to_date(interface: Interface, target: Path) -> bool:
     """Whether the FMU at ``target`` is the build of the current inputs: by its stamp when no
-    input was touched (a few stat calls), else exactly, by comparing :func:`build_hash` with the
-    hash recorded in the FMU (and then stamping it, so the next check is quick again). The
-    stamp's file list includes every module of the closure, so a change of the closure (a new
-    import) touches a listed file first."""
-    if not target.is_file():
-        return False
-    if _stamp_is_current(interface, target):
-        return True
-    info = read_build_info(target)
-    digest = build_hash(interface)
-    if not info or info.get("hash") != digest:
-        return False
-    _write_stamp(interface, target, digest)
-    return True
+    input was touched (a few stat calls), else exactly by the hash (and then stamped), see
+    :mod:`ckc_fmu.export.buildinputs`."""
+    return buildinputs.is_up_to_date(build_inputs(interface), Path(target), recorded_hash)
 
 
 def read_build_info(fmu: Path) -> Optional[dict]:
@@ -289,18 +269,17 @@ def _stage(interface: Interface, digest: str, stage: Path, glue: str = GLUE,
     (pkg_dir / "__init__.py").write_text(
         f'"""Core of ckc-fmu {__version__}, vendored into the {interface.model_name} FMU '
         f'(build {short}); imported by relative imports only."""\n__version__ = "{__version__}"\n')
-    for name in core_closure(interface.core_modules):
-        text = _module_file(name).read_text()
-        _check_imports(_module_file(name), text, allowed)
-        dest = pkg_dir / _module_file(name).relative_to(PACKAGE_DIR)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        dest.write_text(text)
-    for source, dest_name in ((glue, "fmu_glue.py"), (GLUE_SHARED, GLUE_SHARED)):
-        text = (FMU_SOURCES / source).read_text()
-        _check_imports(FMU_SOURCES / source, text, allowed)
-        (pkg_dir / dest_name).write_text(text)
-    script_text = _rewrite_script((FMU_SOURCES / interface.script).read_text(), package)
-    _check_imports(FMU_SOURCES / interface.script, script_text, allowed)
+    trees = source_trees()
+    for tree, path, dest in vendored_sources(interface, glue):
+        source = trees[tree] / path
+        text = source.read_text()
+        if dest is None:  # the adapter script
+            script_text = _rewrite_script(text, package)
+            _check_imports(source, script_text, allowed)
+            continue
+        _check_imports(source, text, allowed)
+        (pkg_dir / dest).parent.mkdir(parents=True, exist_ok=True)
+        (pkg_dir / dest).write_text(text)
     script = stage / f"{Path(interface.script).stem}_{short}.py"
     script.write_text(script_text)
     return script, pkg_dir, package
@@ -436,9 +415,11 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
     """Build one FMU into out_dir; returns (path, built) with built False when it was up to date."""
     out_dir = Path(out_dir or default_build_dir())
     target = out_dir / f"{interface.model_name}.fmu"
-    if not force and is_up_to_date(interface, target):
+    inputs = build_inputs(interface)
+    if not force and buildinputs.is_up_to_date(inputs, target, recorded_hash):
         return target, False
-    digest = build_hash(interface)
+    snap = buildinputs.snapshot(inputs)  # before the sources are read
+    digest = buildinputs.digest(inputs)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="ckc_fmu_build_") as tmp:
         tmp = Path(tmp)
@@ -454,7 +435,7 @@ def build_one(interface: Interface, out_dir: Optional[Path] = None, force: bool 
                                f"{interface.model_name}: the built FMU is not valid") as partial:
             write_completed(raw, partial, lambda xml: complete_model_description(xml, interface), info)
             make_native_loadable(partial)  # loads in non-Python FMI hosts too (warns when it cannot)
-    _write_stamp(interface, target, digest)
+    buildinputs.write_stamp(inputs, target, digest, snap)
     return target, True
 
 

@@ -31,6 +31,7 @@ why; ``strict=True`` turns that into an error.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import shutil
 import site
@@ -336,10 +337,18 @@ def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None
     return True
 
 
-def fingerprint() -> str:
-    """What the shim step adds to an FMU build's inputs (for the builder's up-to-date hash):
-    the shim source, this module and the interpreter the shim will load."""
-    rt = discover_python()
-    native = resources.files("ckc_fmu.export").joinpath("native")
-    src = [native.joinpath(n).read_text(encoding="utf-8") for n in (SHIM_SOURCE, SHIM3_SOURCE, SHIM_LOADER)]
-    return "\0".join([*src, Path(__file__).read_text(encoding="utf-8"), repr(rt), str(find_compiler())])
+def shim_inputs(flavour: Flavour = FMI2) -> tuple[list[str], dict[str, str]]:
+    """What the shim step of ``flavour`` adds to an FMU build's inputs: its files (paths inside
+    the ckc_fmu package folder: this module, the shim source and the loader it includes) and its
+    values: the interpreter the shim loads, the Python version the FMU's record names, and the
+    C compiler."""
+    files = ["export/nativehost.py", f"export/native/{flavour.source}", f"export/native/{SHIM_LOADER}"]
+    return files, {"interpreter": _runtime_repr(sys.executable, sys.prefix), "python": sys.version,
+                   "compiler": str(find_compiler())}
+
+
+@functools.lru_cache(maxsize=4)
+def _runtime_repr(executable: str, prefix: str) -> str:
+    """repr(discover_python()), once per interpreter (its cost, about 2 ms, is most of an
+    up-to-date check)."""
+    return repr(discover_python())
