@@ -1,6 +1,8 @@
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -17,6 +19,47 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600) -> subpro
 @pytest.fixture
 def cli():
     return run_cli
+
+
+#: the session's default build folder and FMU cache (variable -> folder), see hermetic_dirs
+HERMETIC: dict[str, Path] = {}
+_SAVED: dict[str, str | None] = {}
+
+
+def pytest_configure(config):
+    """Point the default build folder and the FMU cache at temporary folders before any test
+    module is imported (so nothing computed at import sees the user's)."""
+    from ckc_fmu.cosim.fmucache import CACHE_VARIABLE
+    from ckc_fmu.export.fmubuild import BUILD_DIR_VARIABLE
+
+    base = Path(tempfile.mkdtemp(prefix="ckc_fmu_tests_"))
+    for name, sub in ((BUILD_DIR_VARIABLE, "build_dir"), (CACHE_VARIABLE, "fmu_cache")):
+        HERMETIC[name] = base / sub
+        HERMETIC[name].mkdir()
+        _SAVED[name] = os.environ.get(name)
+        os.environ[name] = str(HERMETIC[name])
+
+
+def pytest_unconfigure(config):
+    for name, value in _SAVED.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    if HERMETIC:
+        shutil.rmtree(next(iter(HERMETIC.values())).parent, ignore_errors=True)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def hermetic_dirs():
+    """The session's default build folder and FMU cache: temporary folders, set in this process's
+    environment for the whole session (subprocesses, run_cli's among them, inherit them), so no
+    test writes into the repository's fmus/build or the user's ~/.cache/ckc-fmu. A test that
+    sets its own (monkeypatch.setenv / delenv) wins for its duration. variable -> folder."""
+    with pytest.MonkeyPatch.context() as mp:
+        for name, folder in HERMETIC.items():  # again, should anything at import have changed them
+            mp.setenv(name, str(folder))
+        yield dict(HERMETIC)
 
 
 @pytest.fixture(scope="session")

@@ -5,6 +5,7 @@ import os
 import shutil
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -208,6 +209,27 @@ def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path
     assert fmubuild.default_build_dir() == tmp_path / "mine"
     monkeypatch.setattr(bundled, "in_clone", lambda: True)
     assert fmubuild.default_build_dir() == tmp_path / "mine"
+
+
+def _listing(folder: Path) -> list:
+    return sorted((str(p), p.stat().st_mtime_ns) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def test_the_tests_build_and_cache_in_temporary_folders(hermetic_dirs, cli, tmp_path):
+    """conftest points CKC_FMU_BUILD_DIR and CKC_FMU_CACHE_DIR at the session's temporary folders:
+    a run through the command line builds and caches there, not in the clone or the home folder."""
+    from ckc_fmu.cosim import fmucache
+
+    build, cache = hermetic_dirs[fmubuild.BUILD_DIR_VARIABLE], hermetic_dirs[fmucache.CACHE_VARIABLE]
+    for folder in (build, cache):
+        assert not folder.is_relative_to(ROOT) and not folder.is_relative_to(Path.home())
+    assert fmubuild.default_build_dir() == build and fmucache.root() == cache
+    in_clone, in_home = _listing(ROOT / "fmus" / "build"), _listing(bundled.user_cache_dir())
+    r = cli("run", str(ROOT / "scenarios" / "line.toml"), "--stop", "0.05", "--no-plots", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert {"CkcPlant.fmu", "CartesianPD.fmu", "PathGenerator.fmu"} <= {p.name for p in build.glob("*.fmu")}
+    assert list((cache / "describe").glob("*.json")) and list((cache / "extract").iterdir())
+    assert _listing(ROOT / "fmus" / "build") == in_clone and _listing(bundled.user_cache_dir()) == in_home
 
 
 def test_resolve_model_builds_into_the_default_dir_under_a_lock(built_fmus, monkeypatch, tmp_path):
