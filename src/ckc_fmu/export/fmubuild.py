@@ -170,9 +170,10 @@ def vendored_sources(interface: Interface, glue: str = GLUE) -> list[tuple[str, 
     if not script.is_file():
         raise RunError(f"FMU script for {interface.model_name} not found: {script}")
     glues = {glue: "fmu_glue.py", GLUE_SHARED: GLUE_SHARED}
+    siblings = {Path(dest).stem for dest in glues.values()}  # the glues import each other
     seeds = list(interface.core_modules)
     for name in glues:
-        seeds += [m for m in _relative_imports(FMU_SOURCES / name, []) if m not in ("fmu_glue", GLUE_SHARED[:-3])]
+        seeds += [m for m in _relative_imports(FMU_SOURCES / name, []) if m not in siblings]
     out: list[tuple[str, str, Optional[str]]] = [(ADAPTERS, interface.script, None)]
     out += [(ADAPTERS, name, dest) for name, dest in glues.items()]
     for name in core_closure(seeds):
