@@ -3,6 +3,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import pytest
@@ -60,6 +61,59 @@ def hermetic_dirs():
         for name, folder in HERMETIC.items():  # again, should anything at import have changed them
             mp.setenv(name, str(folder))
         yield dict(HERMETIC)
+
+
+# ------------------------------------------------------------------------------------------
+# the fast lane: python -m pytest -m "not slow" (under 2 minutes on an idle 2-core machine)
+
+#: fixtures that make a test slow: a fresh virtual environment with packages from PyPI
+SLOW_FIXTURES = {"fresh_python"}
+#: modules slow throughout: a wheel built and installed in a fresh venv; the whole report
+#: reproduced; FMUs run in a fresh venv
+SLOW_MODULES = {"test_wheel", "test_reproduce", "test_fmu_venv"}
+#: single slow tests (module::function, every parametrization), measured with --durations:
+#: long co-simulations through the command line or in real time, Dask clusters, long references
+SLOW_TESTS = {
+    "test_dynamics::test_rk4_matches_solve_ivp_over_5_s_with_1_ms_steps",
+    "test_reference::test_gain_scheduled_line_matches_the_fmu_master",
+    "test_sweep::test_an_existing_cluster_through_scheduler_gives_the_same_rows",
+    "test_sweep::test_a_killed_worker_loses_no_finished_row",
+    "test_sweep::test_ctrl_c_keeps_every_finished_row",
+    "test_sweep::test_an_unreachable_scheduler_is_named_not_a_hang",
+    "test_sweep::test_resume_runs_only_what_is_missing",
+    "test_hardware_auth::test_wrong_key_through_ckc_fmu_run_exits_1_saying_authentication_failed",
+    "test_hardware_auth::test_authenticated_run_of_line_hardware_reproduces_line_bit_for_bit",
+    "test_hardware_fmu::test_realtime_run_at_1ms_for_10s_reports_latency",
+    "test_hardware_fmu::test_swap_changes_nothing_line_against_the_ideal_emulator_in_lockstep",
+    "test_hardware_fmu::test_twenty_percent_loss_completes_identically_with_the_losses_counted",
+    "test_hardware_envelope::test_sigterm_zeroes_the_forces_and_flushes_the_stats",
+    "test_hardware_envelope::test_a_stop_ends_ckc_fmu_run_with_exit_1_naming_the_limit",
+    "test_hardware_emulator::test_lvdt_readings_are_quantized_noisy_sampled_and_seeded",
+    "test_hardware_emulator::test_end_stop_is_a_driver_fault",
+    "test_fmi3_master::test_fmi3_without_pythonfmu3_exits_2_with_the_install_hint",
+    "test_fmi3_master::test_line_study_on_fmi3_builds_is_bit_identical_to_fmi2",
+    "test_export_libcosim::test_libcosim_runs_the_exported_line_ssp_like_the_jacobi_master",
+    "test_export_container::test_cli_export_fmu_runs_the_closed_loop_in_the_c_host",
+    "test_plots::test_workers_draw_the_same_figures_as_the_process",
+}
+
+
+def is_slow(item) -> bool:
+    """Whether a collected test belongs to the slow lane (also: an explicit @pytest.mark.slow)."""
+    module = item.path.stem
+    return (bool(SLOW_FIXTURES & set(getattr(item, "fixturenames", ()))) or module in SLOW_MODULES
+            or f"{module}::{getattr(item, 'originalname', item.name)}" in SLOW_TESTS)
+
+
+def pytest_collection_modifyitems(config, items):
+    collected = {item.path.stem for item in items}
+    names = {f"{item.path.stem}::{getattr(item, 'originalname', item.name)}" for item in items}
+    for item in items:
+        if is_slow(item):
+            item.add_marker(pytest.mark.slow)
+    for gone in sorted(t for t in SLOW_TESTS if t.split("::")[0] in collected and t not in names):
+        warnings.warn(pytest.PytestWarning(f"conftest.SLOW_TESTS names {gone}, which was not collected "
+                                           f"(renamed? it runs in the fast lane now)"))
 
 
 @pytest.fixture(scope="session")
