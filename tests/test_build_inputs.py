@@ -143,3 +143,17 @@ def test_fmi3_builds_are_stamped_and_checked_by_stats(built_fmus3, tmp_path, mon
     glue3 = tree / "fmus" / fmi3build.GLUE3
     glue3.write_text(glue3.read_text() + "\n")
     assert not fmi3build.is_up_to_date(table, target) and len(hashed) == 2
+
+
+def test_a_build_folder_that_takes_no_stamp_still_answers_exactly(built_fmus, tmp_path, monkeypatch):
+    """The stamp only saves time: when it cannot be written the check still answers (by the hash)."""
+    shutil.copy(built_fmus["PathGenerator"], tmp_path)
+    target = tmp_path / "PathGenerator.fmu"
+
+    def read_only(*args, **kwargs):
+        raise PermissionError("read-only file system")
+
+    monkeypatch.setattr(buildinputs.os, "replace", read_only)
+    assert fmubuild.is_up_to_date(interfaces.PATH_GENERATOR, target)
+    assert fmubuild.build_one(interfaces.PATH_GENERATOR, tmp_path) == (target, False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["PathGenerator.fmu"]  # no stamp, no leftovers

@@ -108,8 +108,12 @@ def write_stamp(inputs: BuildInputs, target: Path, hash_: str, snap: dict) -> No
     stamp = {"format": FORMAT, "hash": hash_, "roots": _roots(inputs), "values": inputs.values,
              "fmu": _stat(target), **snap}
     tmp = stamp_path(target).with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(stamp))
-    os.replace(tmp, stamp_path(target))
+    try:
+        tmp.write_text(json.dumps(stamp))
+        os.replace(tmp, stamp_path(target))
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def stamp_is_current(inputs: BuildInputs, target: Path) -> bool:
@@ -144,5 +148,8 @@ def is_up_to_date(inputs: BuildInputs, target: Path, recorded: Callable[[Path], 
     hash_ = digest(inputs)
     if recorded(target) != hash_:
         return False
-    write_stamp(inputs, target, hash_, snap)
+    try:
+        write_stamp(inputs, target, hash_, snap)
+    except OSError:  # a read-only build folder: the answer stands, the next check hashes again
+        pass
     return True
