@@ -92,6 +92,8 @@ SLOW_TESTS = {
     "test_hardware_emulator::test_end_stop_is_a_driver_fault",
     "test_fmi3_master::test_fmi3_without_pythonfmu3_exits_2_with_the_install_hint",
     "test_fmi3_master::test_line_study_on_fmi3_builds_is_bit_identical_to_fmi2",
+    "test_fmi3_master::test_mixed_versions_fmi3_controller_with_fmi2_plant",
+    "test_animate::test_a_hardware_backed_run_animates_with_the_controllers_robot_constants",
     "test_export_libcosim::test_libcosim_runs_the_exported_line_ssp_like_the_jacobi_master",
     "test_export_container::test_cli_export_fmu_runs_the_closed_loop_in_the_c_host",
     "test_plots::test_workers_draw_the_same_figures_as_the_process",

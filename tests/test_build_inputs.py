@@ -72,6 +72,7 @@ def test_every_input_rebuilds_exactly_the_fmus_made_from_it(fmu_copies, tmp_path
     _check_edits(tree, _build_folder(tmp_path / "build", fmus2, fmus3), files, contents)
 
 
+@pytest.mark.slow
 def test_two_source_trees_sharing_a_build_folder(fmu_copies, tmp_path):
     """A clone and a worktree with one CKC_FMU_BUILD_DIR: a stamp of one tree never answers for
     the other, so an edit in either is seen; and each tree's check is exact afterwards."""
