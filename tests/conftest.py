@@ -66,14 +66,30 @@ def hermetic_dirs():
 # ------------------------------------------------------------------------------------------
 # the fast lane: python -m pytest -m "not slow" (under 2 minutes on an idle 2-core machine)
 
-#: fixtures that make a test slow: a fresh virtual environment with packages from PyPI
-SLOW_FIXTURES = {"fresh_python"}
+#: fixtures that make a test slow: a fresh virtual environment with packages from PyPI; a
+#: sweep on a Dask LocalCluster
+SLOW_FIXTURES = {"fresh_python", "mixed_sweep"}
 #: modules slow throughout: a wheel built and installed in a fresh venv; the whole report
-#: reproduced; FMUs run in a fresh venv
-SLOW_MODULES = {"test_wheel", "test_reproduce", "test_fmu_venv"}
+#: reproduced; FMUs run in a fresh venv; the cross-check layout (a build and a run of its own)
+SLOW_MODULES = {"test_wheel", "test_reproduce", "test_fmu_venv", "test_crosscheck"}
 #: single slow tests (module::function, every parametrization), measured with --durations:
-#: long co-simulations through the command line or in real time, Dask clusters, long references
+#: long co-simulations through the command line or in real time, Dask clusters, long
+#: references, animations rendered frame by frame, waits for timeouts and signals
 SLOW_TESTS = {
+    "test_animate::test_the_mechanism_is_drawn_with_the_constants_recorded_with_the_run",
+    "test_animate::test_gif_has_the_frames_and_delays_asked_for",
+    "test_animate::test_default_output_is_animation_gif_in_the_run_folder",
+    "test_animate::test_a_run_stopped_at_the_divergence_guard_animates",
+    "test_animate::test_mp4_frames_are_piped_raw_to_ffmpeg",
+    "test_animate::test_unwritable_output_and_unknown_suffix_are_refused",
+    "test_animate::test_run_animate_writes_the_gif_beside_the_results_even_when_the_guard_stops_the_run",
+    "test_compare::test_the_figure_is_written_and_opens",
+    "test_compare::test_a_run_stopped_at_the_guard_compares_with_its_metrics_missing",
+    "test_compare::test_runs_of_different_paths_are_refused_naming_the_parameters",
+    "test_fmi3_master::test_fmi3_runs_load_from_the_shared_extraction_cache",
+    "test_run_cli::test_ctrl_c_writes_what_was_recorded_and_exits_130",
+    "test_hardware_server::test_twenty_percent_loss_changes_nothing_in_lockstep_and_is_counted",
+    "test_hardware_fmu::test_no_server_running_exits_1_naming_the_address",
     "test_dynamics::test_rk4_matches_solve_ivp_over_5_s_with_1_ms_steps",
     "test_reference::test_gain_scheduled_line_matches_the_fmu_master",
     "test_sweep::test_an_existing_cluster_through_scheduler_gives_the_same_rows",
