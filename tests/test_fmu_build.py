@@ -5,17 +5,19 @@ import os
 import shutil
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 from lxml import etree
 
 from ckc_fmu import __version__, bundled
-from ckc_fmu.export import fmubuild
+from ckc_fmu.export import buildinputs, fmubuild
 
 from ckc_fmu.core import interfaces
 from ckc_fmu.core.errors import InputError, RunError
 from conftest import ROOT
+from source_trees import copy_tree
 
 
 def test_built_fmus_validate_with_zero_problems(built_fmus):
@@ -143,35 +145,51 @@ def test_cli_build(cli, tmp_path):
 
 
 def test_up_to_date_check_reads_stats_only_and_stays_exact(built_fmus, tmp_path, monkeypatch):
-    shutil.copy(built_fmus["CkcPlant"], tmp_path)
-    target = tmp_path / "CkcPlant.fmu"
-    assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # exact check, then stamped
-    real_hash = fmubuild.build_hash
+    tree = copy_tree(tmp_path / "tree")  # sources to touch: a copy, never the repository
+    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
+    monkeypatch.setattr(fmubuild, "FMU_SOURCES", tree / "fmus")
+    monkeypatch.setattr(buildinputs, "RACY_NS", 0)  # the copies are fresh files: trust their stats
+    out = tmp_path / "out"
+    out.mkdir()
+    shutil.copy(built_fmus["CkcPlant"], out)
+    target = out / "CkcPlant.fmu"
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # exact check, then stamped
+    real_digest = buildinputs.digest
 
-    def no_hashing(interface):
+    def no_hashing(inputs):
         raise AssertionError("the stamp should have answered")
 
-    monkeypatch.setattr(fmubuild, "build_hash", no_hashing)
-    assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # stats only
+    monkeypatch.setattr(buildinputs, "digest", no_hashing)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # stats only
     # an input touched but not changed: the stamp no longer answers, the hash does (no rebuild)
-    vendored = fmubuild._module_file("core.dynamics")
+    vendored = tree / "src" / "ckc_fmu" / "core" / "dynamics.py"
     st = vendored.stat()
     os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
-    try:
-        with pytest.raises(AssertionError, match="stamp"):
-            fmubuild.build_one(interfaces.CKC_PLANT, tmp_path)
-        monkeypatch.setattr(fmubuild, "build_hash", real_hash)
-        before = target.read_bytes()
-        assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)
-        assert target.read_bytes() == before
-        monkeypatch.setattr(fmubuild, "build_hash", no_hashing)
-        assert fmubuild.build_one(interfaces.CKC_PLANT, tmp_path) == (target, False)  # re-stamped
-    finally:
-        os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns))
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(interfaces.CKC_PLANT, out)
+    monkeypatch.setattr(buildinputs, "digest", real_digest)
+    before = target.read_bytes()
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)
+    assert target.read_bytes() == before
+    monkeypatch.setattr(buildinputs, "digest", no_hashing)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # re-stamped
     # a changed table is never taken for the stamped one
     changed = dataclasses.replace(interfaces.CKC_PLANT, version="9.9.9")
     with pytest.raises(AssertionError, match="stamp"):
-        fmubuild.build_one(changed, tmp_path)
+        fmubuild.build_one(changed, out)
+    # an input changed just before the stamp's stats were taken is checked by its hash: a second
+    # change of the same size within the file system's timestamp resolution would not show
+    monkeypatch.setattr(buildinputs, "RACY_NS", 10 ** 18)
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(interfaces.CKC_PLANT, out)
+    monkeypatch.setattr(buildinputs, "RACY_NS", 0)
+    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)
+    # a stamp made from another source tree never answers for this one
+    other = copy_tree(tmp_path / "other")
+    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", other / "src" / "ckc_fmu")
+    monkeypatch.setattr(fmubuild, "FMU_SOURCES", other / "fmus")
+    with pytest.raises(AssertionError, match="stamp"):
+        fmubuild.build_one(interfaces.CKC_PLANT, out)
 
 
 def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path):
@@ -191,6 +209,27 @@ def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path
     assert fmubuild.default_build_dir() == tmp_path / "mine"
     monkeypatch.setattr(bundled, "in_clone", lambda: True)
     assert fmubuild.default_build_dir() == tmp_path / "mine"
+
+
+def _listing(folder: Path) -> list:
+    return sorted((str(p), p.stat().st_mtime_ns) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def test_the_tests_build_and_cache_in_temporary_folders(hermetic_dirs, cli, tmp_path):
+    """conftest points CKC_FMU_BUILD_DIR and CKC_FMU_CACHE_DIR at the session's temporary folders:
+    a run through the command line builds and caches there, not in the clone or the home folder."""
+    from ckc_fmu.cosim import fmucache
+
+    build, cache = hermetic_dirs[fmubuild.BUILD_DIR_VARIABLE], hermetic_dirs[fmucache.CACHE_VARIABLE]
+    for folder in (build, cache):
+        assert not folder.is_relative_to(ROOT) and not folder.is_relative_to(Path.home())
+    assert fmubuild.default_build_dir() == build and fmucache.root() == cache
+    in_clone, in_home = _listing(ROOT / "fmus" / "build"), _listing(bundled.user_cache_dir())
+    r = cli("run", str(ROOT / "scenarios" / "line.toml"), "--stop", "0.05", "--no-plots", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert {"CkcPlant.fmu", "CartesianPD.fmu", "PathGenerator.fmu"} <= {p.name for p in build.glob("*.fmu")}
+    assert list((cache / "describe").glob("*.json")) and list((cache / "extract").iterdir())
+    assert _listing(ROOT / "fmus" / "build") == in_clone and _listing(bundled.user_cache_dir()) == in_home
 
 
 def test_resolve_model_builds_into_the_default_dir_under_a_lock(built_fmus, monkeypatch, tmp_path):
