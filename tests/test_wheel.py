@@ -73,8 +73,8 @@ def user(venv, wheel, tmp_path_factory):
     env.update(PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}", VIRTUAL_ENV=str(venv),
                XDG_CACHE_HOME=str(cache), PYTHONUNBUFFERED="1")
 
-    def ckc_fmu(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-        return subprocess.run(["ckc-fmu", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    def ckc_fmu(*args: str, cwd: Path) -> subprocess.CompletedProcess:  # the wheel's script, never another on PATH
+        return subprocess.run([str(venv / "bin" / "ckc-fmu"), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
     ckc_fmu.cache = cache
     return ckc_fmu
