@@ -6,8 +6,12 @@ modules and the version-neutral half of the glue (``fmu_table.py``, :class:`Tabl
 variables from the table, errors, state), which it imports relatively; the FMU scripts
 import it as ``fmu_glue`` and the build rewrites that import to the vendored package.
 
-FMI 2.0 specifics: pythonfmu 0.7.0 maps a refused step to fmi2Discard and has no way to
-return fmi2Error, so a failed instance discards this and every later ``fmi2DoStep``.
+FMI 2.0 specifics: pythonfmu 0.7.0 maps a refused step to fmi2Discard, has no way to return
+fmi2Error and returns fmi2OK from a failed ``fmi2ExitInitializationMode``. The FMU's binary,
+ckc-fmu's native shim, returns the truth instead: fmi2Error from the call in which the
+instance stopped with an error and from every later call the FMI 2.0 "error" state does
+not allow (it reads the status cell :class:`TableLogic` keeps; see docs/fmus.md). An FMU
+left as pythonfmu built it (no C compiler at build time) keeps pythonfmu's statuses.
 pythonfmu forwards log messages only when the instance was created with loggingOn = true
 (fmpy: ``instantiate(loggingOn=True)`` / ``simulate_fmu(debug_logging=True)``).
 """

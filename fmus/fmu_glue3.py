@@ -8,7 +8,9 @@ FMI 3.0 specifics:
 
 * Real table rows become ``Float64``, Integer rows ``Int32``;
 * a refused step returns fmi3Error (pythonfmu3 passes the status of an ``Fmi3StepResult``
-  through; pythonfmu 0.7.0 for FMI 2 could only discard);
+  through; pythonfmu 0.7.0 for FMI 2 could only discard); a failed initialization and every
+  later call state Terminated does not allow return fmi3Error through the native shim, which
+  reads the status cell :class:`TableLogic` keeps (pythonfmu3 alone returns fmi3OK there);
 * pythonfmu3 0.3.4 does not forward ``fmi3EnterInitializationMode``'s start time to Python:
   the instance takes it from the first ``fmi3DoStep`` when that is not at 0 (see
   :meth:`TableSlave.do_step`); the outputs read before that step are those of t = 0;

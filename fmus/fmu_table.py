@@ -16,11 +16,20 @@ What it does for every adapter:
   message is logged through the FMI logger with status error, outputs read as NaN, and
   this and every later step is refused;
 * saves and restores the complete state (variable values, the adapter's core state, the
-  time and the error flag) for get/set FMU state, JSON-serialisable.
+  time and the error flag) for get/set FMU state, JSON-serialisable;
+* keeps the instance's status where the FMU's binary reads it: the library cannot return
+  fmi2Error from a step nor any error from ExitInitializationMode, so ckc-fmu's native shim
+  (``ckc_fmu/export/native/python_shim_loader.h``), which every host calls, offers each
+  instance a status cell (a ``bytearray(1)``) while the library constructs it, and returns
+  fmi2Error / fmi3Error while the cell holds 1. :attr:`TableLogic.error` writes it: 1 while an
+  error has stopped the instance, 0 otherwise (a restored FMU state from before the error).
+  Without the shim (an FMU left as the library built it) there is no cell and nothing changes.
 """
 from __future__ import annotations
 
 import math
+import sys
+import threading
 
 from .core.errors import INVALID_PARAMETER, CkcError
 
@@ -52,6 +61,7 @@ class TableLogic:
         self.time = 0.0
         self.start_time = 0.0
         self.initialized = False
+        self._status_cell = _offered_status_cell()
         self.error = None          # message of the error that stopped the instance
         self._warned = set()
         # outputs that depend on no input are computable from the parameters alone: such an
@@ -74,6 +84,19 @@ class TableLogic:
                           if self._is_real(var) and var.setter is not None}
         outputs = {v.name for v in table.variables if v.causality == "output"}
         self._real_out = {vr: var.name for vr, var in self.vars.items() if self._is_real(var) and var.name in outputs}
+
+    @property
+    def error(self):
+        """The message of the error that stopped the instance, or None. Setting it also sets
+        the status the FMU's binary returns (the shim's status cell: 1 error, 0 none)."""
+        return self._error
+
+    @error.setter
+    def error(self, message):
+        self._error = message
+        cell = self._status_cell
+        if cell is not None:
+            cell[0] = 0 if message is None else 1
 
     # ------------------------------------------------------------------ variable access
     def _getter(self, v):
@@ -246,6 +269,18 @@ class TableLogic:
 
 
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+
+#: the dictionary in ``sys`` through which the native shim offers an instance its status cell,
+#: under the identifier of the thread that constructs the instance (python_shim_loader.h)
+STATUS_CELLS = "_ckc_fmu_status_cells"
+
+
+def _offered_status_cell():
+    """The status cell the native shim offers the instance being constructed on this thread
+    (a bytearray of one byte), or None when the FMU runs without the shim."""
+    cells = getattr(sys, STATUS_CELLS, None)
+    cell = cells.get(threading.get_ident()) if isinstance(cells, dict) else None
+    return cell if isinstance(cell, bytearray) and len(cell) == 1 else None
 
 
 def _describe(exc):

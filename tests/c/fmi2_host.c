@@ -19,7 +19,11 @@
  *   STEP          communication step size [s];  N  number of steps
  *   --set VR=V    a Real value set before initialization and again before every step
  *   --get VR      a Real output printed at every communication point
+ *   --int VR=V    an Integer start value set before initialization
  *   --logging     instantiate with loggingOn = fmi2True (FMU messages go to stderr)
+ *   --trace       print "<function> <status>" on stdout after every call (besides the CSV
+ *                 rows) and go on through the whole sequence after a failed call, as a host
+ *                 that checks each status does; the exit status is then 1 if any call failed
  *
  * The FMI 2.0 types and function signatures are declared here directly from the standard
  * (section 2.1), so that the program needs nothing but a C compiler and libdl.
@@ -57,6 +61,7 @@ typedef fmi2Status (*SetupExperiment_t)(fmi2Component, fmi2Boolean, fmi2Real, fm
 typedef fmi2Status (*Component_t)(fmi2Component);
 typedef void (*FreeInstance_t)(fmi2Component);
 typedef fmi2Status (*SetReal_t)(fmi2Component, const fmi2ValueReference *, size_t, const fmi2Real *);
+typedef fmi2Status (*SetInteger_t)(fmi2Component, const fmi2ValueReference *, size_t, const fmi2Integer *);
 typedef fmi2Status (*GetReal_t)(fmi2Component, const fmi2ValueReference *, size_t, fmi2Real *);
 typedef fmi2Status (*DoStep_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
 typedef const char *(*GetString_t)(void);
@@ -85,11 +90,16 @@ static void *need(void *lib, const char *name)
     return f;
 }
 
+static int trace = 0;  /* --trace: print every call's status and go on after a failure */
+static int failures = 0;
+
 static void check(fmi2Status s, const char *what)
 {
+    if (trace) printf("%s %d\n", what, (int)s);
     if (s > fmi2Warning) {
         fprintf(stderr, "fmi2_host: %s returned status %d\n", what, (int)s);
-        exit(1);
+        failures++;
+        if (!trace) exit(1);
     }
 }
 
@@ -97,7 +107,9 @@ int main(int argc, char **argv)
 {
     fmi2ValueReference set_vr[MAX_VARS], get_vr[MAX_VARS];
     fmi2Real set_val[MAX_VARS], out[MAX_VARS];
-    size_t nset = 0, nget = 0, i;
+    fmi2ValueReference int_vr[MAX_VARS];
+    fmi2Integer int_val[MAX_VARS];
+    size_t nset = 0, nget = 0, nint = 0, i;
     fmi2CallbackFunctions cb = {host_logger, calloc, free, NULL, NULL};
     void *lib;
     fmi2Component c;
@@ -107,7 +119,7 @@ int main(int argc, char **argv)
 
     if (argc < 7) {
         fprintf(stderr, "usage: fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N "
-                        "[--set VR=VALUE]... [--get VR]... [--logging]\n");
+                        "[--set VR=VALUE]... [--get VR]... [--int VR=VALUE]... [--logging] [--trace]\n");
         return 2;
     }
     h = strtod(argv[5], NULL);
@@ -118,10 +130,17 @@ int main(int argc, char **argv)
             if (!eq) { fprintf(stderr, "fmi2_host: --set needs VR=VALUE\n"); return 2; }
             set_vr[nset] = (fmi2ValueReference)strtoul(argv[a], NULL, 10);
             set_val[nset++] = strtod(eq + 1, NULL);
+        } else if (!strcmp(argv[a], "--int") && a + 1 < argc && nint < MAX_VARS) {
+            char *eq = strchr(argv[++a], '=');
+            if (!eq) { fprintf(stderr, "fmi2_host: --int needs VR=VALUE\n"); return 2; }
+            int_vr[nint] = (fmi2ValueReference)strtoul(argv[a], NULL, 10);
+            int_val[nint++] = (fmi2Integer)strtol(eq + 1, NULL, 10);
         } else if (!strcmp(argv[a], "--get") && a + 1 < argc && nget < MAX_VARS) {
             get_vr[nget++] = (fmi2ValueReference)strtoul(argv[++a], NULL, 10);
         } else if (!strcmp(argv[a], "--logging")) {
             logging = 1;
+        } else if (!strcmp(argv[a], "--trace")) {
+            trace = 1;
         } else {
             fprintf(stderr, "fmi2_host: unexpected argument %s\n", argv[a]);
             return 2;
@@ -159,6 +178,7 @@ int main(int argc, char **argv)
     }
     check(setup(c, 0, 0.0, 0.0, 1, h * (double)n), "fmi2SetupExperiment");
     if (nset) check(set_real(c, set_vr, nset, set_val), "fmi2SetReal");
+    if (nint) check(((SetInteger_t)need(lib, "fmi2SetInteger"))(c, int_vr, nint, int_val), "fmi2SetInteger");
     check(enter_init(c), "fmi2EnterInitializationMode");
     check(exit_init(c), "fmi2ExitInitializationMode");
     for (k = 0; k <= n; k++) {
@@ -173,7 +193,8 @@ int main(int argc, char **argv)
     }
     check(terminate(c), "fmi2Terminate");
     free_instance(c);
+    if (trace) printf("fmi2FreeInstance -\n");
     fflush(stdout);
     /* no dlclose: an embedded interpreter cannot be unloaded safely */
-    return 0;
+    return failures ? 1 : 0;
 }

@@ -15,6 +15,8 @@
  *   BINARY         path of binaries/x86_64-linux/<modelIdentifier>.so of an extracted FMU
  *   RESOURCE_PATH  the extracted FMU's resources directory, ending in '/' (FMI 3.0: a path)
  *   TOKEN          the instantiationToken of the model description
+ *   --int VR=V     an Int32 start value set before initialization
+ *   --trace        as in fmi2_host: every call's status on stdout, the whole sequence run
  *
  * The FMI 3.0 types and signatures are declared here from the standard (section 2.2).
  * Exit status: 0 on success, 1 when the FMU could not be loaded or returned an error,
@@ -43,6 +45,7 @@ typedef fmi3Status (*EnterInit_t)(fmi3Instance, fmi3Boolean, fmi3Float64, fmi3Fl
 typedef fmi3Status (*Instance_t)(fmi3Instance);
 typedef void (*FreeInstance_t)(fmi3Instance);
 typedef fmi3Status (*SetFloat64_t)(fmi3Instance, const fmi3ValueReference *, size_t, const fmi3Float64 *, size_t);
+typedef fmi3Status (*SetInt32_t)(fmi3Instance, const fmi3ValueReference *, size_t, const int32_t *, size_t);
 typedef fmi3Status (*GetFloat64_t)(fmi3Instance, const fmi3ValueReference *, size_t, fmi3Float64 *, size_t);
 typedef fmi3Status (*DoStep_t)(fmi3Instance, fmi3Float64, fmi3Float64, fmi3Boolean, fmi3Boolean *, fmi3Boolean *,
                                fmi3Boolean *, fmi3Float64 *);
@@ -66,11 +69,16 @@ static void *need(void *lib, const char *name)
     return f;
 }
 
+static int trace = 0;  /* --trace: print every call's status and go on after a failure */
+static int failures = 0;
+
 static void check(fmi3Status s, const char *what)
 {
+    if (trace) printf("%s %d\n", what, (int)s);
     if (s > fmi3Warning) {
         fprintf(stderr, "fmi3_host: %s returned status %d\n", what, (int)s);
-        exit(1);
+        failures++;
+        if (!trace) exit(1);
     }
 }
 
@@ -79,7 +87,9 @@ int main(int argc, char **argv)
     fmi3ValueReference set_vr[MAX_VARS], get_vr[MAX_VARS];
     fmi3Float64 set_val[MAX_VARS], out[MAX_VARS], last;
     fmi3Boolean event, stop, early;
-    size_t nset = 0, nget = 0, i;
+    fmi3ValueReference int_vr[MAX_VARS];
+    int32_t int_val[MAX_VARS];
+    size_t nset = 0, nget = 0, nint = 0, i;
     void *lib;
     fmi3Instance c;
     double h;
@@ -88,7 +98,7 @@ int main(int argc, char **argv)
 
     if (argc < 7) {
         fprintf(stderr, "usage: fmi3_host BINARY RESOURCE_PATH TOKEN INSTANCE STEP N "
-                        "[--set VR=VALUE]... [--get VR]... [--logging]\n");
+                        "[--set VR=VALUE]... [--get VR]... [--int VR=VALUE]... [--logging] [--trace]\n");
         return 2;
     }
     h = strtod(argv[5], NULL);
@@ -99,10 +109,17 @@ int main(int argc, char **argv)
             if (!eq) { fprintf(stderr, "fmi3_host: --set needs VR=VALUE\n"); return 2; }
             set_vr[nset] = (fmi3ValueReference)strtoul(argv[a], NULL, 10);
             set_val[nset++] = strtod(eq + 1, NULL);
+        } else if (!strcmp(argv[a], "--int") && a + 1 < argc && nint < MAX_VARS) {
+            char *eq = strchr(argv[++a], '=');
+            if (!eq) { fprintf(stderr, "fmi3_host: --int needs VR=VALUE\n"); return 2; }
+            int_vr[nint] = (fmi3ValueReference)strtoul(argv[a], NULL, 10);
+            int_val[nint++] = (int32_t)strtol(eq + 1, NULL, 10);
         } else if (!strcmp(argv[a], "--get") && a + 1 < argc && nget < MAX_VARS) {
             get_vr[nget++] = (fmi3ValueReference)strtoul(argv[++a], NULL, 10);
         } else if (!strcmp(argv[a], "--logging")) {
             logging = 1;
+        } else if (!strcmp(argv[a], "--trace")) {
+            trace = 1;
         } else {
             fprintf(stderr, "fmi3_host: unexpected argument %s\n", argv[a]);
             return 2;
@@ -134,6 +151,7 @@ int main(int argc, char **argv)
         return 1;
     }
     if (nset) check(set_real(c, set_vr, nset, set_val, nset), "fmi3SetFloat64");
+    if (nint) check(((SetInt32_t)need(lib, "fmi3SetInt32"))(c, int_vr, nint, int_val, nint), "fmi3SetInt32");
     check(enter_init(c, false, 0.0, 0.0, true, h * (double)n), "fmi3EnterInitializationMode");
     check(exit_init(c), "fmi3ExitInitializationMode");
     for (k = 0; k <= n; k++) {
@@ -148,7 +166,8 @@ int main(int argc, char **argv)
     }
     check(terminate(c), "fmi3Terminate");
     free_instance(c);
+    if (trace) printf("fmi3FreeInstance -\n");
     fflush(stdout);
     /* no dlclose: an embedded interpreter cannot be unloaded safely */
-    return 0;
+    return failures ? 1 : 0;
 }

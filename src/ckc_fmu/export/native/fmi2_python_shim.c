@@ -17,7 +17,10 @@
  *      through its pyvenv.cfg and its site-packages are on sys.path), ignoring PYTHON*
  *      environment variables of the host, adds the recorded site directories, and releases
  *      the GIL (pythonfmu takes it with PyGILState_Ensure on every call);
- *   3. dlopen()s pythonfmu's binary (local scope) and forwards every fmi2 function to it.
+ *   3. dlopen()s pythonfmu's binary (local scope) and forwards every fmi2 function to it,
+ *      returning the status the instance's Python side keeps (python_shim_loader.h): a
+ *      failed initialization or step is fmi2Error, and so is every later call the FMI 2.0
+ *      co-simulation state machine does not allow in its "error" state (section 4.2.4).
  *
  * Build-time configuration comes from a generated header, ckc_shim_config.h, defining
  *   CKC_LIBPYTHON      absolute path of the shared libpython
@@ -65,6 +68,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     typedef fmi2Component (*F)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
     F f = (F)real("fmi2Instantiate");
+    ckc_instance *in;
     if (!f) {
         if (functions && functions->logger)
             functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
@@ -74,58 +78,87 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             fprintf(stderr, "%s: %s\n", instanceName ? instanceName : "FMU", load_error);
         return NULL;
     }
-    return f(instanceName, fmuType, guid, resourceLocation, functions, visible, loggingOn);
+    in = new_instance();
+    if (!in) return NULL;
+    WITH_CELL(in, in->real = f(instanceName, fmuType, guid, resourceLocation, functions, visible, loggingOn));
+    if (!in->real) {
+        free_instance_record(in);
+        return NULL;
+    }
+    return in;
 }
 
 typedef fmi2Component C;
 typedef const fmi2ValueReference *VR;
+#define SELF ((const ckc_instance *)c)
+#define REAL ckc_real(c)
 
-FORWARD_VOID(fmi2FreeInstance, (C c), (c))
-FORWARD(fmi2Status, fmi2SetDebugLogging, (C c, fmi2Boolean on, size_t n, const fmi2String cat[]),
-        (c, on, n, cat), fmi2Error)
-FORWARD(fmi2Status, fmi2SetupExperiment,
-        (C c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef, fmi2Real t1),
-        (c, tolDef, tol, t0, stopDef, t1), fmi2Error)
-FORWARD(fmi2Status, fmi2EnterInitializationMode, (C c), (c), fmi2Error)
-FORWARD(fmi2Status, fmi2ExitInitializationMode, (C c), (c), fmi2Error)
-FORWARD(fmi2Status, fmi2Terminate, (C c), (c), fmi2Error)
-FORWARD(fmi2Status, fmi2Reset, (C c), (c), fmi2Error)
-FORWARD(fmi2Status, fmi2GetReal, (C c, VR vr, size_t n, fmi2Real v[]), (c, vr, n, v), fmi2Error)
-FORWARD(fmi2Status, fmi2GetInteger, (C c, VR vr, size_t n, fmi2Integer v[]), (c, vr, n, v), fmi2Error)
-FORWARD(fmi2Status, fmi2GetBoolean, (C c, VR vr, size_t n, fmi2Boolean v[]), (c, vr, n, v), fmi2Error)
-FORWARD(fmi2Status, fmi2GetString, (C c, VR vr, size_t n, fmi2String v[]), (c, vr, n, v), fmi2Error)
-FORWARD(fmi2Status, fmi2SetReal, (C c, VR vr, size_t n, const fmi2Real v[]), (c, vr, n, v), fmi2Error)
-FORWARD(fmi2Status, fmi2SetInteger, (C c, VR vr, size_t n, const fmi2Integer v[]), (c, vr, n, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2SetBoolean, (C c, VR vr, size_t n, const fmi2Boolean v[]), (c, vr, n, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2SetString, (C c, VR vr, size_t n, const fmi2String v[]), (c, vr, n, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2GetFMUstate, (C c, fmi2FMUstate *s), (c, s), fmi2Error)
-FORWARD(fmi2Status, fmi2SetFMUstate, (C c, fmi2FMUstate s), (c, s), fmi2Error)
-FORWARD(fmi2Status, fmi2FreeFMUstate, (C c, fmi2FMUstate *s), (c, s), fmi2Error)
-FORWARD(fmi2Status, fmi2SerializedFMUstateSize, (C c, fmi2FMUstate s, size_t *n), (c, s, n), fmi2Error)
-FORWARD(fmi2Status, fmi2SerializeFMUstate, (C c, fmi2FMUstate s, fmi2Byte b[], size_t n),
-        (c, s, b, n), fmi2Error)
-FORWARD(fmi2Status, fmi2DeSerializeFMUstate, (C c, const fmi2Byte b[], size_t n, fmi2FMUstate *s),
-        (c, b, n, s), fmi2Error)
-FORWARD(fmi2Status, fmi2GetDirectionalDerivative,
-        (C c, VR vu, size_t nu, VR vk, size_t nk, const fmi2Real dk[], fmi2Real du[]),
-        (c, vu, nu, vk, nk, dk, du), fmi2Error)
-FORWARD(fmi2Status, fmi2SetRealInputDerivatives,
-        (C c, VR vr, size_t n, const fmi2Integer order[], const fmi2Real v[]), (c, vr, n, order, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2GetRealOutputDerivatives,
-        (C c, VR vr, size_t n, const fmi2Integer order[], fmi2Real v[]), (c, vr, n, order, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2DoStep, (C c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior), (c, t, h, noSetPrior),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2CancelStep, (C c), (c), fmi2Error)
-FORWARD(fmi2Status, fmi2GetStatus, (C c, const fmi2StatusKind k, fmi2Status *v), (c, k, v), fmi2Error)
-FORWARD(fmi2Status, fmi2GetRealStatus, (C c, const fmi2StatusKind k, fmi2Real *v), (c, k, v), fmi2Error)
-FORWARD(fmi2Status, fmi2GetIntegerStatus, (C c, const fmi2StatusKind k, fmi2Integer *v), (c, k, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2GetBooleanStatus, (C c, const fmi2StatusKind k, fmi2Boolean *v), (c, k, v),
-        fmi2Error)
-FORWARD(fmi2Status, fmi2GetStringStatus, (C c, const fmi2StatusKind k, fmi2String *v), (c, k, v),
-        fmi2Error)
+EXPORT void fmi2FreeInstance(C c)
+{
+    typedef void (*F)(C);
+    static F f = NULL;
+    if (!c) return;
+    if (!f) f = (F)real("fmi2FreeInstance");
+    if (f) f(REAL);
+    free_instance_record((ckc_instance *)c);
+}
+
+/* fmi2Reset builds a new Python instance: offer it the cell too */
+EXPORT fmi2Status fmi2Reset(C c)
+{
+    typedef fmi2Status (*F)(C);
+    static F f = NULL;
+    fmi2Status s;
+    if (!f) f = (F)real("fmi2Reset");
+    if (!f || !c) return fmi2Error;
+    WITH_CELL((ckc_instance *)c, s = f(REAL));
+    return (fmi2Status)ckc_status(SELF, s, 0, 1);
+}
+
+/* allowed: 1 for the calls the FMI 2.0 co-simulation state machine allows in its "error"
+ * state (FMI 2.0.4, section 4.2.4): Get*, the FMU state calls, SetDebugLogging, Reset,
+ * FreeInstance, the directional and output derivatives. Every other call on an instance
+ * that has stopped with an error returns fmi2Error (still forwarded, so that a refused step
+ * logs the error again and fmi2Terminate still ends a robot session). */
+FORWARD_INSTANCE(fmi2Status, fmi2SetDebugLogging, 1, (C c, fmi2Boolean on, size_t n, const fmi2String cat[]),
+                 (REAL, on, n, cat))
+FORWARD_INSTANCE(fmi2Status, fmi2SetupExperiment, 0,
+                 (C c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef, fmi2Real t1),
+                 (REAL, tolDef, tol, t0, stopDef, t1))
+FORWARD_INSTANCE(fmi2Status, fmi2EnterInitializationMode, 0, (C c), (REAL))
+FORWARD_INSTANCE(fmi2Status, fmi2ExitInitializationMode, 0, (C c), (REAL))
+FORWARD_INSTANCE(fmi2Status, fmi2Terminate, 0, (C c), (REAL))
+FORWARD_INSTANCE(fmi2Status, fmi2GetReal, 1, (C c, VR vr, size_t n, fmi2Real v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetInteger, 1, (C c, VR vr, size_t n, fmi2Integer v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetBoolean, 1, (C c, VR vr, size_t n, fmi2Boolean v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetString, 1, (C c, VR vr, size_t n, fmi2String v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2SetReal, 0, (C c, VR vr, size_t n, const fmi2Real v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2SetInteger, 0, (C c, VR vr, size_t n, const fmi2Integer v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2SetBoolean, 0, (C c, VR vr, size_t n, const fmi2Boolean v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2SetString, 0, (C c, VR vr, size_t n, const fmi2String v[]), (REAL, vr, n, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetFMUstate, 1, (C c, fmi2FMUstate *s), (REAL, s))
+FORWARD_INSTANCE(fmi2Status, fmi2SetFMUstate, 1, (C c, fmi2FMUstate s), (REAL, s))
+FORWARD_INSTANCE(fmi2Status, fmi2FreeFMUstate, 1, (C c, fmi2FMUstate *s), (REAL, s))
+FORWARD_INSTANCE(fmi2Status, fmi2SerializedFMUstateSize, 1, (C c, fmi2FMUstate s, size_t *n), (REAL, s, n))
+FORWARD_INSTANCE(fmi2Status, fmi2SerializeFMUstate, 1, (C c, fmi2FMUstate s, fmi2Byte b[], size_t n),
+                 (REAL, s, b, n))
+FORWARD_INSTANCE(fmi2Status, fmi2DeSerializeFMUstate, 1, (C c, const fmi2Byte b[], size_t n, fmi2FMUstate *s),
+                 (REAL, b, n, s))
+FORWARD_INSTANCE(fmi2Status, fmi2GetDirectionalDerivative, 1,
+                 (C c, VR vu, size_t nu, VR vk, size_t nk, const fmi2Real dk[], fmi2Real du[]),
+                 (REAL, vu, nu, vk, nk, dk, du))
+FORWARD_INSTANCE(fmi2Status, fmi2SetRealInputDerivatives, 0,
+                 (C c, VR vr, size_t n, const fmi2Integer order[], const fmi2Real v[]), (REAL, vr, n, order, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetRealOutputDerivatives, 1,
+                 (C c, VR vr, size_t n, const fmi2Integer order[], fmi2Real v[]), (REAL, vr, n, order, v))
+/* a refused step is fmi2Error: none of ckc-fmu's step failures (an unreachable configuration,
+ * a non-finite force, a lost robot link) is cured by a shorter step, which is what fmi2Discard
+ * would invite the master to try */
+FORWARD_INSTANCE(fmi2Status, fmi2DoStep, 0, (C c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior),
+                 (REAL, t, h, noSetPrior))
+FORWARD_INSTANCE(fmi2Status, fmi2CancelStep, 0, (C c), (REAL))
+FORWARD_INSTANCE(fmi2Status, fmi2GetStatus, 0, (C c, const fmi2StatusKind k, fmi2Status *v), (REAL, k, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetRealStatus, 0, (C c, const fmi2StatusKind k, fmi2Real *v), (REAL, k, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetIntegerStatus, 0, (C c, const fmi2StatusKind k, fmi2Integer *v), (REAL, k, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetBooleanStatus, 0, (C c, const fmi2StatusKind k, fmi2Boolean *v), (REAL, k, v))
+FORWARD_INSTANCE(fmi2Status, fmi2GetStringStatus, 0, (C c, const fmi2StatusKind k, fmi2String *v), (REAL, k, v))

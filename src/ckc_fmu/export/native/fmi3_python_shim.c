@@ -3,7 +3,10 @@
  * Python process; the FMI 3.0 counterpart of fmi2_python_shim.c, with the same loader
  * (python_shim_loader.h): on the first fmi3Instantiate* it starts (or finds) the build-time
  * interpreter, loads pythonfmu3's binary <modelIdentifier>_pythonfmu.so beside it and
- * forwards every fmi3 function to it.
+ * forwards every fmi3 function to it, returning the status the instance's Python side keeps
+ * (python_shim_loader.h): a failed initialization or step is fmi3Error, which puts the FMU in
+ * state Terminated (FMI 3.0, section 2.3.1), and every later call that state and the super
+ * state FMU State Settable do not allow returns fmi3Error too.
  *
  * The FMI 3.0 types and signatures are written here from the standard (section 2.2) so that
  * the shim needs no FMI headers.
@@ -64,6 +67,14 @@ static void *real_or_log(const char *name, fmi3String instanceName, fmi3Instance
     return f;
 }
 
+/* the shim's instance record, or NULL (and nothing kept) when pythonfmu3 returned none */
+static fmi3Instance wrapped(ckc_instance *in)
+{
+    if (in->real) return in;
+    free_instance_record(in);
+    return NULL;
+}
+
 EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible, fmi3Boolean loggingOn,
     fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed, VR required, size_t nRequired,
@@ -73,8 +84,11 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
                               fmi3Boolean, VR, size_t, fmi3InstanceEnvironment, fmi3LogMessageCallback,
                               fmi3IntermediateUpdateCallback);
     F f = (F)real_or_log("fmi3InstantiateCoSimulation", name, env, log);
-    return f ? f(name, token, resources, visible, loggingOn, eventModeUsed, earlyReturnAllowed, required,
-                 nRequired, env, log, update) : NULL;
+    ckc_instance *in = f ? new_instance() : NULL;
+    if (!in) return NULL;
+    WITH_CELL(in, in->real = f(name, token, resources, visible, loggingOn, eventModeUsed, earlyReturnAllowed,
+                               required, nRequired, env, log, update));
+    return wrapped(in);
 }
 
 EXPORT fmi3Instance fmi3InstantiateModelExchange(
@@ -84,7 +98,10 @@ EXPORT fmi3Instance fmi3InstantiateModelExchange(
     typedef fmi3Instance (*F)(fmi3String, fmi3String, fmi3String, fmi3Boolean, fmi3Boolean,
                               fmi3InstanceEnvironment, fmi3LogMessageCallback);
     F f = (F)real_or_log("fmi3InstantiateModelExchange", name, env, log);
-    return f ? f(name, token, resources, visible, loggingOn, env, log) : NULL;
+    ckc_instance *in = f ? new_instance() : NULL;
+    if (!in) return NULL;
+    WITH_CELL(in, in->real = f(name, token, resources, visible, loggingOn, env, log));
+    return wrapped(in);
 }
 
 EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
@@ -96,27 +113,59 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
                               fmi3InstanceEnvironment, fmi3LogMessageCallback, fmi3ClockUpdateCallback,
                               fmi3LockPreemptionCallback, fmi3UnlockPreemptionCallback);
     F f = (F)real_or_log("fmi3InstantiateScheduledExecution", name, env, log);
-    return f ? f(name, token, resources, visible, loggingOn, env, log, clockUpdate, lock, unlock) : NULL;
+    ckc_instance *in = f ? new_instance() : NULL;
+    if (!in) return NULL;
+    WITH_CELL(in, in->real = f(name, token, resources, visible, loggingOn, env, log, clockUpdate, lock, unlock));
+    return wrapped(in);
 }
 
 /* ---- every other function, forwarded ---------------------------------------------------- */
-#define MODE(name) FORWARD(fmi3Status, name, (I i), (i), fmi3Error)
-#define GETSET(T, Name)                                                                                  \
-    FORWARD(fmi3Status, fmi3Get##Name, (I i, VR vr, size_t nvr, T v[], size_t nv), (i, vr, nvr, v, nv),  \
-            fmi3Error)                                                                                   \
-    FORWARD(fmi3Status, fmi3Set##Name, (I i, VR vr, size_t nvr, const T v[], size_t nv),                 \
-            (i, vr, nvr, v, nv), fmi3Error)
+#define SELF ((const ckc_instance *)i)
+#define REAL ckc_real(i)
+/* ALLOWED (1) marks the calls FMI 3.0 allows in state Terminated, which an fmi3Error return
+ * enters (section 2.3.1), and in its super state FMU State Settable: fmi3Get{VariableType},
+ * the derivatives and (model exchange) the continuous states, event indicators and nominals,
+ * the FMU state calls, SetDebugLogging, Reset, FreeInstance. Every other call on an instance
+ * that has stopped with an error returns fmi3Error ("a function call not allowed in the
+ * current state", section 2.2.3), still forwarded (a refused step logs the error again,
+ * fmi3Terminate still ends a robot session). */
+#define ALLOWED 1
+#define REFUSED 0
+#define FORWARD3(name, allowed, params, args) FORWARD_INSTANCE(fmi3Status, name, allowed, params, args)
+#define MODE(name) FORWARD3(name, REFUSED, (I i), (REAL))
+#define GETSET(T, Name)                                                                                   \
+    FORWARD3(fmi3Get##Name, ALLOWED, (I i, VR vr, size_t nvr, T v[], size_t nv), (REAL, vr, nvr, v, nv))  \
+    FORWARD3(fmi3Set##Name, REFUSED, (I i, VR vr, size_t nvr, const T v[], size_t nv), (REAL, vr, nvr, v, nv))
 
-FORWARD_VOID(fmi3FreeInstance, (I i), (i))
-FORWARD(fmi3Status, fmi3SetDebugLogging, (I i, fmi3Boolean on, size_t n, const fmi3String cat[]),
-        (i, on, n, cat), fmi3Error)
-FORWARD(fmi3Status, fmi3EnterInitializationMode,
-        (I i, fmi3Boolean tolDef, fmi3Float64 tol, fmi3Float64 t0, fmi3Boolean stopDef, fmi3Float64 t1),
-        (i, tolDef, tol, t0, stopDef, t1), fmi3Error)
+EXPORT void fmi3FreeInstance(I i)
+{
+    typedef void (*F)(I);
+    static F f = NULL;
+    if (!i) return;
+    if (!f) f = (F)real("fmi3FreeInstance");
+    if (f) f(REAL);
+    free_instance_record((ckc_instance *)i);
+}
+
+/* fmi3Reset builds a new Python instance: offer it the cell too */
+EXPORT fmi3Status fmi3Reset(I i)
+{
+    typedef fmi3Status (*F)(I);
+    static F f = NULL;
+    fmi3Status s;
+    if (!f) f = (F)real("fmi3Reset");
+    if (!f || !i) return fmi3Error;
+    WITH_CELL((ckc_instance *)i, s = f(REAL));
+    return (fmi3Status)ckc_status(SELF, s, 0, ALLOWED);
+}
+
+FORWARD3(fmi3SetDebugLogging, ALLOWED, (I i, fmi3Boolean on, size_t n, const fmi3String cat[]), (REAL, on, n, cat))
+FORWARD3(fmi3EnterInitializationMode, REFUSED,
+         (I i, fmi3Boolean tolDef, fmi3Float64 tol, fmi3Float64 t0, fmi3Boolean stopDef, fmi3Float64 t1),
+         (REAL, tolDef, tol, t0, stopDef, t1))
 MODE(fmi3ExitInitializationMode)
 MODE(fmi3EnterEventMode)
 MODE(fmi3Terminate)
-MODE(fmi3Reset)
 MODE(fmi3EnterConfigurationMode)
 MODE(fmi3ExitConfigurationMode)
 MODE(fmi3EvaluateDiscreteStates)
@@ -135,77 +184,70 @@ GETSET(fmi3Int64, Int64)
 GETSET(fmi3UInt64, UInt64)
 GETSET(fmi3Boolean, Boolean)
 GETSET(fmi3String, String)
-FORWARD(fmi3Status, fmi3GetBinary, (I i, VR vr, size_t nvr, size_t sizes[], fmi3Binary v[], size_t nv),
-        (i, vr, nvr, sizes, v, nv), fmi3Error)
-FORWARD(fmi3Status, fmi3SetBinary, (I i, VR vr, size_t nvr, const size_t sizes[], const fmi3Binary v[], size_t nv),
-        (i, vr, nvr, sizes, v, nv), fmi3Error)
-FORWARD(fmi3Status, fmi3GetClock, (I i, VR vr, size_t nvr, fmi3Clock v[]), (i, vr, nvr, v), fmi3Error)
-FORWARD(fmi3Status, fmi3SetClock, (I i, VR vr, size_t nvr, const fmi3Clock v[]), (i, vr, nvr, v), fmi3Error)
+FORWARD3(fmi3GetBinary, ALLOWED, (I i, VR vr, size_t nvr, size_t sizes[], fmi3Binary v[], size_t nv),
+        (REAL, vr, nvr, sizes, v, nv))
+FORWARD3(fmi3SetBinary, REFUSED, (I i, VR vr, size_t nvr, const size_t sizes[], const fmi3Binary v[], size_t nv),
+        (REAL, vr, nvr, sizes, v, nv))
+FORWARD3(fmi3GetClock, REFUSED, (I i, VR vr, size_t nvr, fmi3Clock v[]), (REAL, vr, nvr, v))
+FORWARD3(fmi3SetClock, REFUSED, (I i, VR vr, size_t nvr, const fmi3Clock v[]), (REAL, vr, nvr, v))
 
-FORWARD(fmi3Status, fmi3GetNumberOfVariableDependencies, (I i, fmi3ValueReference vr, size_t *n), (i, vr, n),
-        fmi3Error)
-FORWARD(fmi3Status, fmi3GetVariableDependencies,
+FORWARD3(fmi3GetNumberOfVariableDependencies, REFUSED, (I i, fmi3ValueReference vr, size_t *n), (REAL, vr, n))
+FORWARD3(fmi3GetVariableDependencies, REFUSED,
         (I i, fmi3ValueReference dep, size_t ed[], fmi3ValueReference ind[], size_t ei[],
          fmi3DependencyKind kinds[], size_t n),
-        (i, dep, ed, ind, ei, kinds, n), fmi3Error)
+        (REAL, dep, ed, ind, ei, kinds, n))
 
-FORWARD(fmi3Status, fmi3GetFMUState, (I i, fmi3FMUState *s), (i, s), fmi3Error)
-FORWARD(fmi3Status, fmi3SetFMUState, (I i, fmi3FMUState s), (i, s), fmi3Error)
-FORWARD(fmi3Status, fmi3FreeFMUState, (I i, fmi3FMUState *s), (i, s), fmi3Error)
-FORWARD(fmi3Status, fmi3SerializedFMUStateSize, (I i, fmi3FMUState s, size_t *n), (i, s, n), fmi3Error)
-FORWARD(fmi3Status, fmi3SerializeFMUState, (I i, fmi3FMUState s, fmi3Byte b[], size_t n), (i, s, b, n),
-        fmi3Error)
-FORWARD(fmi3Status, fmi3DeserializeFMUState, (I i, const fmi3Byte b[], size_t n, fmi3FMUState *s),
-        (i, b, n, s), fmi3Error)
+FORWARD3(fmi3GetFMUState, ALLOWED, (I i, fmi3FMUState *s), (REAL, s))
+FORWARD3(fmi3SetFMUState, ALLOWED, (I i, fmi3FMUState s), (REAL, s))
+FORWARD3(fmi3FreeFMUState, ALLOWED, (I i, fmi3FMUState *s), (REAL, s))
+FORWARD3(fmi3SerializedFMUStateSize, ALLOWED, (I i, fmi3FMUState s, size_t *n), (REAL, s, n))
+FORWARD3(fmi3SerializeFMUState, ALLOWED, (I i, fmi3FMUState s, fmi3Byte b[], size_t n), (REAL, s, b, n))
+FORWARD3(fmi3DeserializeFMUState, ALLOWED, (I i, const fmi3Byte b[], size_t n, fmi3FMUState *s),
+        (REAL, b, n, s))
 
 #define DERIVATIVE(name)                                                                                 \
-    FORWARD(fmi3Status, name, (I i, VR u, size_t nu, VR k, size_t nk, const fmi3Float64 seed[], size_t ns,  \
+    FORWARD3(name, ALLOWED, (I i, VR u, size_t nu, VR k, size_t nk, const fmi3Float64 seed[], size_t ns,  \
                                fmi3Float64 sens[], size_t nsens),                                        \
-            (i, u, nu, k, nk, seed, ns, sens, nsens), fmi3Error)
+            (REAL, u, nu, k, nk, seed, ns, sens, nsens))
 DERIVATIVE(fmi3GetDirectionalDerivative)
 DERIVATIVE(fmi3GetAdjointDerivative)
 
-FORWARD(fmi3Status, fmi3GetIntervalDecimal, (I i, VR vr, size_t n, fmi3Float64 v[], fmi3IntervalQualifier q[]),
-        (i, vr, n, v, q), fmi3Error)
-FORWARD(fmi3Status, fmi3GetIntervalFraction,
-        (I i, VR vr, size_t n, fmi3UInt64 c[], fmi3UInt64 r[], fmi3IntervalQualifier q[]), (i, vr, n, c, r, q),
-        fmi3Error)
-FORWARD(fmi3Status, fmi3GetShiftDecimal, (I i, VR vr, size_t n, fmi3Float64 v[]), (i, vr, n, v), fmi3Error)
-FORWARD(fmi3Status, fmi3GetShiftFraction, (I i, VR vr, size_t n, fmi3UInt64 c[], fmi3UInt64 r[]),
-        (i, vr, n, c, r), fmi3Error)
-FORWARD(fmi3Status, fmi3SetIntervalDecimal, (I i, VR vr, size_t n, const fmi3Float64 v[]), (i, vr, n, v),
-        fmi3Error)
-FORWARD(fmi3Status, fmi3SetIntervalFraction, (I i, VR vr, size_t n, const fmi3UInt64 c[], const fmi3UInt64 r[]),
-        (i, vr, n, c, r), fmi3Error)
-FORWARD(fmi3Status, fmi3SetShiftDecimal, (I i, VR vr, size_t n, const fmi3Float64 v[]), (i, vr, n, v),
-        fmi3Error)
-FORWARD(fmi3Status, fmi3SetShiftFraction, (I i, VR vr, size_t n, const fmi3UInt64 c[], const fmi3UInt64 r[]),
-        (i, vr, n, c, r), fmi3Error)
-FORWARD(fmi3Status, fmi3UpdateDiscreteStates,
+FORWARD3(fmi3GetIntervalDecimal, REFUSED, (I i, VR vr, size_t n, fmi3Float64 v[], fmi3IntervalQualifier q[]),
+        (REAL, vr, n, v, q))
+FORWARD3(fmi3GetIntervalFraction, REFUSED,
+        (I i, VR vr, size_t n, fmi3UInt64 c[], fmi3UInt64 r[], fmi3IntervalQualifier q[]), (REAL, vr, n, c, r, q))
+FORWARD3(fmi3GetShiftDecimal, REFUSED, (I i, VR vr, size_t n, fmi3Float64 v[]), (REAL, vr, n, v))
+FORWARD3(fmi3GetShiftFraction, REFUSED, (I i, VR vr, size_t n, fmi3UInt64 c[], fmi3UInt64 r[]),
+        (REAL, vr, n, c, r))
+FORWARD3(fmi3SetIntervalDecimal, REFUSED, (I i, VR vr, size_t n, const fmi3Float64 v[]), (REAL, vr, n, v))
+FORWARD3(fmi3SetIntervalFraction, REFUSED, (I i, VR vr, size_t n, const fmi3UInt64 c[], const fmi3UInt64 r[]),
+        (REAL, vr, n, c, r))
+FORWARD3(fmi3SetShiftDecimal, REFUSED, (I i, VR vr, size_t n, const fmi3Float64 v[]), (REAL, vr, n, v))
+FORWARD3(fmi3SetShiftFraction, REFUSED, (I i, VR vr, size_t n, const fmi3UInt64 c[], const fmi3UInt64 r[]),
+        (REAL, vr, n, c, r))
+FORWARD3(fmi3UpdateDiscreteStates, REFUSED,
         (I i, fmi3Boolean *update, fmi3Boolean *terminate, fmi3Boolean *nominals, fmi3Boolean *values,
          fmi3Boolean *nextDefined, fmi3Float64 *next),
-        (i, update, terminate, nominals, values, nextDefined, next), fmi3Error)
+        (REAL, update, terminate, nominals, values, nextDefined, next))
 
 /* model exchange */
-FORWARD(fmi3Status, fmi3CompletedIntegratorStep,
+FORWARD3(fmi3CompletedIntegratorStep, REFUSED,
         (I i, fmi3Boolean noSetPrior, fmi3Boolean *enterEventMode, fmi3Boolean *terminate),
-        (i, noSetPrior, enterEventMode, terminate), fmi3Error)
-FORWARD(fmi3Status, fmi3SetTime, (I i, fmi3Float64 t), (i, t), fmi3Error)
-FORWARD(fmi3Status, fmi3SetContinuousStates, (I i, const fmi3Float64 x[], size_t n), (i, x, n), fmi3Error)
-FORWARD(fmi3Status, fmi3GetContinuousStateDerivatives, (I i, fmi3Float64 dx[], size_t n), (i, dx, n), fmi3Error)
-FORWARD(fmi3Status, fmi3GetEventIndicators, (I i, fmi3Float64 z[], size_t n), (i, z, n), fmi3Error)
-FORWARD(fmi3Status, fmi3GetContinuousStates, (I i, fmi3Float64 x[], size_t n), (i, x, n), fmi3Error)
-FORWARD(fmi3Status, fmi3GetNominalsOfContinuousStates, (I i, fmi3Float64 x[], size_t n), (i, x, n), fmi3Error)
-FORWARD(fmi3Status, fmi3GetNumberOfEventIndicators, (I i, size_t *n), (i, n), fmi3Error)
-FORWARD(fmi3Status, fmi3GetNumberOfContinuousStates, (I i, size_t *n), (i, n), fmi3Error)
+        (REAL, noSetPrior, enterEventMode, terminate))
+FORWARD3(fmi3SetTime, REFUSED, (I i, fmi3Float64 t), (REAL, t))
+FORWARD3(fmi3SetContinuousStates, REFUSED, (I i, const fmi3Float64 x[], size_t n), (REAL, x, n))
+FORWARD3(fmi3GetContinuousStateDerivatives, ALLOWED, (I i, fmi3Float64 dx[], size_t n), (REAL, dx, n))
+FORWARD3(fmi3GetEventIndicators, ALLOWED, (I i, fmi3Float64 z[], size_t n), (REAL, z, n))
+FORWARD3(fmi3GetContinuousStates, ALLOWED, (I i, fmi3Float64 x[], size_t n), (REAL, x, n))
+FORWARD3(fmi3GetNominalsOfContinuousStates, ALLOWED, (I i, fmi3Float64 x[], size_t n), (REAL, x, n))
+FORWARD3(fmi3GetNumberOfEventIndicators, REFUSED, (I i, size_t *n), (REAL, n))
+FORWARD3(fmi3GetNumberOfContinuousStates, REFUSED, (I i, size_t *n), (REAL, n))
 
 /* co-simulation and scheduled execution */
-FORWARD(fmi3Status, fmi3GetOutputDerivatives,
-        (I i, VR vr, size_t nvr, const fmi3Int32 orders[], fmi3Float64 v[], size_t nv), (i, vr, nvr, orders, v, nv),
-        fmi3Error)
-FORWARD(fmi3Status, fmi3DoStep,
+FORWARD3(fmi3GetOutputDerivatives, ALLOWED,
+        (I i, VR vr, size_t nvr, const fmi3Int32 orders[], fmi3Float64 v[], size_t nv), (REAL, vr, nvr, orders, v, nv))
+FORWARD3(fmi3DoStep, REFUSED,
         (I i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSetPrior, fmi3Boolean *eventHandlingNeeded,
          fmi3Boolean *terminate, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime),
-        (i, t, h, noSetPrior, eventHandlingNeeded, terminate, earlyReturn, lastSuccessfulTime), fmi3Error)
-FORWARD(fmi3Status, fmi3ActivateModelPartition, (I i, fmi3ValueReference clock, fmi3Float64 t), (i, clock, t),
-        fmi3Error)
+        (REAL, t, h, noSetPrior, eventHandlingNeeded, terminate, earlyReturn, lastSuccessfulTime))
+FORWARD3(fmi3ActivateModelPartition, REFUSED, (I i, fmi3ValueReference clock, fmi3Float64 t), (REAL, clock, t))

@@ -191,4 +191,155 @@ static void *real(const char *name)
         if (f) f args;                                              \
     }
 
+/* ---- the instance's status, kept by the Python side -----------------------------------
+ * pythonfmu 0.7 cannot return fmi2Error from a step (a refused step is fmi2Discard) nor from
+ * ExitInitializationMode (a failed initialization returns fmi2OK), so the shim, which is in
+ * every call path of every host, returns the truth itself. Each instance the shim creates
+ * gets a status cell, a Python bytearray(1) owned by the shim: the ckc-fmu glue
+ * (fmu_table.TableLogic) writes 1 into it when the instance stops with an error and 0 when
+ * it has none (a restored FMU state, a reset). The cell reaches the Python instance through
+ * the dictionary sys._ckc_fmu_status_cells, under the calling thread's identifier, while
+ * pythonfmu constructs that instance (in Instantiate and again in Reset, which builds a new
+ * Python instance); the shim withdraws it right after. After each forwarded call the shim
+ * reads the cell's byte: no log text is parsed, and no Python code runs on the hot path.
+ * A pythonfmu FMU whose Python code never takes the cell behaves exactly as without it. */
+#define CKC_STATUS_CELLS "_ckc_fmu_status_cells"
+#define CKC_ERROR 3 /* fmi2Error and fmi3Error */
+
+typedef struct {
+    void *real;              /* pythonfmu's instance */
+    PyObject *cell;          /* the status cell (NULL without a usable Python C API) */
+    const volatile char *flag;  /* its byte: 0 no error, 1 the instance stopped with an error */
+} ckc_instance;
+
+static struct {
+    int tried, ok;
+    PyGILState_STATE (*gil_ensure)(void);
+    void (*gil_release)(PyGILState_STATE);
+    PyObject *(*sys_get)(const char *);
+    int (*sys_set)(const char *, PyObject *);
+    PyObject *(*dict_new)(void);
+    int (*dict_set)(PyObject *, PyObject *, PyObject *);
+    int (*dict_del)(PyObject *, PyObject *);
+    PyObject *(*long_from)(unsigned long);
+    unsigned long (*thread_id)(void);
+    PyObject *(*bytes_new)(const char *, Py_ssize_t);
+    char *(*bytes_buffer)(PyObject *);
+    void (*decref)(PyObject *);
+    void (*err_clear)(void);
+    int (*finalizing)(void);
+} pyapi;
+
+#define PYAPI(field, name) (pyapi.field = (__typeof__(pyapi.field))dlsym(RTLD_DEFAULT, name)) != NULL
+
+/* the Python C API of the process (the host's, or the one start_python loaded globally) */
+static int python_api(void)
+{
+    pthread_mutex_lock(&load_lock);
+    if (!pyapi.tried) {
+        pyapi.tried = 1;
+        pyapi.ok = PYAPI(gil_ensure, "PyGILState_Ensure") && PYAPI(gil_release, "PyGILState_Release") &&
+                   PYAPI(sys_get, "PySys_GetObject") && PYAPI(sys_set, "PySys_SetObject") &&
+                   PYAPI(dict_new, "PyDict_New") && PYAPI(dict_set, "PyDict_SetItem") &&
+                   PYAPI(dict_del, "PyDict_DelItem") && PYAPI(long_from, "PyLong_FromUnsignedLong") &&
+                   PYAPI(thread_id, "PyThread_get_thread_ident") &&
+                   PYAPI(bytes_new, "PyByteArray_FromStringAndSize") &&
+                   PYAPI(bytes_buffer, "PyByteArray_AsString") && PYAPI(decref, "Py_DecRef") &&
+                   PYAPI(err_clear, "PyErr_Clear");
+        if (!(PYAPI(finalizing, "Py_IsFinalizing"))) PYAPI(finalizing, "_Py_IsFinalizing");
+    }
+    pthread_mutex_unlock(&load_lock);
+    return pyapi.ok;
+}
+
+/* offer cell to the Python instance constructed next on this thread (NULL: withdraw the offer) */
+static void offer_cell(PyObject *cell)
+{
+    PyGILState_STATE g = pyapi.gil_ensure();
+    PyObject *cells = pyapi.sys_get(CKC_STATUS_CELLS); /* borrowed */
+    PyObject *key;
+    if (!cells && cell) {
+        PyObject *d = pyapi.dict_new();
+        if (d) {
+            if (pyapi.sys_set(CKC_STATUS_CELLS, d)) pyapi.err_clear();
+            pyapi.decref(d);
+        }
+        cells = pyapi.sys_get(CKC_STATUS_CELLS);
+    }
+    key = cells ? pyapi.long_from(pyapi.thread_id()) : NULL;
+    if (key) {
+        if (cell ? pyapi.dict_set(cells, key, cell) : pyapi.dict_del(cells, key)) pyapi.err_clear();
+        pyapi.decref(key);
+    }
+    pyapi.err_clear();
+    pyapi.gil_release(g);
+}
+
+/* a new instance record with its status cell (the cell is NULL without the Python C API) */
+static ckc_instance *new_instance(void)
+{
+    ckc_instance *in = (ckc_instance *)calloc(1, sizeof *in);
+    if (in && python_api()) {
+        PyGILState_STATE g = pyapi.gil_ensure();
+        in->cell = pyapi.bytes_new("\0", 1);
+        in->flag = in->cell ? pyapi.bytes_buffer(in->cell) : NULL;
+        if (!in->flag && in->cell) {
+            pyapi.decref(in->cell);
+            in->cell = NULL;
+        }
+        pyapi.err_clear();
+        pyapi.gil_release(g);
+    }
+    return in;
+}
+
+static void free_instance_record(ckc_instance *in)
+{
+    if (!in) return;
+    if (in->cell && !(pyapi.finalizing && pyapi.finalizing())) {
+        PyGILState_STATE g = pyapi.gil_ensure();
+        pyapi.decref(in->cell);
+        pyapi.gil_release(g);
+    }
+    free(in);
+}
+
+static void *ckc_real(void *c) { return c ? ((ckc_instance *)c)->real : NULL; }
+
+/* whether the instance has stopped with an error (its Python side says so) */
+static int ckc_failed(const ckc_instance *in)
+{
+    return in && in->flag && __atomic_load_n(in->flag, __ATOMIC_ACQUIRE);
+}
+
+/* the status a call returns: pythonfmu's, but at least fmi2Error/fmi3Error when the instance
+ * stopped with an error during the call, or had stopped before it and the standard does not
+ * allow the call in that state (allowed = 0) */
+static int ckc_status(const ckc_instance *in, int status, int failed_before, int allowed)
+{
+    if (!ckc_failed(in) || (failed_before && allowed)) return status;
+    return status > CKC_ERROR ? status : CKC_ERROR;
+}
+
+/* a call on an instance: forwarded with pythonfmu's instance (REAL), the status corrected by
+ * the instance's status cell (SELF); REAL and SELF are defined by the including shim */
+#define FORWARD_INSTANCE(ret, name, allowed, params, args)         \
+    EXPORT ret name params                                          \
+    {                                                               \
+        typedef ret (*F) params;                                    \
+        static F f = NULL;                                          \
+        int before = ckc_failed(SELF);                              \
+        if (!f) f = (F)real(#name);                                 \
+        if (!f) return (ret)CKC_ERROR;                              \
+        return (ret)ckc_status(SELF, (int)f args, before, allowed); \
+    }
+
+/* instantiate (or reset): offer a status cell to the Python instance pythonfmu constructs */
+#define WITH_CELL(in, call)                                         \
+    do {                                                            \
+        if ((in)->cell) offer_cell((in)->cell);                     \
+        call;                                                       \
+        if ((in)->cell) offer_cell(NULL);                           \
+    } while (0)
+
 #endif
