@@ -152,11 +152,13 @@ def test_state_save_restore(built_fmus):
 def test_unreachable_measurement_is_an_fmi_error(built_fmus):
     with Instance(built_fmus["CartesianPD"]) as c:
         c.set(l1=0.3, l2=1.1)          # the links cannot meet across d = 0.737 m
-        assert math.isnan(c.get("F1")[0])
-        assert any("UnreachableError" in m for m in c.errors())
+        with pytest.raises(FmuFailure) as e:   # the output cannot be computed: fmi2Error
+            c.get("F1")
+        assert e.value.status == 3 and any("UnreachableError" in m for m in e.value.messages)
+        assert math.isnan(c.get("F1")[0])      # read again in the error state: fmi2OK, NaN
         with pytest.raises(FmuFailure) as e:
             c.step(1e-3)
-        assert e.value.status == 2 and any("UnreachableError" in m for m in e.value.messages)
+        assert e.value.status == 3 and any("UnreachableError" in m for m in e.value.messages)
 
 
 def test_singular_measurement_is_an_fmi_error(built_fmus):
@@ -183,8 +185,11 @@ def test_non_finite_force_is_an_fmi_error(built_fmus):
     ({"force_limit": -1.0}, "force_limit"),
 ])
 def test_invalid_parameters_are_fmi_errors(built_fmus, params, text):
-    with Instance(built_fmus["CartesianPD"], **params) as c:
+    with Instance(built_fmus["CartesianPD"], initialize=False, **params) as c:
+        with pytest.raises(FmuFailure) as init:
+            c.call("exitInitializationMode")
         with pytest.raises(FmuFailure) as e:
             c.step(1e-3)
-        msg = " ".join(e.value.messages)
+        assert init.value.status == e.value.status == 3  # fmi2Error
+        msg = " ".join(init.value.messages + e.value.messages)
         assert "invalid parameter" in msg and text in msg, msg

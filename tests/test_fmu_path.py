@@ -102,9 +102,12 @@ def test_start_time_offsets_the_trajectory(built_fmus):
     ({"m1": 0.0}, "m1 must be positive"),
 ])
 def test_invalid_parameters_are_fmi_errors(built_fmus, params, text):
-    with Instance(built_fmus["PathGenerator"], **params) as g:
+    with Instance(built_fmus["PathGenerator"], initialize=False, **params) as g:
+        with pytest.raises(FmuFailure) as init:
+            g.call("exitInitializationMode")
+        assert init.value.status == 3  # fmi2Error
         assert math.isnan(g.get("x_d")[0])
         with pytest.raises(FmuFailure) as e:
             g.step(0.01)
         msg = " ".join(e.value.messages)
-        assert e.value.status == 2 and "invalid parameter" in msg and text in msg, msg
+        assert e.value.status == 3 and "invalid parameter" in msg and text in msg, msg

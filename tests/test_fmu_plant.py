@@ -120,7 +120,7 @@ def test_non_finite_force_is_an_fmi_error(built_fmus):
         p.set(F1=math.nan)
         with pytest.raises(FmuFailure) as e:
             p.step(0.01)
-        assert e.value.function == "fmi2DoStep" and e.value.status == 2  # fmi2Discard
+        assert e.value.function == "fmi2DoStep" and e.value.status == 3  # fmi2Error
         assert any("force must be finite" in m for m in e.value.messages)
         assert math.isnan(p.get("l1")[0])
         with pytest.raises(FmuFailure) as e2:     # the instance stays stopped
@@ -147,11 +147,14 @@ def test_singular_configuration_during_a_step_is_an_fmi_error(built_fmus):
     ({"l1_0": 0.3}, "l1_0"),
 ])
 def test_invalid_parameters_are_fmi_errors(built_fmus, params, text):
-    with Instance(built_fmus["CkcPlant"], **params) as p:
+    with Instance(built_fmus["CkcPlant"], initialize=False, **params) as p:
+        with pytest.raises(FmuFailure) as init:
+            p.call("exitInitializationMode")
+        assert init.value.status == 3  # fmi2Error
         assert any("invalid parameter" in m for m in p.errors())
         with pytest.raises(FmuFailure) as e:
             p.step(0.01)
-        assert e.value.status == 2
+        assert e.value.status == 3
         msg = " ".join(e.value.messages)
         assert "invalid parameter" in msg and text in msg, msg
 

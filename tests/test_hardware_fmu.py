@@ -127,7 +127,9 @@ def test_fmu_without_server_fails_at_initialization_naming_the_address(built_fmu
     with Instance(built_fmus["HardwarePlant"], "plant", initialize=False, port=port, timeout=0.3,
                   retries=1) as fmu:
         t0 = time.monotonic()                  # the session opens here (not while the FMU loads)
-        fmu.call("exitInitializationMode")
+        with pytest.raises(FmuFailure) as init:
+            fmu.call("exitInitializationMode")
+        assert init.value.status == 3          # fmi2Error
         assert time.monotonic() - t0 < 2.0     # retry policy: 2 attempts of 0.3 s at most
         assert any(f"127.0.0.1:{port}" in m and "no robot server" in m for m in fmu.errors())
         with pytest.raises(FmuFailure) as err:           # the glue refuses every step after the error
@@ -137,7 +139,9 @@ def test_fmu_without_server_fails_at_initialization_naming_the_address(built_fmu
 
 
 def test_fmu_rejects_an_unknown_timing_mode(built_fmus):
-    with Instance(built_fmus["HardwarePlant"], "plant", port=50870, timing="sometimes") as fmu:
+    with Instance(built_fmus["HardwarePlant"], "plant", initialize=False, port=50870, timing="sometimes") as fmu:
+        with pytest.raises(FmuFailure):
+            fmu.call("exitInitializationMode")
         assert any("timing mode 'sometimes'" in m for m in fmu.errors())
 
 

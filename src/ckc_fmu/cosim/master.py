@@ -369,13 +369,19 @@ class _Run:
             s.enter_initialization_mode()
             self.initialized.append(s)
         # exchange connected values so that every input holds its t0 value, then exit
-        _run_groups(*self.exchange, self.plan.np_values, log, ex.start)
-        for s in self.slaves:
-            s.exit_initialization_mode()
+        try:
+            _run_groups(*self.exchange, self.plan.np_values, log, ex.start)
+            for s in self.slaves:
+                s.exit_initialization_mode()
+                self._check_initialization()
+            # FMUs that compute their outputs only when leaving initialization (pythonfmu-based
+            # ones) publish them now: exchange once more, so every input holds its t0 value
+            _run_groups(*self.exchange, self.plan.np_values, log, ex.start)
+        except RunError:
+            # a call that returned fmi2Error: the FMU's logged reason is the report (and a refused
+            # parameter value is bad input); without one, the call's own failure
             self._check_initialization()
-        # FMUs that compute their outputs only when leaving initialization (pythonfmu-based
-        # ones) publish them now: exchange once more, so every input holds its t0 value
-        _run_groups(*self.exchange, self.plan.np_values, log, ex.start)
+            raise
         self._check_initialization()
 
     def _check_initialization(self) -> None:
@@ -466,7 +472,10 @@ class _Run:
             try:
                 s.terminate()
             except BaseException as exc:  # keep shutting the others down, but say so
-                _shutdown_warning(self.log, s, "fmi2Terminate", exc)
+                if not (isinstance(exc, RunError) and self.log.last(s.name, fmi2Error, 1)):
+                    _shutdown_warning(self.log, s, "fmi2Terminate", exc)
+                # (an instance stopped by an error refuses fmi2Terminate: the FMI error state
+                # allows only fmi2Reset / fmi2FreeInstance; its error was reported already)
         for s in self.started:
             try:
                 s.free()
@@ -558,6 +567,9 @@ def _call_of(g: _Group):
 
 
 def _fail(g: _Group, t: float, log: LogSink):
+    errors = log.last(g.slave.name, fmi2Error, 1)
+    if errors:  # the FMU said why (e.g. an output it could not compute): its message is the report
+        raise RunError(f"{g.slave.name}: FMU error at t = {t:.6g} s: {errors[0]}")
     msgs = log.last(g.slave.name)
     raise RunError(f"{g.slave.name}: {g.what} failed at t = {t:.6g} s"
                    + (f": {' / '.join(msgs)}" if msgs else ""))
