@@ -74,8 +74,11 @@ def test_schedule_with_given_design_poles(pd_fmu):
 
 
 def test_partly_given_design_poles_are_an_error(pd_fmu):
-    with Instance(pd_fmu, gain_schedule=True, schedule_wn1=50.0) as c:
+    with Instance(pd_fmu, initialize=False, gain_schedule=True, schedule_wn1=50.0) as c:
         with pytest.raises(FmuFailure) as exc:
+            c.call("exitInitializationMode")
+        assert exc.value.status == 3  # fmi2Error
+        with pytest.raises(FmuFailure):
             c.step(1e-3)
     msg = " ".join(exc.value.messages)
     assert INVALID_PARAMETER in msg and "must be given together" in msg, msg
