@@ -21,8 +21,10 @@ What it does for every adapter:
   fmi2Error from a step nor any error from ExitInitializationMode, so ckc-fmu's native shim
   (``ckc_fmu/export/native/python_shim_loader.h``), which every host calls, offers each
   instance a status cell (a ``bytearray(1)``) while the library constructs it, and returns
-  fmi2Error / fmi3Error while the cell holds 1. :attr:`TableLogic.error` writes it: 1 while an
-  error has stopped the instance, 0 otherwise (a restored FMU state from before the error).
+  fmi2Error / fmi3Error from the call in which the cell changed to an error and, in the error
+  state, from the calls the standard does not allow. :attr:`TableLogic.error` writes it: 0
+  while the instance has no error (also after a restored FMU state from before one), and a
+  new value 1..255 for each error that stops it.
   Without the shim (an FMU left as the library built it) there is no cell and nothing changes.
 """
 from __future__ import annotations
@@ -62,6 +64,7 @@ class TableLogic:
         self.start_time = 0.0
         self.initialized = False
         self._status_cell = _offered_status_cell()
+        self._errors = 0           # errors that stopped the instance (the cell's generation)
         self.error = None          # message of the error that stopped the instance
         self._warned = set()
         # outputs that depend on no input are computable from the parameters alone: such an
@@ -88,15 +91,18 @@ class TableLogic:
     @property
     def error(self):
         """The message of the error that stopped the instance, or None. Setting it also sets
-        the status the FMU's binary returns (the shim's status cell: 1 error, 0 none)."""
+        the status the FMU's binary returns (the shim's status cell: 0 none, else the error's
+        generation 1..255)."""
         return self._error
 
     @error.setter
     def error(self, message):
         self._error = message
+        if message is not None:
+            self._errors += 1
         cell = self._status_cell
         if cell is not None:
-            cell[0] = 0 if message is None else 1
+            cell[0] = 0 if message is None else self._errors % 255 + 1
 
     # ------------------------------------------------------------------ variable access
     def _getter(self, v):

@@ -196,8 +196,9 @@ static void *real(const char *name)
  * ExitInitializationMode (a failed initialization returns fmi2OK), so the shim, which is in
  * every call path of every host, returns the truth itself. Each instance the shim creates
  * gets a status cell, a Python bytearray(1) owned by the shim: the ckc-fmu glue
- * (fmu_table.TableLogic) writes 1 into it when the instance stops with an error and 0 when
- * it has none (a restored FMU state, a reset). The cell reaches the Python instance through
+ * (fmu_table.TableLogic) writes 0 into it while the instance has no error and, each time an
+ * error stops it, a new value 1..255 (a generation: an error that arises during a call is
+ * told from one that was there before it, also across a restored FMU state). The cell reaches the Python instance through
  * the dictionary sys._ckc_fmu_status_cells, under the calling thread's identifier, while
  * pythonfmu constructs that instance (in Instantiate and again in Reset, which builds a new
  * Python instance); the shim withdraws it right after. After each forwarded call the shim
@@ -209,7 +210,7 @@ static void *real(const char *name)
 typedef struct {
     void *real;              /* pythonfmu's instance */
     PyObject *cell;          /* the status cell (NULL without a usable Python C API) */
-    const volatile char *flag;  /* its byte: 0 no error, 1 the instance stopped with an error */
+    const volatile unsigned char *flag;  /* its byte: 0 no error, else the error's generation */
 } ckc_instance;
 
 static struct {
@@ -228,6 +229,7 @@ static struct {
     void (*decref)(PyObject *);
     void (*err_clear)(void);
     int (*finalizing)(void);
+    int (*initialized)(void);
 } pyapi;
 
 #define PYAPI(field, name) (pyapi.field = (__typeof__(pyapi.field))dlsym(RTLD_DEFAULT, name)) != NULL
@@ -245,7 +247,7 @@ static int python_api(void)
                    PYAPI(thread_id, "PyThread_get_thread_ident") &&
                    PYAPI(bytes_new, "PyByteArray_FromStringAndSize") &&
                    PYAPI(bytes_buffer, "PyByteArray_AsString") && PYAPI(decref, "Py_DecRef") &&
-                   PYAPI(err_clear, "PyErr_Clear");
+                   PYAPI(err_clear, "PyErr_Clear") && PYAPI(initialized, "Py_IsInitialized");
         if (!(PYAPI(finalizing, "Py_IsFinalizing"))) PYAPI(finalizing, "_Py_IsFinalizing");
     }
     pthread_mutex_unlock(&load_lock);
@@ -282,7 +284,7 @@ static ckc_instance *new_instance(void)
     if (in && python_api()) {
         PyGILState_STATE g = pyapi.gil_ensure();
         in->cell = pyapi.bytes_new("\0", 1);
-        in->flag = in->cell ? pyapi.bytes_buffer(in->cell) : NULL;
+        in->flag = in->cell ? (const volatile unsigned char *)pyapi.bytes_buffer(in->cell) : NULL;
         if (!in->flag && in->cell) {
             pyapi.decref(in->cell);
             in->cell = NULL;
@@ -296,7 +298,8 @@ static ckc_instance *new_instance(void)
 static void free_instance_record(ckc_instance *in)
 {
     if (!in) return;
-    if (in->cell && !(pyapi.finalizing && pyapi.finalizing())) {
+    /* (an instance freed after the interpreter ended leaves its cell to it) */
+    if (in->cell && pyapi.initialized() && !(pyapi.finalizing && pyapi.finalizing())) {
         PyGILState_STATE g = pyapi.gil_ensure();
         pyapi.decref(in->cell);
         pyapi.gil_release(g);
@@ -306,18 +309,20 @@ static void free_instance_record(ckc_instance *in)
 
 static void *ckc_real(void *c) { return c ? ((ckc_instance *)c)->real : NULL; }
 
-/* whether the instance has stopped with an error (its Python side says so) */
+/* the instance's error generation: 0 while it has no error (its Python side says so) */
 static int ckc_failed(const ckc_instance *in)
 {
-    return in && in->flag && __atomic_load_n(in->flag, __ATOMIC_ACQUIRE);
+    return in && in->flag ? (int)__atomic_load_n(in->flag, __ATOMIC_ACQUIRE) : 0;
 }
 
-/* the status a call returns: pythonfmu's, but at least fmi2Error/fmi3Error when the instance
- * stopped with an error during the call, or had stopped before it and the standard does not
- * allow the call in that state (allowed = 0) */
-static int ckc_status(const ckc_instance *in, int status, int failed_before, int allowed)
+/* the status a call returns: pythonfmu's, but at least fmi2Error/fmi3Error when an error
+ * stopped the instance during the call (the generation changed), or had stopped it before
+ * and the standard does not allow the call in that state (allowed = 0); `before` is the
+ * generation before the call */
+static int ckc_status(const ckc_instance *in, int status, int before, int allowed)
 {
-    if (!ckc_failed(in) || (failed_before && allowed)) return status;
+    int now = ckc_failed(in);
+    if (!now || (now == before && allowed)) return status;
     return status > CKC_ERROR ? status : CKC_ERROR;
 }
 
