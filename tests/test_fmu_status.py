@@ -100,11 +100,17 @@ def after(calls, name):
 # ------------------------------------------------------------------------------------------
 # C hosts (FMI 2.0 and 3.0)
 
+#: case -> (model, (Real values, Integer start values), an output, the logged reason)
 FAILED_INIT = {
     "HardwarePlant without a server": ("HardwarePlant", lambda: ({"timeout": 0.2},
                                                                  {"port": free_port(), "retries": 0}),
-                                       "no robot server"),
-    "CkcPlant with an unreachable start": ("CkcPlant", lambda: ({"l1_0": 5.0}, {}), "the links cannot meet"),
+                                       "l1", "no robot server"),
+    "CkcPlant with an unreachable start": ("CkcPlant", lambda: ({"l1_0": 5.0}, {}), "l1",
+                                           "the links cannot meet"),
+    "CartesianPD with a negative sample period": ("CartesianPD", lambda: ({"sample_period": -1e-3}, {}), "F1",
+                                                  "sample_period must be a positive"),
+    "PathGenerator with a negative speed": ("PathGenerator", lambda: ({"speed": -0.1}, {}), "x_d",
+                                            "speed must be positive"),
 }
 
 
@@ -112,10 +118,10 @@ FAILED_INIT = {
 @pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("case", sorted(FAILED_INIT))
 def test_a_failed_initialization_is_an_error_in_the_c_host(case, fmi, hosts, built_fmus, built_fmus3, tmp_path):
-    name, values, words = FAILED_INIT[case]
+    name, values, output, words = FAILED_INIT[case]
     reals, ints = values()
     fmu = (built_fmus if fmi == 2 else built_fmus3)[name]
-    calls, rows, proc = trace(hosts, fmu, tmp_path / "x", fmi, 1e-3, 2, reals, ints)
+    calls, rows, proc = trace(hosts, fmu, tmp_path / "x", fmi, 1e-3, 2, reals, ints, gets=(output,))
     assert words in proc.stderr, proc.stderr
     statuses = dict(calls[:calls.index(("EnterInitializationMode", OK)) + 1])
     assert set(statuses.values()) == {OK}, calls                  # up to initialization all is well
@@ -162,6 +168,21 @@ def test_a_healthy_run_is_ok_throughout_in_the_c_host(fmi, hosts, built_fmus, bu
     assert proc.returncode == 0, proc.stderr
     assert [s for c, s in calls if c != "FreeInstance"] == [OK] * (len(calls) - 1)
     assert [c for c, _ in calls].count("DoStep") == 3 and all(math.isfinite(r[1]) for r in rows)
+
+
+@needs_c_host
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_an_output_that_cannot_be_computed_is_an_error_in_the_c_host(fmi, hosts, built_fmus, built_fmus3,
+                                                                     tmp_path):
+    """CartesianPD samples when its force is read: measured lengths whose links cannot meet
+    across the pin distance d = 0.737 m fail that read (and so the instance)."""
+    fmu = (built_fmus if fmi == 2 else built_fmus3)["CartesianPD"]
+    calls, rows, proc = trace(hosts, fmu, tmp_path / "x", fmi, 1e-3, 2, {"l1": 0.3, "l2": 1.1}, gets=("F1",))
+    assert "UnreachableError" in proc.stderr, proc.stderr
+    gets = [s for c, s in calls if c in ("GetReal", "GetFloat64")]
+    assert gets[0] == ERROR and set(gets[1:]) == {OK}, calls      # then allowed: values for debugging
+    assert [s for c, s in calls if c == "DoStep"] == [ERROR, ERROR] and ("Terminate", ERROR) in calls
+    assert all(math.isnan(r[1]) for r in rows)
 
 
 # ------------------------------------------------------------------------------------------
