@@ -2,8 +2,9 @@
  * python_shim_loader.h: the FMI-version-neutral part of the native-host shims
  * (fmi2_python_shim.c, fmi3_python_shim.c), included by each: find or start the build-time
  * Python interpreter, load the pythonfmu binary <modelIdentifier>_pythonfmu.so beside the
- * shim, and the FORWARD macros that pass a call on to it. See fmi2_python_shim.c for the
- * whole story; the configuration comes from the generated ckc_shim_config.h.
+ * shim; the status cell of each instance, and FORWARD_INSTANCE, which passes a call on to
+ * pythonfmu's binary and returns the instance's true status. See fmi2_python_shim.c for
+ * the whole story; the configuration comes from the generated ckc_shim_config.h.
  */
 #ifndef CKC_PYTHON_SHIM_LOADER_H
 #define CKC_PYTHON_SHIM_LOADER_H
@@ -172,25 +173,6 @@ static void *real(const char *name)
     return dlsym(real_lib, name);
 }
 
-/* every other function: look it up in pythonfmu's binary and call it with the same args */
-#define FORWARD(ret, name, params, args, fallback)                 \
-    EXPORT ret name params                                          \
-    {                                                               \
-        typedef ret (*F) params;                                    \
-        static F f = NULL;                                          \
-        if (!f) f = (F)real(#name);                                 \
-        if (!f) return fallback;                                    \
-        return f args;                                              \
-    }
-#define FORWARD_VOID(name, params, args)                            \
-    EXPORT void name params                                         \
-    {                                                               \
-        typedef void (*F) params;                                   \
-        static F f = NULL;                                          \
-        if (!f) f = (F)real(#name);                                 \
-        if (f) f args;                                              \
-    }
-
 /* ---- the instance's status, kept by the Python side -----------------------------------
  * pythonfmu 0.7 cannot return fmi2Error from a step (a refused step is fmi2Discard) nor from
  * ExitInitializationMode (a failed initialization returns fmi2OK), so the shim, which is in
@@ -198,9 +180,9 @@ static void *real(const char *name)
  * gets a status cell, a Python bytearray(1) owned by the shim: the ckc-fmu glue
  * (fmu_table.TableLogic) writes 0 into it while the instance has no error and, each time an
  * error stops it, a new value 1..255 (a generation: an error that arises during a call is
- * told from one that was there before it, also across a restored FMU state). The cell reaches the Python instance through
- * the dictionary sys._ckc_fmu_status_cells, under the calling thread's identifier, while
- * pythonfmu constructs that instance (in Instantiate and again in Reset, which builds a new
+ * told from one that was there before it, also across a restored FMU state). The cell
+ * reaches the Python instance through the dictionary sys._ckc_fmu_status_cells, under the
+ * calling thread's identifier, while pythonfmu constructs that instance (in Instantiate and again in Reset, which builds a new
  * Python instance); the shim withdraws it right after. After each forwarded call the shim
  * reads the cell's byte: no log text is parsed, and no Python code runs on the hot path.
  * A pythonfmu FMU whose Python code never takes the cell behaves exactly as without it. */
