@@ -31,7 +31,8 @@ class HardwarePlant(TableSlave):
         self.client = None
         self.k = 0
         key_file = v["key_file"].strip()
-        key = load_key(key_file) if key_file else None
+        key = load_key(key_file, warn=lambda text: self.log(f"{self.instance_name}: {text}", self.STATUS_WARNING)) \
+            if key_file else None
         client = RobotClient(v["host"], v["port"], timeout=v["timeout"], retries=v["retries"], mode=v["timing"],
                              step=1e-3, watchdog=v["watchdog"], reset=v["reset"], key=key,
                              key_name=f"key file {key_file}", spin=v["spin"])
@@ -41,8 +42,11 @@ class HardwarePlant(TableSlave):
         envelope = ", ".join(f"{n}={x:g}" for n, x in zip(ENVELOPE_FIELDS, w.envelope))
         self.log(f"{self.instance_name}: session with robot server {client.address} ({w.backend}, "
                  f"{v['timing']}, {'authenticated' if key else 'unauthenticated'}, sample rate "
-                 f"{w.sample_rate:g} Hz, watchdog {w.watchdog:g} s); robot: {robot}; safety envelope: {envelope}",
+                 f"{w.sample_rate:g} Hz, watchdog {w.watchdog:g} s, {client.attempts} attempt(s) of "
+                 f"{client.timeout:g} s per request); robot: {robot}; safety envelope: {envelope}",
                  self.STATUS_OK)
+        for note in client.notes:
+            self.log(f"{self.instance_name}: {note}", self.STATUS_WARNING)
         t, l1, l2, v1, v2, x, y = w.sample
         self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
 

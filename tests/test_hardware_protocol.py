@@ -18,7 +18,7 @@ def test_header_layout_matches_the_documented_offsets():
     # auth 24 (+ 3 pad), COMMAND payload k (u64), h, F1, F2 (f64, big endian), then the CRC-32 of
     # everything before it
     assert data[0:4] == b"CKCR"
-    assert data[4] == 2 and data[5] == 3 and data[6:8] == b"\x00\x00"
+    assert data[4] == 3 and data[5] == 3 and data[6:8] == b"\x00\x00"
     assert data[8:12] == bytes([1, 2, 3, 4]) and data[12:16] == bytes([10, 11, 12, 13])
     assert data[16:24] == bytes.fromhex("3ff8000000000000")          # 1.5 as IEEE-754 big endian
     assert data[24:28] == b"\x00\x00\x00\x00"                          # auth 0: CRC-32 trailer
@@ -63,7 +63,7 @@ def test_authentication_failures_are_auth_errors_naming_what_carried():
 def test_session_keys_differ_per_nonce_and_session():
     key = b"k" * 32
     a = auth.session_key(key, b"a" * 16, b"b" * 16, 7)
-    assert a == hmac.new(key, b"ckc-fmu/2 session" + b"a" * 16 + b"b" * 16 + bytes([0, 0, 0, 7]),
+    assert a == hmac.new(key, b"ckc-fmu/3 session" + b"a" * 16 + b"b" * 16 + bytes([0, 0, 0, 7]),
                          hashlib.sha256).digest()
     assert len({a, auth.session_key(key, b"a" * 16, b"c" * 16, 7), auth.session_key(key, b"a" * 16, b"b" * 16, 8),
                 auth.session_key(b"j" * 32, b"a" * 16, b"b" * 16, 7)}) == 4
@@ -100,6 +100,13 @@ def test_round_trips_preserve_every_field_exactly():
     head, msg = P.decode(P.encode_bye(77, 12, 0.0))
     assert isinstance(msg, P.Bye) and head.seq == 12
 
+    head, msg = P.decode(P.encode_challenge(78, 13, 0.5, b"c" * 16, b"s" * 16, key=b"k" * 16), b"k" * 16)
+    assert (head.type, head.session, head.seq) == (P.MsgType.CHALLENGE, 78, 13)
+    assert msg == P.Challenge(b"c" * 16, b"s" * 16)
+    data = P.encode_confirm(78, 14, 0.0, b"s" * 16)
+    assert len(data) == 28 + 16 + 4 and data[28:44] == b"s" * 16             # documented: server_nonce 16 bytes
+    assert P.decode(data)[1] == P.Confirm(b"s" * 16)
+
 
 def test_every_single_byte_corruption_is_detected():
     data = P.encode_command(5, 6, 0.5, 3, 1e-3, -5.5, -4.5)
@@ -124,12 +131,25 @@ def test_malformed_datagrams_are_named(mutate, reason):
 
 
 def test_other_protocol_version_is_refused():
-    for version in (1, 3):
+    for version in (1, 2, 4):
         head = struct.pack("!4sBBHIId", b"CKCR", version, P.MsgType.BYE, 0, 1, 1, 0.0)
         data = head + struct.pack("!I", zlib.crc32(head))
         with pytest.raises(P.VersionError, match=f"version {version}") as e:
             P.decode(data)
         assert e.value.version == version
+
+
+def test_the_version_error_for_version_2_clients_has_version_2_layout():
+    key = b"k" * 16
+    for k in (None, key):
+        data = P.encode_legacy_error(41, P.ErrorCode.UNSUPPORTED, "speak 3", version=2, key=k)
+        assert struct.unpack_from("!4sBBHIIdB", data) == (b"CKCR", 2, P.MsgType.ERROR, 0, 0, 41, 0.0,
+                                                          P.AUTH_NONE if k is None else P.AUTH_HMAC)
+        assert struct.unpack_from("!HH", data, 28) == (P.ErrorCode.UNSUPPORTED, 7) and data[32:39] == b"speak 3"
+        if k is None:
+            assert int.from_bytes(data[-4:], "big") == zlib.crc32(data[:-4])
+        else:
+            assert data[-16:] == hmac.new(key, data[:-16], hashlib.sha256).digest()[:16]
 
 
 def test_the_version_error_for_old_clients_has_version_1_layout():

@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--timing", choices=("any", "lockstep", "realtime"), default="any",
                     help="timing modes offered to clients (default any)")
     ap.add_argument("--watchdog", type=float, default=1.0,
-                    help="default watchdog time in s: no command for this long sets the forces to zero (default 1)")
+                    help="watchdog time in s: a session silent for this long has its forces set to zero; the "
+                         "default, and a cap no client can raise (default 1)")
     ap.add_argument("--drop-rate", type=float, default=0.0,
                     help="fault injection: drop this fraction of received and of sent datagrams (default 0)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the fault-injection RNG (default 0)")
@@ -123,7 +124,7 @@ def load_server_key(path):
         return None
     from ..hardware.auth import KeyFileError, load_key
     try:
-        return load_key(path)
+        return load_key(path, warn=lambda text: print(f"robot-server: warning: {text}", file=sys.stderr, flush=True))
     except KeyFileError as exc:
         raise InputError(f"--key-file: {exc}") from None
 

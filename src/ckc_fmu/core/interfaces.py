@@ -361,12 +361,13 @@ HARDWARE_PLANT = register(make_interface(
     plant_ports() + (
         _p("host", None, "127.0.0.1", "robot I/O server address (IPv4 or host name)", "String"),
         _p("port", None, 50870, "robot I/O server UDP port", "Integer"),
-        _p("timeout", "s", 1.0, "time-out of one request attempt [s]"),
-        _p("retries", None, 3, "extra attempts after a time-out before the step fails", "Integer"),
+        _p("timeout", "s", 0.02, "time-out of one request attempt [s]"),
+        _p("retries", None, -1, "extra attempts after a time-out before the step fails; -1 = as many as fit in "
+                                "half the watchdog time: (retries + 1) x timeout <= watchdog / 2", "Integer"),
         _p("timing", None, "lockstep", "timing mode: 'lockstep' (physics advances one step per command) "
                                        "or 'realtime' (physics runs on the wall clock)", "String"),
         _p("watchdog", "s", 0.0, "watchdog time asked of the server [s]: no command for this long sets the "
-                                 "forces to zero; 0 = the server's default"),
+                                 "forces to zero; 0 = the server's default; the server grants at most its cap"),
         _p("reset", None, True, "ask an emulator to start from its initial state (hardware ignores it)",
            "Boolean"),
         _p("key_file", None, "", "file of the pre-shared key of an authenticated robot server (its --key-file); "

@@ -3,8 +3,15 @@
 Retry policy (documented in ``docs/protocol.md``; the FMU's ``timeout`` and ``retries``
 parameters set it):
 
-* every request (HELLO, COMMAND) is sent with a fresh sequence number and waits up to
-  ``timeout`` seconds for the reply that echoes it;
+* every request (HELLO, CONFIRM, COMMAND) is sent with a fresh sequence number and waits up
+  to ``timeout`` seconds (default :data:`DEFAULT_TIMEOUT`) for the reply that echoes it;
+* the **rule**: a request's attempts fit in half the watchdog time, ``(retries + 1) *
+  timeout <= watchdog / 2``, so that a lost datagram is retransmitted, and a dead link
+  reported as "no reply", well before the server's watchdog trips. ``retries = -1`` (the
+  default) derives the count from it (:func:`auto_retries`): for the handshake from the
+  watchdog asked (the protocol default 1 s if none, at most that), for COMMANDs from the
+  watchdog the WELCOME grants. Explicit settings that break the rule are kept and noted
+  (:attr:`RobotClient.notes`), and so is a granted watchdog shorter than the one asked;
 * if none comes, the *same* request is sent again (new seq, same content) up to
   ``retries`` more times. COMMANDs are idempotent by step index k: the server answers a
   repeat of the last step from its cache (lock-step) and never advances twice;
@@ -37,6 +44,16 @@ from . import auth
 from . import protocol as P
 
 
+DEFAULT_TIMEOUT = 0.02     #: [s] per attempt: 20 periods at 1 kHz, ~100 loopback round trips, 1/50 of the watchdog
+
+
+def auto_retries(watchdog: float, timeout: float) -> int:
+    """The largest retry count whose attempts fit in half the watchdog: (retries + 1) * timeout <= watchdog / 2.
+
+    watchdog, timeout [s]; 0 if even one attempt does not fit (then the rule cannot hold)."""
+    return max(0, int(math.floor(watchdog / (2.0 * timeout) + 1e-9)) - 1)
+
+
 class LinkError(RuntimeError):
     """The robot link failed; the message names the server address."""
 
@@ -64,14 +81,15 @@ class ServerFault(LinkError):
 class RobotClient:
     """A client of one robot I/O server session.
 
-    host : str; port : int; timeout : float [s] per attempt; retries : int (extra attempts);
+    host : str; port : int; timeout : float [s] per attempt; retries : int (extra attempts; -1:
+    derived from the watchdog, :func:`auto_retries`);
     mode : 'lockstep' | 'realtime'; step : float [s] (nominal communication step, sent in the
     HELLO); watchdog : float [s] (0 = the server's default); reset : ask an emulator to reset;
     key : the pre-shared key (bytes, see :func:`~.auth.load_key`) or None; key_name : how to
     name it in messages (its file); spin : busy-poll budget per wait [s] (0: block at once).
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout: float = 1.0, retries: int = 3,
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout: float = DEFAULT_TIMEOUT, retries: int = -1,
                  mode: str = "lockstep", step: float = 1e-3, watchdog: float = 0.0, reset: bool = True,
                  clock: Callable[[], float] = time.monotonic, key: Optional[bytes] = None, key_name: str = "",
                  spin: float = 0.0) -> None:
@@ -79,8 +97,9 @@ class RobotClient:
             raise ValueError(f"robot server port must be an integer in 1..65535, got {port!r}")
         if not (timeout > 0.0 and math.isfinite(timeout)):
             raise ValueError(f"time-out must be a positive time in s, got {timeout!r}")
-        if not (isinstance(retries, int) and retries >= 0):
-            raise ValueError(f"retries must be a non-negative integer, got {retries!r}")
+        if not (isinstance(retries, int) and retries >= -1):
+            raise ValueError(f"retries must be a non-negative integer (or -1: derived from the watchdog), "
+                             f"got {retries!r}")
         if not (step > 0.0 and math.isfinite(step)):
             raise ValueError(f"step must be a positive time in s, got {step!r}")
         if not (watchdog >= 0.0 and math.isfinite(watchdog)):
@@ -96,6 +115,8 @@ class RobotClient:
         self.session = 0
         self.session_key: Optional[bytes] = None
         self.welcome: Optional[P.Welcome] = None
+        self.attempts = self._attempts(min(self.watchdog or P.DEFAULT_WATCHDOG, P.DEFAULT_WATCHDOG))
+        self.notes: list[str] = []          # warnings of the handshake (granted watchdog, retry rule)
         self.last: Optional[P.Sample] = None
         self._seq = 0
         self.sock: Optional[socket.socket] = None
@@ -121,8 +142,12 @@ class RobotClient:
                 "rtt_max_s": self.rtt_max, "rtt_mean_s": self.rtt_sum / self.requests if self.requests else 0.0}
 
     # -- session ----------------------------------------------------------------------------
+    def _attempts(self, watchdog: float) -> int:
+        """Attempts per request under ``watchdog`` [s]: retries + 1, the retries given or derived."""
+        return (self.retries if self.retries >= 0 else auto_retries(watchdog, self.timeout)) + 1
+
     def connect(self) -> P.Welcome:
-        """Open the socket and run the handshake; returns the server's WELCOME."""
+        """Open the socket and run the handshake (HELLO, CHALLENGE, CONFIRM, WELCOME); returns the WELCOME."""
         self.close()
         try:
             infos = socket.getaddrinfo(self.host, self.port, socket.AF_INET, socket.SOCK_DGRAM)
@@ -135,14 +160,31 @@ class RobotClient:
             sock.close()
             raise LinkError(f"robot server address {self.address}: {exc}") from None
         self.sock = sock
+        self.notes = []
+        self.attempts = self._attempts(min(self.watchdog or P.DEFAULT_WATCHDOG, P.DEFAULT_WATCHDOG))
         nonce = auth.new_nonce()
-        head, msg = self._request("HELLO", lambda seq: P.encode_hello(seq, self.clock(), self.mode, self.step,
-                                                                      self.watchdog, self.reset, nonce, self.key),
-                                  expect=P.MsgType.WELCOME, any_session=True, key=self.key, nonce=nonce)
-        self.session = head.session
-        if self.key is not None:
-            self.session_key = auth.session_key(self.key, nonce, msg.server_nonce, head.session)
+        head, ch = self._request("HELLO", lambda seq: P.encode_hello(seq, self.clock(), self.mode, self.step,
+                                                                     self.watchdog, self.reset, nonce, self.key),
+                                 expect=P.MsgType.CHALLENGE, any_session=True, key=self.key, handshake=True,
+                                 accept=lambda msg: msg.client_nonce == nonce)
+        sid = head.session
+        skey = auth.session_key(self.key, nonce, ch.server_nonce, sid) if self.key is not None else None
+        self.session, self.session_key = sid, skey
+        head, msg = self._request("CONFIRM", lambda seq: P.encode_confirm(sid, seq, self.clock(), ch.server_nonce,
+                                                                          skey),
+                                  expect=P.MsgType.WELCOME, key=skey,
+                                  accept=lambda msg: msg.client_nonce == nonce and msg.server_nonce == ch.server_nonce)
         self.welcome = msg
+        self.attempts = self._attempts(msg.watchdog)
+        if self.watchdog > 0.0 and msg.watchdog < self.watchdog:
+            self.notes.append(f"robot server {self.address} granted a watchdog of {msg.watchdog:g} s, less than the "
+                              f"{self.watchdog:g} s asked (the server's --watchdog is a cap)")
+        budget = self.attempts * self.timeout
+        if budget > msg.watchdog / 2.0:
+            self.notes.append(f"retry policy: {self.attempts} attempt(s) of {self.timeout:g} s ({budget:g} s) exceed "
+                              f"half the watchdog of {msg.watchdog:g} s: a burst of lost datagrams trips the "
+                              f"watchdog before the client gives up (rule: (retries + 1) x timeout <= watchdog / 2; "
+                              f"retries = -1 derives it)")
         return msg
 
     def exchange(self, k: int, h: float, f1: float, f2: float) -> P.Sample:
@@ -152,7 +194,7 @@ class RobotClient:
         sid, key = self.session, self.session_key
         head, msg = self._request(f"COMMAND for step {k}",
                                   lambda seq: P.encode_command(sid, seq, self.clock(), k, h, f1, f2, key),
-                                  expect=P.MsgType.SAMPLE, k=k, key=key)
+                                  expect=P.MsgType.SAMPLE, key=key, accept=lambda msg: msg.k == k)
         if head.flags & P.Flag.STOPPED:
             raise ServerFault(f"robot server {self.address}: safety stop, {P.describe_stop(msg.stop)}; the robot's "
                               f"forces were set to zero (reply to step {k} at robot time {msg.t:.6g} s; a new "
@@ -190,10 +232,12 @@ class RobotClient:
 
     # -- the request/response loop ------------------------------------------------------------
     def _request(self, what: str, make: Callable[[int], bytes], expect: int, any_session: bool = False,
-                 k: Optional[int] = None, key: Optional[bytes] = None, nonce: Optional[bytes] = None):
+                 key: Optional[bytes] = None, handshake: bool = False,
+                 accept: Callable[[P.Payload], bool] = lambda msg: True):
+        """Send ``make(seq)`` until a reply of type ``expect`` that ``accept``s arrives (at most :attr:`attempts` times)."""
         seqs = set()
         t_first = self.clock()
-        for attempt in range(self.retries + 1):
+        for attempt in range(self.attempts):
             self._seq = (self._seq + 1) & 0xFFFFFFFF or 1
             seq = self._seq
             seqs.add(seq)
@@ -211,12 +255,11 @@ class RobotClient:
                 data = self._receive(what, deadline)
                 if data is None:
                     break
-                reply = self._screen(data, seqs, what, any_session, key, nonce is not None)
+                reply = self._screen(data, seqs, what, any_session, key, handshake)
                 if reply is None:
                     continue
                 head, msg = reply
-                if head.type != expect or (k is not None and msg.k != k) or \
-                        (nonce is not None and msg.client_nonce != nonce):
+                if head.type != expect or not accept(msg):
                     self.stale_replies += 1
                     continue
                 rtt = self.clock() - t_sent
@@ -227,9 +270,9 @@ class RobotClient:
                 return head, msg
             self.timeouts += 1
         waited = self.clock() - t_first
-        hint = (" (a robot server of protocol version 1 drops version-2 datagrams without a word)"
-                if nonce is not None else "")
-        raise LinkTimeout(f"no reply from robot server at {self.address} to {what}: {self.retries + 1} attempt(s) "
+        hint = (f" (a robot server of an older protocol version drops version-{P.VERSION} datagrams without a word)"
+                if handshake else "")
+        raise LinkTimeout(f"no reply from robot server at {self.address} to {what}: {self.attempts} attempt(s) "
                           f"of {self.timeout:g} s each went unanswered ({waited:.3g} s){hint}")
 
     def _receive(self, what: str, deadline: float) -> Optional[bytes]:

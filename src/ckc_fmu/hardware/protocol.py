@@ -1,4 +1,4 @@
-"""Robot I/O wire protocol, version 2: binary datagrams over UDP (stdlib ``struct``, ``hmac``).
+"""Robot I/O wire protocol, version 3: binary datagrams over UDP (stdlib ``struct``, ``hmac``).
 
 Every datagram is ``header + payload + trailer``, all fields in network byte order:
 
@@ -6,10 +6,10 @@ Every datagram is ``header + payload + trailer``, all fields in network byte ord
 field       format   meaning
 ==========  =======  ===============================================================
 magic       4s       ``b"CKCR"``
-version     B        :data:`VERSION` (2)
+version     B        :data:`VERSION` (3)
 type        B        message type (:class:`MsgType`)
 flags       H        status flags from the server (:class:`Flag`); 0 from the client
-session     I        session id given by the server in WELCOME (0 in HELLO)
+session     I        session id given by the server in CHALLENGE (0 in HELLO)
 seq         I        client: its request sequence number; server: the seq it answers
 stamp       d        sender's clock [s] (client: monotonic clock; server: robot time)
 auth        B 3x     trailer kind: :data:`AUTH_NONE` (CRC-32) or :data:`AUTH_HMAC` (tag)
@@ -23,12 +23,19 @@ Payloads (sizes are fixed; a datagram of the wrong size for its type is malforme
 * HELLO (client -> server): ``mode B, options B, pad 2x, step d [s], watchdog d [s],
   nonce 16s``. mode: :data:`LOCKSTEP` or :data:`REALTIME`; options bit 0: reset the
   emulated robot to its initial state (a hardware driver ignores it); watchdog 0 = the
-  server's default; nonce: fresh random bytes of this connection.
-* WELCOME (server -> client): ``mode B, lockstep_ok B, pad 2x, sample_rate d [Hz],
+  server's default (the server grants at most its own cap); nonce: fresh random bytes of
+  this connection.
+* CHALLENGE (server -> client, answers a HELLO): ``client_nonce 16s, server_nonce 16s``: the
+  HELLO's nonce echoed and a fresh one of the server's. The session id is in the header.
+* CONFIRM (client -> server, answers a CHALLENGE): ``server_nonce 16s`` echoed; with a key it
+  is tagged with the session key, proving that the client holds the key and saw this very
+  challenge. Only a CONFIRM makes the handshake a session that holds the robot.
+* WELCOME (server -> client, answers a CONFIRM) (server -> client): ``mode B, lockstep_ok B, pad 2x, sample_rate d [Hz],
   watchdog d [s], max_step d [s], robot 10d, backend 24s, sample 7d, envelope 4d,
   client_nonce 16s, server_nonce 16s`` where robot is (d, m1, m, lm, g, home_l1, home_l2,
-  l_min, l_max, min_depth) in SI units, sample the initial :data:`SAMPLE_FIELDS` block and
-  envelope the server's safety envelope :data:`ENVELOPE_FIELDS` (inf: no limit).
+  l_min, l_max, min_depth) in SI units, watchdog the time granted (min(asked, cap)), sample
+  the initial :data:`SAMPLE_FIELDS` block and envelope the server's safety envelope
+  :data:`ENVELOPE_FIELDS` (inf: no limit).
 * COMMAND (client -> server): ``k Q, h d [s], F1 d [N], F2 d [N]``: the forces to hold
   for communication step k (k = 0, 1, ...) of size h. A command is idempotent by k.
 * SAMPLE (server -> client): ``k Q``, the sample block ``t d [s], l1 d, l2 d [m],
@@ -51,7 +58,8 @@ from typing import Optional, Union
 from . import auth
 
 MAGIC = b"CKCR"
-VERSION = 2
+VERSION = 3
+DEFAULT_WATCHDOG = 1.0      #: [s] the server's default watchdog time, which is also its cap
 
 LOCKSTEP = 0
 REALTIME = 1
@@ -75,6 +83,8 @@ class MsgType:
     SAMPLE = 4
     ERROR = 5
     BYE = 6
+    CHALLENGE = 7
+    CONFIRM = 8
 
 
 class Flag:
@@ -126,6 +136,8 @@ _WELCOME = struct.Struct("!BB2xddd10d24s7d4d16s16s")
 _COMMAND = struct.Struct("!Qddd")
 _SAMPLE = struct.Struct("!Q7d2d8IHHdd")
 _ERROR = struct.Struct("!HH")
+_CHALLENGE = struct.Struct("!16s16s")
+_CONFIRM = struct.Struct("!16s")
 
 _PAYLOAD_SIZE = {
     MsgType.HELLO: _HELLO.size,
@@ -133,12 +145,14 @@ _PAYLOAD_SIZE = {
     MsgType.COMMAND: _COMMAND.size,
     MsgType.SAMPLE: _SAMPLE.size,
     MsgType.BYE: 0,
+    MsgType.CHALLENGE: _CHALLENGE.size,
+    MsgType.CONFIRM: _CONFIRM.size,
 }
 _ZERO_NONCE = bytes(auth.NONCE_SIZE)
 
 
 class ProtocolError(ValueError):
-    """A datagram that is not a valid version-2 message (the reason is the message)."""
+    """A datagram that is not a valid version-3 message (the reason is the message)."""
 
     def __init__(self, message: str, header: Optional["Header"] = None) -> None:
         super().__init__(message)
@@ -235,16 +249,27 @@ class Bye:
     pass
 
 
-Payload = Union[Hello, Welcome, Command, Sample, Error, Bye]
+@dataclass(frozen=True)
+class Challenge:
+    client_nonce: bytes     # the HELLO's nonce, echoed
+    server_nonce: bytes     # fresh random bytes of the server
+
+
+@dataclass(frozen=True)
+class Confirm:
+    server_nonce: bytes     # the CHALLENGE's server nonce, echoed
+
+
+Payload = Union[Hello, Welcome, Command, Sample, Error, Bye, Challenge, Confirm]
 
 
 # --------------------------------------------------------------------------------------------
 # encoding
 
 def _frame(mtype: int, flags: int, session: int, seq: int, stamp: float, body: bytes,
-           key: Optional[bytes] = None) -> bytes:
+           key: Optional[bytes] = None, version: int = VERSION) -> bytes:
     kind = AUTH_NONE if key is None else AUTH_HMAC
-    head = HEADER.pack(MAGIC, VERSION, mtype, flags & 0xFFFF, session & 0xFFFFFFFF, seq & 0xFFFFFFFF,
+    head = HEADER.pack(MAGIC, version, mtype, flags & 0xFFFF, session & 0xFFFFFFFF, seq & 0xFFFFFFFF,
                        float(stamp), kind)
     data = head + body
     if key is None:
@@ -287,9 +312,23 @@ def encode_bye(session: int, seq: int, stamp: float, flags: int = 0, key: Option
     return _frame(MsgType.BYE, flags, session, seq, stamp, b"", key)
 
 
-def encode_legacy_error(seq: int, code: int, text: str) -> bytes:
-    """An ERROR in version 1's layout (header without auth, CRC-32), which a version-1 client decodes."""
+def encode_challenge(session: int, seq: int, stamp: float, client_nonce: bytes, server_nonce: bytes,
+                     key: Optional[bytes] = None) -> bytes:
+    return _frame(MsgType.CHALLENGE, 0, session, seq, stamp, _CHALLENGE.pack(client_nonce, server_nonce), key)
+
+
+def encode_confirm(session: int, seq: int, stamp: float, server_nonce: bytes, key: Optional[bytes] = None) -> bytes:
+    return _frame(MsgType.CONFIRM, 0, session, seq, stamp, _CONFIRM.pack(server_nonce), key)
+
+
+def encode_legacy_error(seq: int, code: int, text: str, version: int = 1, key: Optional[bytes] = None) -> bytes:
+    """An ERROR in an older version's layout, which a client of that version decodes.
+
+    Version 1: header without the auth byte, CRC-32. Version 2: this version's header layout
+    with version byte 2, tagged with ``key`` (a version-2 client with a key expects a tag)."""
     raw = text.encode("utf-8")[:MAX_TEXT]
+    if version == 2:
+        return _frame(MsgType.ERROR, 0, 0, seq, 0.0, _ERROR.pack(code, len(raw)) + raw, key, version=2)
     data = _HEADER_V1.pack(MAGIC, 1, MsgType.ERROR, 0, 0, seq & 0xFFFFFFFF, 0.0) + _ERROR.pack(code, len(raw)) + raw
     return data + CRC.pack(zlib.crc32(data) & 0xFFFFFFFF)
 
@@ -370,6 +409,10 @@ def _payload(head: Header, body: bytes) -> Payload:
         if mode not in MODE_NAMES:
             raise ProtocolError(f"HELLO with unknown timing mode {mode}", head)
         return Hello(mode, bool(opts & OPT_RESET), step, watchdog, nonce)
+    if mtype == MsgType.CHALLENGE:
+        return Challenge(*_CHALLENGE.unpack(body))
+    if mtype == MsgType.CONFIRM:
+        return Confirm(*_CONFIRM.unpack(body))
     if mtype == MsgType.WELCOME:
         v = _WELCOME.unpack(body)
         return Welcome(v[0], bool(v[1]), v[2], v[3], v[4], tuple(v[5:15]),

@@ -4,10 +4,14 @@ The server is a single-threaded loop (``select`` with a short time-out), so that
 watchdog, the real-time physics of an emulator and the network are handled in one
 place without locks. Policies (``docs/protocol.md``):
 
-* **Session.** A HELLO opens a session with a fresh random id and the sender's address as
-  its peer; it replaces a previous session if that one is closed, tripped, faulted or
-  from the same peer; otherwise the new peer gets ERROR ``busy``. A repeated HELLO from the
-  peer before its first command gets the same WELCOME again: no new session, no reset.
+* **Handshake.** A HELLO gets a CHALLENGE (a fresh random session id and server nonce) and
+  leaves a *pending* handshake that holds nothing: not the robot, not the forces. Only the
+  CONFIRM that answers it (echoing the server nonce; with a key, tagged with the session key
+  that only the key's holder can derive from both nonces) opens the session, with the
+  sender's address as its peer; so a recorded HELLO replayed, even to a restarted server,
+  never holds the robot. A session replaces a previous one if that one is closed, tripped,
+  expired, faulted or from the same peer; otherwise the new peer gets ERROR ``busy``. A
+  repeated HELLO (CONFIRM) gets the same CHALLENGE (WELCOME) again.
 * **Acceptance.** Every datagram that fails to decode is *malformed*; a COMMAND or BYE
   from another address or with another session id is *foreign*; a COMMAND for a step
   older than the last one is *stale*; a repeat of the last step is a *duplicate* (lock-
@@ -17,9 +21,11 @@ place without locks. Policies (``docs/protocol.md``):
   advances the physics by exactly its h, then replies with the sample at the step's end.
   real-time: the physics follows the wall clock; a COMMAND sets the forces at once and the
   reply carries the latest sample.
-* **Watchdog.** Once a session has received its first command, a gap longer than the
-  watchdog time sets the forces to zero and latches the trip: every following reply has
-  the WATCHDOG flag and the forces stay zero until a new session.
+* **Watchdog** (:meth:`RobotServer.grant`: min(asked, the server's cap)). A session from which
+  no accepted datagram has come for longer than its watchdog time, started or not, sets the
+  forces to zero and latches the trip (before the first command: it *expires*): every
+  following reply has the WATCHDOG flag, the forces stay zero and another peer may open a
+  session. A pending handshake is forgotten after the watchdog time too.
 * **Faults.** An exception from the driver (a fault) zeroes the forces, latches the fault
   and answers this and every later command of the session with ERROR ``fault``.
 * **Authentication** (with a key). Every datagram carries an HMAC tag (:mod:`.auth`); one
@@ -58,9 +64,25 @@ log = logging.getLogger("ckc_fmu.hardware.server")
 
 VERDICTS = ("injected_drops", "malformed", "unauthenticated", "replayed", "foreign", "stale", "accepted")
 COUNTERS = P.COUNTER_FIELDS + ("received", "accepted", "commands", "sessions", "faults", "replies", "stops",
-                               "saturated")
+                               "saturated", "expired", "challenges")
 ANSWER_PERIOD = 0.01        # [s] at most one answer per this time to a HELLO that fails authentication
-NONCE_MEMORY = 4096         # HELLO nonces remembered against replays
+NONCE_MEMORY = 4096         # HELLO nonces remembered against replays (per process: a restart forgets them)
+PENDING_MAX = 32            # pending handshakes kept (the oldest is forgotten first)
+
+
+@dataclass
+class Pending:
+    """A handshake between CHALLENGE and CONFIRM: it holds nothing, and is forgotten after ``watchdog`` [s]."""
+
+    id: int
+    peer: tuple
+    hello: P.Hello
+    hello_seq: int
+    watchdog: float                     # granted [s]
+    server_nonce: bytes
+    key: Optional[bytes]                # the session key (None: unauthenticated link)
+    challenge: bytes
+    created: float                      # server clock [s]
 
 
 @dataclass
@@ -74,13 +96,14 @@ class Session:
     hello_stamp: float
     nonce: bytes = b""
     key: Optional[bytes] = None         # the session key (None: unauthenticated link)
+    server_nonce: bytes = b""
     last_seq: int = 0                   # the latest accepted client seq (authenticated links)
     welcome: bytes = b""
     last_k: int = -1
     last_sample: Optional[P.Sample] = None
-    last_command: float = math.nan      # wall clock of the latest command [s]
+    last_heard: float = math.nan        # server clock of the latest accepted datagram of the session [s]
     started: bool = False
-    tripped: bool = False
+    tripped: bool = False               # the watchdog tripped (before the first command: the session expired)
     fault: str = ""
     stop: Optional[tuple] = None        # the latched safety stop (code, axis, value, limit)
     closed: bool = False
@@ -114,7 +137,7 @@ class RobotServer:
 
     host, port : bind address (port 0 = an ephemeral port; see :attr:`address`); without a
     ``key`` only a loopback host is accepted (ValueError otherwise);
-    watchdog : default watchdog time [s] (a HELLO may ask for another, > 0);
+    watchdog : the watchdog cap [s]: a HELLO may ask for a shorter time, never a longer one;
     modes : timing modes offered (``'lockstep'``, ``'realtime'``);
     drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
     datagram (seeded by ``seed``); poll : longest wait of the loop while a real-time session runs [s]
@@ -152,6 +175,7 @@ class RobotServer:
         self.forces = (0.0, 0.0)            # the forces last written to the driver [N]
         self.session: Optional[Session] = None
         self._nonces: deque = deque(maxlen=NONCE_MEMORY)
+        self._pending: dict[int, Pending] = {}
         self._answer_at = -math.inf
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, int(port)))
@@ -241,7 +265,7 @@ class RobotServer:
         try:
             head = P.peek(data)
         except P.VersionError as exc:
-            self._answer_version(exc, addr)
+            self._answer_version(exc, data, addr)
             return "malformed"
         except P.ProtocolError as exc:
             log.debug("malformed datagram from %s: %s", addr, exc)
@@ -250,14 +274,15 @@ class RobotServer:
             return self._hello_datagram(data, addr)
         s = self.session
         if s is None or s.closed or head.session != s.id:
-            return "foreign"
+            pending = self._pending.get(head.session)
+            return "foreign" if pending is None else self._confirm_datagram(pending, data, addr)
         try:
             head, msg = P.decode(data, s.key)
         except P.AuthError:
             return "unauthenticated"
         except P.ProtocolError:
             return "malformed"
-        if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE):
+        if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE, P.MsgType.CONFIRM):
             return "malformed"                  # server-to-client types sent to the server
         if addr != s.peer:
             return "foreign"
@@ -265,6 +290,13 @@ class RobotServer:
             if head.seq <= s.last_seq:
                 return "replayed"
             s.last_seq = head.seq
+        if head.type == P.MsgType.CONFIRM:      # a retransmission (its WELCOME was lost or is late)
+            if s.started or not s.live or msg.server_nonce != s.server_nonce:
+                return "stale"
+            s.last_heard = self.clock()
+            self.counters["duplicate"] += 1
+            self._send(s.welcome, addr)
+            return "accepted"
         if head.type == P.MsgType.BYE:
             s.closed = True
             self._zero()
@@ -304,28 +336,36 @@ class RobotServer:
         self._send(P.encode_error(0, exc.header.seq, self._robot_time(), 0, P.ErrorCode.AUTH_FAILED, text, self.key),
                    addr)
 
-    def _answer_version(self, exc: P.VersionError, addr) -> None:
+    def _answer_version(self, exc: P.VersionError, data: bytes, addr) -> None:
         if exc.header.type != P.MsgType.HELLO or exc.version >= P.VERSION or not self._answer_allowed():
             return
+        # version 2 has this version's header layout: answer in the trailer kind of the HELLO (a
+        # version-2 client with a key expects a tag of the key, one without a CRC)
+        tagged = exc.version == 2 and len(data) > P.HEADER.size and data[P.HEADER.size - 4] == P.AUTH_HMAC
         self._send(P.encode_legacy_error(exc.header.seq, P.ErrorCode.UNSUPPORTED,
                                          f"robot server speaks protocol version {P.VERSION}, this client version "
-                                         f"{exc.version}: use the same ckc-fmu version on both sides"), addr)
+                                         f"{exc.version}: use the same ckc-fmu version on both sides",
+                                         version=exc.version, key=self.key if tagged else None), addr)
 
     def _refuse_hello(self, head: P.Header, addr, code: int, text: str) -> str:
         self._send(P.encode_error(0, head.seq, self._robot_time(), 0, code, text, self.key), addr)
         return "accepted"
 
+    def grant(self, asked: float) -> float:
+        """The watchdog time [s] granted to a HELLO that asks for ``asked`` (0: the default): min(asked, cap)."""
+        return self.watchdog if asked <= 0.0 else min(float(asked), self.watchdog)
+
     def _hello(self, head: P.Header, hello: P.Hello, addr) -> str:
-        s = self.session
-        if (s is not None and s.peer == addr and not s.started and not s.closed and s.welcome
-                and (self.key is None or hello.nonce == s.nonce)):
-            # a retransmitted HELLO (its WELCOME was lost or is late): the same WELCOME again, so
-            # that whichever copy arrives names the one session
-            self.counters["duplicate"] += 1
-            self._send(s.welcome, addr)
-            return "accepted"
+        for p in self._pending.values():
+            if p.peer == addr and p.hello.nonce == hello.nonce:
+                # a retransmitted HELLO (its CHALLENGE was lost or is late): the same CHALLENGE again,
+                # so that whichever copy arrives names the one handshake
+                self.counters["duplicate"] += 1
+                self._send(p.challenge, addr)
+                return "accepted"
         if self.key is not None and hello.nonce in self._nonces:
             return "replayed"
+        s = self.session
         if s is not None and s.live and s.peer != addr:
             return self._refuse_hello(head, addr, P.ErrorCode.BUSY,
                                       f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active")
@@ -339,19 +379,57 @@ class RobotServer:
             return self._refuse_hello(head, addr, P.ErrorCode.BAD_REQUEST,
                                       f"HELLO needs a positive step and a non-negative watchdog, "
                                       f"got step={hello.step!r} s, watchdog={hello.watchdog!r} s")
-        self._open_session(head, hello, addr)
+        self._challenge(head, hello, addr)
         return "accepted"
 
-    def _open_session(self, head: P.Header, hello: P.Hello, addr) -> None:
+    def _challenge(self, head: P.Header, hello: P.Hello, addr) -> None:
+        """Answer a HELLO with a CHALLENGE and remember the pending handshake (it holds nothing)."""
+        sid = self.sid_rng.randrange(1, 2 ** 32)
+        while sid in self._pending or (self.session is not None and sid == self.session.id):
+            sid = self.sid_rng.randrange(1, 2 ** 32)
+        server_nonce = auth.new_nonce()
+        key = None
+        if self.key is not None:
+            key = auth.session_key(self.key, hello.nonce, server_nonce, sid)
+            self._nonces.append(hello.nonce)
+        challenge = P.encode_challenge(sid, head.seq, self._robot_time(), hello.nonce, server_nonce, self.key)
+        while len(self._pending) >= PENDING_MAX:
+            del self._pending[next(iter(self._pending))]
+        self._pending[sid] = Pending(sid, addr, hello, head.seq, self.grant(hello.watchdog), server_nonce, key,
+                                     challenge, self.clock())
+        self.counters["challenges"] += 1
+        self._send(challenge, addr)
+
+    def _confirm_datagram(self, p: Pending, data: bytes, addr) -> str:
+        """The verdict on a datagram for a pending handshake: only its CONFIRM, from its peer, opens the session."""
+        try:
+            head, msg = P.decode(data, p.key)
+        except P.AuthError:
+            return "unauthenticated"
+        except P.ProtocolError:
+            return "malformed"
+        if head.type != P.MsgType.CONFIRM:
+            return "malformed" if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE) else "foreign"
+        if addr != p.peer or msg.server_nonce != p.server_nonce:
+            return "foreign"                    # a blind guess at the handshake (without a key)
+        if p.key is not None and head.seq <= p.hello_seq:
+            return "replayed"
+        del self._pending[p.id]
+        s = self.session
+        if s is not None and s.live and s.peer != addr:
+            self._send(P.encode_error(p.id, head.seq, self._robot_time(), 0, P.ErrorCode.BUSY,
+                                      f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active",
+                                      p.key), addr)
+            return "accepted"
+        self._open_session(p, head, addr)
+        return "accepted"
+
+    def _open_session(self, p: Pending, head: P.Header, addr) -> None:
         if self.session is not None and not self.session.closed:
             self._zero()
-        sid = self.sid_rng.randrange(1, 2 ** 32)
-        s = Session(sid, addr, hello.mode, hello.step, hello.watchdog or self.watchdog, head.seq, head.stamp,
-                    nonce=hello.nonce, last_seq=head.seq)
-        server_nonce = auth.new_nonce()
-        if self.key is not None:
-            s.key = auth.session_key(self.key, hello.nonce, server_nonce, sid)
-            self._nonces.append(hello.nonce)
+        hello, sid = p.hello, p.id
+        s = Session(sid, addr, hello.mode, hello.step, p.watchdog, p.hello_seq, 0.0, nonce=hello.nonce,
+                    key=p.key, last_seq=head.seq, server_nonce=p.server_nonce, last_heard=self.clock())
         self.session = s
         self.counters["sessions"] += 1
         try:
@@ -364,13 +442,13 @@ class RobotServer:
         except Exception as exc:
             self._fault(s, exc)
             self._send(P.encode_error(sid, head.seq, self._robot_time(), s.flags, P.ErrorCode.FAULT, s.fault,
-                                      self.key), addr)
+                                      s.key), addr)
             return
         s.last_sample = sample
-        s.welcome = P.encode_welcome(sid, head.seq, sample.t, s.flags, self._welcome(s, sample, server_nonce),
-                                     self.key)
-        log.info("session %08x with %s:%s, %s, step %g s, watchdog %g s, %s", sid, addr[0], addr[1],
-                 P.MODE_NAMES[hello.mode], hello.step, s.watchdog,
+        s.welcome = P.encode_welcome(sid, head.seq, sample.t, s.flags, self._welcome(s, sample, p.server_nonce),
+                                     s.key)
+        log.info("session %08x with %s:%s, %s, step %g s, watchdog %g s (asked %g s), %s", sid, addr[0], addr[1],
+                 P.MODE_NAMES[hello.mode], hello.step, s.watchdog, hello.watchdog,
                  "authenticated" if self.key is not None else "unauthenticated")
         self._send(s.welcome, addr)
 
@@ -393,7 +471,7 @@ class RobotServer:
                         f"COMMAND k={cmd.k} needs a positive finite h and finite forces, got "
                         f"h={cmd.h!r} s, F1={cmd.f1!r} N, F2={cmd.f2!r} N", addr)
             return
-        s.last_command = self.clock()
+        s.last_heard = self.clock()
         s.started = True
         self.counters["commands"] += 1
         if cmd.k == s.last_k:
@@ -487,13 +565,22 @@ class RobotServer:
         self._zero()
 
     def _watchdog(self) -> None:
+        """Trip a session silent for longer than its watchdog time (started or not); forget stale handshakes."""
+        now = self.clock()
+        for sid in [p.id for p in self._pending.values() if now - p.created > p.watchdog]:
+            del self._pending[sid]
         s = self.session
-        if s is None or not s.started or not s.live:
+        if s is None or not s.live:
             return
-        idle = self.clock() - s.last_command
+        idle = now - s.last_heard
         if idle > s.watchdog:
             s.tripped = True
-            self.counters["watchdog_trips"] += 1
             self._zero()
-            log.warning("session %08x: watchdog tripped after %.3g s without a command: forces set to zero",
-                        s.id, idle)
+            if s.started:
+                self.counters["watchdog_trips"] += 1
+                log.warning("session %08x: watchdog tripped after %.3g s without a command: forces set to zero",
+                            s.id, idle)
+            else:
+                self.counters["expired"] += 1
+                log.warning("session %08x with %s:%s expired: no command within its watchdog time %.3g s",
+                            s.id, s.peer[0], s.peer[1], s.watchdog)
