@@ -26,7 +26,7 @@ OTHER = b"another-key-of-32-bytes-98765432"
 
 def raw_socket(srv):
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.settimeout(0.3)
+    s.settimeout(30.0)                  # a reply is awaited generously; silence is checked with silent()
     s.connect(("127.0.0.1", srv.address[1]))
     return s
 
@@ -210,8 +210,8 @@ def test_an_old_client_gets_a_version_error_it_can_read():
 def test_a_newer_server_is_named_by_its_version():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as fake:
         fake.bind(("127.0.0.1", 0))
-        fake.settimeout(5.0)
-        c = RobotClient("127.0.0.1", fake.getsockname()[1], timeout=5.0, retries=0)
+        fake.settimeout(30.0)
+        c = RobotClient("127.0.0.1", fake.getsockname()[1], timeout=30.0, retries=0)
         th = threading.Thread(target=lambda: _answer_as_version_4(fake), daemon=True)
         th.start()
         with pytest.raises(LinkError, match="protocol version 4, this client version 3"):

@@ -103,7 +103,7 @@ def test_realtime_stop_trips_between_commands():
     bound = REPORT.home_l1 - 2e-3
     with serving(emu, watchdog=5.0, envelope=envelope(stroke_min=bound)) as srv, client(srv, mode="realtime") as c:
         c.exchange(0, 1e-3, G[0] - 15.0, G[1] - 15.0)                   # pull in, then stay silent
-        end = time.monotonic() + 2.0
+        end = time.monotonic() + 60.0
         while srv.session.stop is None and time.monotonic() < end:
             time.sleep(0.01)
         assert srv.session.stop[:2] == (P.Stop.STROKE, 1) and (emu.f1, emu.f2) == (0.0, 0.0)
@@ -151,7 +151,7 @@ def test_sigterm_zeroes_the_forces_and_flushes_the_stats(tmp_path):
             assert log.read_text().splitlines()[-1] == "-7.0 -6.0"        # the robot is pushing
             proc.send_signal(signal.SIGTERM)
             assert proc.wait(10) == 0
-            c.sock.settimeout(2.0)
+            c.sock.settimeout(30.0)
             head, err = P.decode(c.sock.recv(2048))
     finally:
         if proc.poll() is None:

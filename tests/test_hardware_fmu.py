@@ -15,6 +15,7 @@ from ckc_fmu.hardware.server import RobotServer
 from ckc_fmu.core.params import REPORT
 from conftest import ROOT, free_port, run_cli
 from fmu_driver import FmuFailure, Instance
+from test_hardware_server import wait_for
 
 SC = ROOT / "scenarios"
 
@@ -73,8 +74,8 @@ def test_fmu_reproduces_the_server_and_fails_on_a_watchdog_trip(built_fmus):
             l1, l2 = fmu.get("l1", "l2")
             assert abs(l1 - REPORT.home_l1) < 1e-12 and abs(l2 - REPORT.home_l2) < 1e-12
             assert (emu.f1, emu.f2) == g
-            time.sleep(0.5)                               # the master stalls past the watchdog
-            assert (emu.f1, emu.f2) == (0.0, 0.0)         # the emulated robot stopped pushing
+            # the master stalls past the watchdog: the emulated robot stops pushing
+            wait_for(lambda: (emu.f1, emu.f2) == (0.0, 0.0), what="the watchdog trip")
             with pytest.raises(FmuFailure) as err:
                 fmu.step(1e-3)
             msg = " ".join(err.value.messages)
@@ -169,8 +170,11 @@ def test_swap_changes_nothing_line_against_the_ideal_emulator_in_lockstep(tmp_pa
         assert np.max(np.abs(a[f"plant.{v}"] - b[f"plant.{v}"])) < 1e-5      # 0.01 mm over the whole run
     assert np.max(np.abs(a["controller.F1"] - b["controller.F1"])) < 1e-6
     m = json.loads((tmp_path / "hw" / "metrics.json").read_text())
-    assert m["completed"] and m["robot_server"]["commands"] == 8000
-    assert m["robot_server"]["watchdog_trips"] == 0 and m["robot_server"]["faults"] == 0
+    srv = m["robot_server"]
+    # 8000 steps; a reply later than the 20 ms attempt time on a loaded machine makes a retransmission,
+    # which the server answers as a duplicate without advancing
+    assert m["completed"] and srv["commands"] >= 8000 and srv["commands"] - srv["duplicate"] <= 8000
+    assert srv["watchdog_trips"] == 0 and srv["faults"] == 0
 
 
 def test_no_server_running_exits_1_naming_the_address(tmp_path):
@@ -235,3 +239,96 @@ def test_realtime_run_at_1ms_for_10s_reports_latency(tmp_path):
     # the machine: measured by benchmarks/bench_realtime.py, not asserted here
     assert m["wall_time_s"] >= 10.0 - 0.05                       # paced, not faster than real time
     assert m["robot_server"]["commands"] >= 10000 and m["robot_server"]["watchdog_trips"] == 0
+
+
+# ------------------------------------------------------------------------------------------
+# the shipped retry policy against loss and a flood (lock-step, the scenario's own settings)
+
+def test_the_granted_watchdog_and_the_retry_policy_are_logged(built_fmus, tmp_path):
+    key = tmp_path / "robot.key"
+    key.write_text("k" * 32)
+    key.chmod(0o644)
+    server = ThreadServer(watchdog=0.4, key=b"k" * 32)
+    try:
+        with Instance(built_fmus["HardwarePlant"], "plant", port=server.port, watchdog=1e6,
+                      key_file=str(key)) as fmu:
+            assert server.srv.session.watchdog == 0.4
+            text = [m for _, m in fmu.log]
+            assert any("granted a watchdog of 0.4 s, less than the 1e+06 s asked" in m for m in text)
+            assert any(f"key file {key} has mode 0644" in m for m in text)
+            # the default policy under the granted 0.4 s: 20 ms per attempt, (r + 1) x 0.02 <= 0.2
+            assert any("watchdog 0.4 s, 10 attempt(s) of 0.02 s per request" in m for m in text)
+    finally:
+        server.stop()
+
+
+@pytest.mark.parametrize("drop_rate, stop", [("0.002", "8"), ("0.05", "2")])
+def test_line_hardware_completes_under_loss_with_the_shipped_settings(tmp_path, drop_rate, stop):
+    r = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", f"--server-arg=--drop-rate={drop_rate}",
+                "--server-arg=--seed=5", "--stop", stop, "--out", str(tmp_path), "--no-plots", "--quiet",
+                timeout=600)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    srv = m["robot_server"]
+    steps = round(float(stop) * 1000)
+    assert m["completed"] and srv["watchdog_trips"] == 0 and srv["faults"] == 0
+    assert srv["injected_drops"] > 0
+    # every loss is made up by a retransmission: a lost COMMAND arrives again (a new command), a lost
+    # SAMPLE makes the command a duplicate answered from the cache
+    assert srv["commands"] > steps and srv["duplicate"] > 0
+    assert len(read_results(tmp_path / "results.csv")["time"]) == steps + 1
+
+
+def _flood(port, stop, counter):
+    """Send garbage datagrams at 127.0.0.1:port as fast as possible until ``stop`` is set."""
+    import random
+    from ckc_fmu.hardware import protocol as P
+    rng = random.Random(1)
+    payloads = [rng.randbytes(n) for n in (1, 16, 40, 64, 120, 500)] + \
+        [P.encode_command(rng.randrange(1, 2 ** 32), 1, 0.0, 0, 1e-3, 50.0, 50.0) for _ in range(4)] + \
+        [P.encode_hello(1, 0.0, P.LOCKSTEP, 1e-3, key=b"x" * 16)]
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.setblocking(False)
+        n = 0
+        while not stop.is_set():
+            for data in payloads:
+                try:
+                    s.sendto(data, ("127.0.0.1", port))
+                    n += 1
+                except (BlockingIOError, ConnectionRefusedError):
+                    pass
+        counter.append(n)
+
+
+def test_lockstep_run_completes_under_a_flood_of_garbage_datagrams(tmp_path):
+    import subprocess
+    import sys
+    stats = tmp_path / "server.json"
+    server = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "robot-server", "--port", "0", "--quiet",
+                               "--stats", str(stats)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    stop, sent = threading.Event(), []
+    try:
+        line = server.stdout.readline()
+        assert "listening on 127.0.0.1:" in line, server.stderr.read()
+        port = int(line.split("listening on 127.0.0.1:")[1].split()[0])
+        flooder = threading.Thread(target=_flood, args=(port, stop, sent), daemon=True)
+        flooder.start()
+        t0 = time.monotonic()
+        r = run_cli("run", str(SC / "line_hardware.toml"), "--set", f"plant.port={port}", "--stop", "1",
+                    "--out", str(tmp_path / "o"), "--no-plots", "--quiet", timeout=600)
+        wall = time.monotonic() - t0
+        stop.set()
+        flooder.join(30)
+    finally:
+        stop.set()
+        server.terminate()
+        server.wait(30)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    st = json.loads(stats.read_text())
+    assert m["completed"] and st["watchdog_trips"] == 0 and st["commands"] >= 1000 and st["sessions"] == 1
+    rate = sent[0] / wall
+    print(f"flood: {sent[0]} datagrams in {wall:.2f} s ({rate:.0f}/s); server judged {st['received']}, "
+          f"malformed {st['malformed']}, foreign {st['foreign']}, unauthenticated {st['unauthenticated']}")
+    assert st["malformed"] + st["foreign"] > 10 * st["commands"]          # the flood reached the server

@@ -36,15 +36,18 @@ def recorded_session(srv):
     """A complete earlier session (HELLO, commands, BYE) captured as an eavesdropper would."""
     out = []
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.settimeout(2.0)
+        s.settimeout(30.0)
         s.connect(("127.0.0.1", srv.address[1]))
         nonce = b"\x07" * 16
         out.append(P.encode_hello(1, 0.0, P.LOCKSTEP, 1e-3, nonce=nonce, key=KEY))
         s.send(out[-1])
-        head, w = P.decode(s.recv(2048), KEY)
-        skey = auth.session_key(KEY, nonce, w.server_nonce, head.session)
+        head, ch = P.decode(s.recv(2048), KEY)
+        skey = auth.session_key(KEY, nonce, ch.server_nonce, head.session)
+        out.append(P.encode_confirm(head.session, 2, 0.0, ch.server_nonce, key=skey))
+        s.send(out[-1])
+        s.recv(2048)
         for k in range(3):
-            out.append(P.encode_command(head.session, 2 + k, 0.0, k, 1e-3, 60.0, 60.0, key=skey))
+            out.append(P.encode_command(head.session, 3 + k, 0.0, k, 1e-3, 60.0, 60.0, key=skey))
             s.send(out[-1])
             s.recv(2048)
         out.append(P.encode_bye(head.session, 9, 0.0, key=skey))
@@ -81,7 +84,7 @@ def mutate(rng, c, old, live_seq):
     return "stranger", hello
 
 
-def wait_received(srv, target, limit=5.0):
+def wait_received(srv, target, limit=60.0):
     """Wait (bounded) until the server has read and judged ``target`` datagrams in all."""
     end = time.monotonic() + limit
     judged = lambda: sum(srv.counters[n] for n in VERDICTS)

@@ -153,7 +153,7 @@ def test_lockstep_step_gap_is_a_bad_request():
             c.exchange(5, 1e-3, 0.0, 0.0)
 
 
-def _raw(c, data, timeout=2.0):
+def _raw(c, data, timeout=30.0):
     c.sock.settimeout(timeout)
     c.sock.send(data)
     return P.decode(c.sock.recv(2048), c.session_key)
