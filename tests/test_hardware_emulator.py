@@ -131,6 +131,25 @@ def test_realtime_catches_up_with_the_clock_in_daq_ticks():
     assert r.t == pytest.approx(0.060, abs=1e-12) and r.l1 > REPORT.home_l1
 
 
+def test_realtime_catch_up_is_bounded_and_the_time_given_up_is_counted():
+    now = [100.0]
+    em = make_emulator("ideal", clock=lambda: now[0])
+    em.reset()
+    em.begin(True)
+    em.write(0.0, 0.0)
+    now[0] += 0.0405
+    assert em.read().t == pytest.approx(0.040, abs=1e-12) and em.lag == 0.0      # within the bound: all of it
+    now[0] += 2.0                                   # the server did not run for 2 s (a starved CPU)
+    r = em.read()
+    # one catch-up computes MAX_CATCH_UP (50 ms = 50 ticks) of physics, not 2 s of it
+    assert r.t == pytest.approx(0.040 + 0.050, abs=1e-12)
+    assert em.lag == pytest.approx(2.0 - 0.050, abs=1e-9) and em.overruns == 1
+    now[0] += 0.0100                                # from here the robot's time follows the clock again
+    assert em.read().t == pytest.approx(0.100, abs=1e-12)
+    em.begin(True)
+    assert (em.lag, em.overruns) == (0.0, 0)        # per session
+
+
 def test_profile_overrides_are_checked():
     assert make_profile("lab", coulomb=0.0).coulomb == (0.0, 0.0)
     assert make_profile("lab", lead=(5e-3, 6e-3)).lead == (5e-3, 6e-3)

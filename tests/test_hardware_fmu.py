@@ -43,13 +43,23 @@ class ThreadServer:
 
     def _loop(self):
         end = time.monotonic() + 60.0
-        while not self.done.is_set() and time.monotonic() < end:
+        handle, self.dead = self.srv.handle, False
+
+        def handle_then_maybe_die(data, addr):
+            # checked after every datagram, not every pass of the loop (which reads up to 64): the
+            # server dies right after answering step die_after - 1, however fast the client is
+            if self.dead:
+                return
+            handle(data, addr)
             s = self.srv.session
             if self.die_after is not None and s is not None and s.last_k + 1 >= self.die_after:
+                self.dead = True
                 self.srv.sock.close()           # gone: no SHUTDOWN message, like a SIGKILL
-                return
+        self.srv.handle = handle_then_maybe_die
+        while not self.done.is_set() and not self.dead and time.monotonic() < end:
             self.srv.tick()
-        self.srv.close()
+        if not self.dead:
+            self.srv.close()
 
     def stop(self):
         self.done.set()

@@ -191,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
     apply_scheduling(priority, cpus)
     host, port = server.address
     print(f"robot-server listening on {host}:{port} (backend {driver.name}, timing {', '.join(modes)}, "
-          f"watchdog {args.watchdog:g} s, {'authenticated' if key else 'unauthenticated'}; envelope: "
+          f"watchdog {args.watchdog:g} s (cap), {'authenticated' if key else 'unauthenticated'}; envelope: "
           f"{describe(envelope)}; scheduling {current_policy()})", flush=True)
     try:
         server.serve(duration=args.duration)

@@ -295,7 +295,18 @@ class RobotClient:
                 sock.setblocking(True)
         left = deadline - self.clock()
         if left <= 0.0:
-            return None
+            # the deadline passed while this process did not run: take a reply already queued
+            sock.setblocking(False)
+            try:
+                return sock.recv(P.MAX_DATAGRAM + 1)
+            except BlockingIOError:
+                return None
+            except ConnectionRefusedError:
+                raise self._refused(what) from None
+            except OSError as exc:
+                raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
+            finally:
+                sock.setblocking(True)
         sock.settimeout(left)
         try:
             return sock.recv(P.MAX_DATAGRAM + 1)

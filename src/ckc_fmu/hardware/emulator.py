@@ -18,10 +18,13 @@ Timing: in lock-step the server calls :meth:`Emulator.step` once per command. In
 time the physics follows the wall clock: every call catches the model up to ``clock()``
 in ticks of ``1/sample_rate`` (the force changes at the tick after the command arrives;
 the reading is the latest tick's sample). The clock starts at the session's first command
-(until then the emulated robot is held still, as on its brakes).
+(until then the emulated robot is held still, as on its brakes). One catch-up computes at most
+:data:`MAX_CATCH_UP` of physics: on a CPU that cannot keep up the robot's time falls behind
+the wall clock (counted in ``lag``, warned once) rather than the server's replies.
 """
 from __future__ import annotations
 
+import logging
 import math
 import random
 import time as _time
@@ -33,6 +36,10 @@ from ..core.errors import CkcError
 from ..core.integrator import advance, substeps
 from ..core.params import REPORT, RobotParams
 from .driver import DriverFault, Reading, RobotDriver
+
+log = logging.getLogger("ckc_fmu.hardware.emulator")
+
+MAX_CATCH_UP = 0.05     #: [s] of real-time physics one catch-up computes at most (the rest is given up, as lag)
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,6 +361,8 @@ class Emulator(RobotDriver):
         self._wall0: Optional[float] = None
         self._tick = 1.0 / self.sample_rate
         self._ticks = 0
+        self.lag = 0.0              # [s] wall-clock time the real-time physics gave up (could not keep up)
+        self.overruns = 0           # catch-ups that gave up time
 
     def reset(self) -> bool:
         self.model.reset()
@@ -365,6 +374,7 @@ class Emulator(RobotDriver):
     def begin(self, realtime: bool) -> None:
         self.realtime = bool(realtime)
         self._wall0 = None
+        self.lag, self.overruns = 0.0, 0
 
     def time(self) -> float:
         return self.model.t
@@ -373,6 +383,20 @@ class Emulator(RobotDriver):
         if not self.realtime or self._wall0 is None:
             return
         target = int((self.clock() - self._wall0) / self._tick)
+        limit = max(1, int(round(MAX_CATCH_UP / self._tick)))
+        if target - self._ticks > limit:
+            # the physics cannot keep up with the wall clock (a starved CPU): compute at most
+            # MAX_CATCH_UP of it and let the robot's time fall behind, instead of stalling every
+            # reply of the server behind an ever longer catch-up; counted in lag and overruns
+            skipped = target - self._ticks - limit
+            self._wall0 += skipped * self._tick
+            self.lag += skipped * self._tick
+            if not self.overruns:
+                log.warning("%s: the real-time physics fell %.3g s behind the wall clock (the CPU cannot keep up); "
+                            "the emulated robot's time lags the wall clock from here on", self.name,
+                            skipped * self._tick)
+            self.overruns += 1
+            target = self._ticks + limit
         while self._ticks < target:
             self.model.advance(self._tick, self.f1, self.f2)
             self._ticks += 1

@@ -242,6 +242,8 @@ class RobotServer:
         out["backend"] = self.driver.name
         out["authenticated"] = self.key is not None
         out["forces"] = list(self.forces)
+        if hasattr(self.driver, "lag"):
+            out["realtime_lag_s"] = float(self.driver.lag)      # physics given up by a driver that fell behind
         s = self.session
         out["stop"] = P.describe_stop(s.stop) if s is not None and s.stop else ""
         return out
