@@ -150,6 +150,26 @@ def test_realtime_catch_up_is_bounded_and_the_time_given_up_is_counted():
     assert (em.lag, em.overruns) == (0.0, 0)        # per session
 
 
+def test_realtime_catch_up_spends_at_most_its_wall_clock_budget():
+    from ckc_fmu.hardware.emulator import CATCH_UP_BUDGET
+    now = [100.0]
+
+    def slow_clock():                               # every reading of the clock finds 1 ms more passed:
+        now[0] += 1e-3                              # each tick of physics costs a millisecond of CPU
+        return now[0]
+    em = make_emulator("ideal", clock=slow_clock)
+    em.reset()
+    em.begin(True)
+    em.write(0.0, 0.0)                              # clock at 100.001: the session starts
+    now[0] += 0.0300                                # 30 ticks owed
+    r = em.read()
+    # about 31 ticks owed (the clock's own readings add a millisecond or two); the catch-up stops
+    # once it has spent more than its budget (5 ms: 6 ticks of 1 ms) and gives the rest up
+    spent = int(CATCH_UP_BUDGET / 1e-3) + 1
+    assert r.t == pytest.approx(spent * 1e-3, abs=1e-12)
+    assert em.lag == pytest.approx(0.031 - spent * 1e-3, abs=1.5e-3) and em.overruns == 1
+
+
 def test_profile_overrides_are_checked():
     assert make_profile("lab", coulomb=0.0).coulomb == (0.0, 0.0)
     assert make_profile("lab", lead=(5e-3, 6e-3)).lead == (5e-3, 6e-3)

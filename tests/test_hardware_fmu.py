@@ -235,8 +235,11 @@ def test_twenty_percent_loss_completes_identically_with_the_losses_counted(tmp_p
 def test_realtime_run_at_1ms_for_10s_reports_latency(tmp_path):
     # the lab emulator: its drive damping keeps the loop stable through scheduling stalls on a
     # loaded machine (the ideal model's sampled loop is unstable when a step is 10 ms late)
-    r = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "lab", "--realtime", "--stop", "10",
-                "--set", "plant.timing=realtime", "--out", str(tmp_path), "--no-plots", "--quiet", timeout=120)
+    # a 5 s watchdog: the retry budget is half of it (2.5 s), so a scheduling stall of the server on a
+    # loaded machine (measured up to 0.7 s with two CPU burners) does not end a run that measures latency
+    r = run_cli("run", str(SC / "line_hardware.toml"), "--with-server", "lab", "--server-arg=--watchdog=5",
+                "--realtime", "--stop", "10", "--set", "plant.timing=realtime", "--out", str(tmp_path), "--no-plots",
+                "--quiet", timeout=120)
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "metrics.json").read_text())
     tm = m["timing"]

@@ -19,8 +19,9 @@ time the physics follows the wall clock: every call catches the model up to ``cl
 in ticks of ``1/sample_rate`` (the force changes at the tick after the command arrives;
 the reading is the latest tick's sample). The clock starts at the session's first command
 (until then the emulated robot is held still, as on its brakes). One catch-up computes at most
-:data:`MAX_CATCH_UP` of physics: on a CPU that cannot keep up the robot's time falls behind
-the wall clock (counted in ``lag``, warned once) rather than the server's replies.
+:data:`MAX_CATCH_UP` of physics and spends at most :data:`CATCH_UP_BUDGET` of wall-clock time:
+on a CPU that cannot keep up the robot's time falls behind the wall clock (counted in ``lag``,
+warned once) rather than the server's replies.
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ from .driver import DriverFault, Reading, RobotDriver
 log = logging.getLogger("ckc_fmu.hardware.emulator")
 
 MAX_CATCH_UP = 0.05     #: [s] of real-time physics one catch-up computes at most (the rest is given up, as lag)
+CATCH_UP_BUDGET = 5e-3  #: [s] of wall-clock time one catch-up spends at most before giving the rest up
 
 
 # --------------------------------------------------------------------------------------------
@@ -382,24 +384,29 @@ class Emulator(RobotDriver):
     def _catch_up(self) -> None:
         if not self.realtime or self._wall0 is None:
             return
-        target = int((self.clock() - self._wall0) / self._tick)
+        start = self.clock()
+        target = int((start - self._wall0) / self._tick)
         limit = max(1, int(round(MAX_CATCH_UP / self._tick)))
         if target - self._ticks > limit:
-            # the physics cannot keep up with the wall clock (a starved CPU): compute at most
-            # MAX_CATCH_UP of it and let the robot's time fall behind, instead of stalling every
-            # reply of the server behind an ever longer catch-up; counted in lag and overruns
-            skipped = target - self._ticks - limit
-            self._wall0 += skipped * self._tick
-            self.lag += skipped * self._tick
-            if not self.overruns:
-                log.warning("%s: the real-time physics fell %.3g s behind the wall clock (the CPU cannot keep up); "
-                            "the emulated robot's time lags the wall clock from here on", self.name,
-                            skipped * self._tick)
-            self.overruns += 1
+            self._give_up(target - self._ticks - limit)
             target = self._ticks + limit
         while self._ticks < target:
             self.model.advance(self._tick, self.f1, self.f2)
             self._ticks += 1
+            if self._ticks < target and self.clock() - start > CATCH_UP_BUDGET:
+                self._give_up(target - self._ticks)
+                break
+
+    def _give_up(self, ticks: int) -> None:
+        """The physics cannot keep up with the wall clock (a starved CPU): let the robot's time fall
+        behind by ``ticks`` instead of stalling every reply of the server behind an ever longer
+        catch-up; counted in :attr:`lag` and :attr:`overruns`, warned once per session."""
+        self._wall0 += ticks * self._tick
+        self.lag += ticks * self._tick
+        if not self.overruns:
+            log.warning("%s: the real-time physics fell %.3g s behind the wall clock (the CPU cannot keep up); "
+                        "the emulated robot's time lags the wall clock from here on", self.name, ticks * self._tick)
+        self.overruns += 1
 
     def read(self) -> Reading:
         self._catch_up()
