@@ -188,8 +188,8 @@ def network_round_trips(exchanges: int, rounds: int) -> tuple[list, list]:
         Path(key_file).write_text(os.urandom(32).hex())
         procs = [_server(None), _server(key_file)]
         try:
-            clients = [RobotClient("127.0.0.1", procs[0][1], timeout=2.0),
-                       RobotClient("127.0.0.1", procs[1][1], timeout=2.0, key=auth.load_key(key_file))]
+            clients = [RobotClient("127.0.0.1", procs[0][1]),
+                       RobotClient("127.0.0.1", procs[1][1], key=auth.load_key(key_file))]
             for c in clients:
                 c.connect()
                 _block(c, 0, 200)                                        # warm up
