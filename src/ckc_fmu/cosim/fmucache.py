@@ -53,6 +53,7 @@ from pathlib import Path, PurePosixPath
 from typing import Optional
 
 from ..core.errors import InputError
+from .results import sha256_of
 
 try:
     import fcntl
@@ -117,11 +118,7 @@ def content_hash(fmu: Path) -> str:
     st = os.stat(fmu)
     key = (str(Path(fmu).resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
     if key not in _HASHES:
-        h = hashlib.sha256()
-        with open(fmu, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        _HASHES[key] = h.hexdigest()
+        _HASHES[key] = sha256_of(fmu)
     return _HASHES[key]
 
 
@@ -388,7 +385,7 @@ def verify(folder: Path) -> Optional[str]:
         return None
     for name, (_size, digest) in files.items():
         try:
-            if _file_digest(folder / name) != digest:
+            if sha256_of(folder / name) != digest:
                 return f"{name}: contents changed (same size)"
         except OSError as exc:
             return f"{name}: {exc.strerror or exc}"
@@ -417,17 +414,9 @@ def _later_bytecode(name: str, files: dict) -> bool:
     return (p.parent.parent / f"{parts[0]}.py").as_posix() in files
 
 
-def _file_digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _write_manifest(folder: Path) -> None:
     """``.ckc_manifest.json``: size and sha256 of every file (written last: it marks a whole entry)."""
-    files = {name: [st.st_size, _file_digest(folder / name)] for name, st in _walk(folder)}
+    files = {name: [st.st_size, sha256_of(folder / name)] for name, st in _walk(folder)}
     tmp = folder / f"{_MANIFEST}.tmp"
     record = {"tag": sys.implementation.cache_tag or "", "bytes": sum(v[0] for v in files.values()), "files": files}
     tmp.write_text(json.dumps(record), encoding="utf-8")

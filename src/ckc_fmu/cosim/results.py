@@ -73,12 +73,10 @@ def replacing(path: Path, mode: str = "w") -> Iterator:
 
 
 def sha256_of(path: Path) -> str:
-    """The SHA-256 of a file's bytes (hex)."""
-    h = hashlib.sha256()
+    """The SHA-256 of a file's bytes (hex): the one file digest of the run folder, the
+    extraction cache's manifests and the sweep rows."""
     with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 class RunFolder:

@@ -15,22 +15,12 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict
-from pathlib import Path
 from typing import Any, Iterable
 
 #: the experiment columns of a row, in order
 EXPERIMENT = ("stop", "step", "algorithm", "fmi")
 #: sweep.json's format version
 FORMAT = 1
-
-
-def file_sha256(path: Path) -> str:
-    """The sha256 (hex) of a file's bytes, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def canonical(obj: Any) -> str:

@@ -38,6 +38,7 @@ from typing import Any, Optional, Union
 from ..core import bounds
 from ..core.errors import InputError
 from ..cosim import scenario as scen
+from ..cosim.results import sha256_of
 from . import identity
 
 MODES = ("grid", "random", "lhs")
@@ -170,7 +171,7 @@ def from_dict(data: dict, file: Path, resolve_model: scen.ResolveModel) -> Sweep
     else:
         runs = sample(axes, mode, samples, seed)
         _finite_draws(w, axes, runs)
-    fmus = tuple((c.name, identity.file_sha256(Path(c.fmu))) for c in base.components)
+    fmus = tuple((c.name, sha256_of(Path(c.fmu))) for c in base.components)
     return Sweep(name, file, scenario_file, overrides, mode, seed, axes, tuple(runs), samples,
                  _experiment_of(base), identity.base_digest(base, dict(fmus)), fmus)
 
