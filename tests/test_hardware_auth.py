@@ -277,7 +277,7 @@ def test_a_fifo_as_key_file_is_refused_at_once_and_never_blocks(tmp_path):
 
 
 def test_a_fifo_key_file_is_bad_input_for_the_server_and_an_error_for_the_fmu(cli, tmp_path, built_fmus):
-    from fmu_driver import Instance
+    from fmu_driver import FmuFailure, Instance
     fifo = tmp_path / "robot.key"
     os.mkfifo(fifo)
     r = cli("robot-server", "--port", "0", "--duration", "0.1", "--key-file", str(fifo), timeout=60)
@@ -286,13 +286,18 @@ def test_a_fifo_key_file_is_bad_input_for_the_server_and_an_error_for_the_fmu(cl
     done = []
 
     def instantiate():
-        with Instance(built_fmus["HardwarePlant"], "plant", port=50870, key_file=str(fifo)) as fmu:
-            done.append(fmu.errors())
+        try:
+            with Instance(built_fmus["HardwarePlant"], "plant", port=50870, key_file=str(fifo)):
+                done.append("initialized")
+        except FmuFailure as exc:
+            done.append(exc)
     th = threading.Thread(target=instantiate, daemon=True)
     th.start()
     th.join(60.0)
     assert not th.is_alive(), "the HardwarePlant blocked on a FIFO key file"
-    assert any("is a FIFO, not a regular file" in m for m in done[0])
+    failure = done[0]   # the initialization fails, and says so in its status (fmi2Error), naming the file
+    assert isinstance(failure, FmuFailure) and failure.function == "fmi2ExitInitializationMode", failure
+    assert failure.status == 3 and any("is a FIFO, not a regular file" in m for m in failure.messages)
 
 
 def test_a_key_file_larger_than_a_key_file_holds_is_refused(tmp_path):
