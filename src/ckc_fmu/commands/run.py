@@ -50,7 +50,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--animate", action="store_true",
                     help="also write animation.gif of the mechanism into the output folder (ckc-fmu animate)")
-    ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
+    ap.add_argument("--quiet", action="store_true",
+                    help="print only errors (FMU messages below error are dropped) and the line naming the "
+                         "files written: no header, no progress, no metrics block (they are in metrics.json)")
     ap.add_argument("--with-server", nargs="?", const="ideal", choices=("ideal", "lab"), metavar="PROFILE",
                     help="start a local emulator robot server (profile ideal or lab, default ideal) for the run "
                          "and point the scenario's HardwarePlant components at it")
@@ -121,29 +123,51 @@ def out_dir(args: argparse.Namespace, scenario) -> Path:
 
 
 class _Progress:
-    """A one-line progress bar on stderr, shown only once a run has taken more than 2 s."""
+    """Progress on stderr, shown only once a run has taken more than ``after`` [s] of wall time:
+    on a terminal a one-line bar redrawn in place (``\\r``); otherwise (a pipe, a log file) one
+    plain line each time the simulated time passes another tenth of the stop time, e.g.
+    ``  t =   0.812 / 8 s  (10 %,   2.1 s wall)``."""
 
-    def __init__(self, enabled: bool) -> None:
+    def __init__(self, enabled: bool, stream=None, after: float = 2.0, clock=time.perf_counter) -> None:
         self.enabled = bool(enabled)
-        self.w0 = time.perf_counter()
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = _isatty(self.stream)
+        self.after, self.clock = after, clock
+        self.w0 = clock()
         self.shown = False
+        self.tenths = 0  # the last tenth of the stop time reported off a terminal
 
     def __call__(self, t: float, stop: float) -> None:
         if not self.enabled:
             return
-        elapsed = time.perf_counter() - self.w0
-        if elapsed < 2.0 and not self.shown:
+        elapsed = self.clock() - self.w0
+        if elapsed < self.after and not self.shown:
             return
-        self.shown = True
         frac = min(1.0, max(0.0, t / stop if stop else 1.0))
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r  [{bar:<30}] t = {t:7.3f} / {stop:g} s  ({elapsed:5.1f} s wall)")
-        sys.stderr.flush()
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r  [{bar:<30}] t = {t:7.3f} / {stop:g} s  ({elapsed:5.1f} s wall)")
+        else:
+            tenths = int(10 * frac + 1e-9)
+            if tenths <= self.tenths:
+                return
+            self.tenths = tenths
+            self.stream.write(f"  t = {t:7.3f} / {stop:g} s  ({10 * tenths:3d} %, {elapsed:5.1f} s wall)\n")
+        self.shown = True
+        self.stream.flush()
 
     def done(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        if self.shown and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _isatty(stream) -> bool:
+    """Whether ``stream`` is a terminal (False for anything that cannot say)."""
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], dict]] = None) -> int:
@@ -167,8 +191,9 @@ def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], di
         renderer = Renderer.start()  # (forked before the lock is taken: they never hold it)
     try:
         with RunFolder(out) as folder:
-            print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
-                  f"{ex.stop:g} s, {ex.steps} steps) -> {out}", file=sys.stderr if quiet else sys.stdout)
+            if not quiet:
+                print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
+                      f"{ex.stop:g} s, {ex.steps} steps) -> {out}")
             return _simulate_and_write(scenario, args, folder, log, _Progress(not quiet), renderer, finish)
     finally:
         if renderer is not None:
@@ -250,7 +275,7 @@ def _write_outputs(scenario, args, folder, result, failure, extra: dict, rendere
     folder.commit(stale=_run_outputs())
     if not caught[0]:
         written += _animation(args, folder)
-    _summary(ex, result, info, m, out, written)
+    _summary(ex, result, info, m, out, written, quiet=bool(getattr(args, "quiet", False)))
     return 0
 
 
@@ -322,8 +347,11 @@ def _animation(args, folder) -> list[Path]:
     return [folder.path / name for name in folder.commit(last="animation.gif")]
 
 
-def _summary(ex, result, info: dict, m, out: Path, written) -> None:
-    """The lines printed after a completed run: speed, real-time timing, metrics, files."""
+def _summary(ex, result, info: dict, m, out: Path, written, quiet: bool = False) -> None:
+    """The lines printed after a completed run: speed, real-time timing, metrics, files (only
+    the files when ``quiet``)."""
+    if quiet:
+        return _wrote(out, written)
     print(f"  {ex.stop - ex.start:g} s simulated in {result.wall_time:.2f} s wall "
           f"({info['real_time_factor']:.1f}x real time)")
     if result.timing:
@@ -335,6 +363,11 @@ def _summary(ex, result, info: dict, m, out: Path, written) -> None:
         from ..analysis.metrics import table
 
         print(table(m))
+    _wrote(out, written)
+
+
+def _wrote(out: Path, written) -> None:
+    """The line naming the files a completed run wrote."""
     print(f"  wrote {out / 'results.csv'}, {out / 'metrics.json'}"
           + (", " + ", ".join(p.name for p in written) if written else ""))
 

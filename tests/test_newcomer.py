@@ -1,0 +1,73 @@
+"""A new user's first hour (issue 23): the frictions met running the verbs as a newcomer
+does, each removed; ``ckc-fmu`` as a user runs it (``python -m ckc_fmu``, piped)."""
+from __future__ import annotations
+
+import io
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SC = ROOT / "scenarios"
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+PROGRESS = re.compile(r"t = +([0-9.]+) / ([0-9.]+) s")
+
+
+def cli(*args, cwd: Path, timeout: float = 300, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ckc_fmu", *map(str, args)], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout, env=env or ENV)
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. progress off a terminal, --quiet
+
+def test_a_piped_run_has_no_carriage_returns_and_at_most_ten_progress_lines(tmp_path):
+    """Paced to the wall clock for 3 s (longer than the 2 s before progress shows): stderr is a
+    pipe, so no bar redrawn with \\r, but plain lines, one per tenth of the stop time passed."""
+    r = cli("run", "line", "--out", tmp_path / "X", "--no-plots", "--realtime", "--stop", 3, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stderr and "\r" not in r.stdout, repr(r.stderr[-500:])
+    lines = [ln for ln in r.stderr.splitlines() if PROGRESS.search(ln)]
+    assert 1 <= len(lines) <= 10, r.stderr
+    times = [float(PROGRESS.search(ln).group(1)) for ln in lines]
+    assert times == sorted(times) and all(0 < t <= 3.0 for t in times), lines
+    tenths = [int(re.search(r"\( *(\d+) %", ln).group(1)) for ln in lines]
+    assert len(set(tenths)) == len(tenths) and all(t % 10 == 0 for t in tenths), lines
+    for t, pct in zip(times, tenths):  # each line comes once the run has passed its tenth
+        assert t >= pct / 100 * 3.0 - 1e-9, (t, pct)
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("stream, tty", [(io.StringIO(), False), (_Terminal(), True)])
+def test_progress_redraws_in_place_only_on_a_terminal(stream, tty):
+    from ckc_fmu.commands.run import _Progress
+
+    clock = iter(range(10_000))  # one "second" per call: past the 2 s at once
+    p = _Progress(True, stream=stream, clock=lambda: float(next(clock)))
+    for k in range(801):  # t = 0 .. 8 s in 10 ms
+        p(k * 0.01, 8.0)
+    p.done()
+    text = stream.getvalue()
+    if tty:
+        assert text.count("\r") > 100 and text.endswith("\n") and text.count("\n") == 1
+    else:
+        assert "\r" not in text
+        got = [float(m.group(1)) for m in PROGRESS.finditer(text)]
+        # the first call past 2 "s" is at t = 0.03; then one line per 0.8 s of simulated time
+        assert got == pytest.approx([0.8 * k for k in range(1, 11)]), text
+
+
+def test_quiet_prints_only_the_files_written(tmp_path):
+    r = cli("run", "line", "--out", tmp_path / "X", "--no-plots", "--stop", 0.5, "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "", r.stderr
+    assert r.stdout.splitlines() == [f"  wrote {tmp_path / 'X' / 'results.csv'}, "
+                                             f"{tmp_path / 'X' / 'metrics.json'}"], r.stdout
