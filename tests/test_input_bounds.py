@@ -219,7 +219,7 @@ def test_a_parameter_the_fmu_refuses_is_one_line(tmp_path):
     the parameter, the value and why."""
     proc = run_cli("run", "line", "--out", str(tmp_path / "out"), "--no-plots", "--set", "plant.m1=-1",
                    timeout=120)
-    line = _one_line_exit_2(proc, "components.plant.parameters", "invalid parameter", "m1", "-1")
+    line = _one_line_exit_2(proc, "--set plant.m1", "invalid parameter", "m1", "-1")  # where it was given
     assert line.startswith("ckc-fmu run: error:"), line
 
 

@@ -71,3 +71,53 @@ def test_quiet_prints_only_the_files_written(tmp_path):
     assert r.stderr == "", r.stderr
     assert r.stdout.splitlines() == [f"  wrote {tmp_path / 'X' / 'results.csv'}, "
                                              f"{tmp_path / 'X' / 'metrics.json'}"], r.stdout
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. did you mean; --set blamed as --set; the parameters offered
+
+def _one_line_2(r: subprocess.CompletedProcess) -> str:
+    assert r.returncode == 2, (r.returncode, r.stdout[-1000:], r.stderr[-1000:])
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    return lines[0]
+
+
+def test_a_mistyped_verb_is_offered_the_close_one(tmp_path):
+    line = _one_line_2(cli("rn", "line", cwd=tmp_path))
+    assert "invalid choice: 'rn' (did you mean 'run'?)" in line, line
+    assert "'export-crosscheck'" in line  # the whole list still follows
+    line = _one_line_2(cli("run", "line", "--algorithm", "jacobii", cwd=tmp_path))
+    assert "(did you mean 'jacobi'?)" in line, line
+
+
+def test_an_unknown_set_parameter_is_offered_the_close_one_and_only_parameters_are_listed(tmp_path):
+    from fmpy import read_model_description
+
+    from ckc_fmu.export.fmubuild import resolve_model
+
+    md = read_model_description(str(resolve_model("CartesianPD", "test")))
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    params = {v.name for v in md.modelVariables if v.causality == "parameter" and v.variability != "constant"}
+    assert {"x_d", "l1"} <= inputs and "kp1" in params
+    line = _one_line_2(cli("run", "line", "--out", tmp_path / "X", "--set", "controller.kpp1=2000", cwd=tmp_path))
+    assert line.startswith("ckc-fmu run: error: --set controller.kpp1: ") and "(did you mean 'kp1'?)" in line, line
+    listed = set(line.split("expected one of its parameters ", 1)[1].split(" (or", 1)[0].split(", "))
+    assert listed == params, (listed ^ params)
+    assert not listed & inputs
+
+
+def test_a_value_the_fmu_refuses_is_blamed_where_it_was_given(tmp_path):
+    r = cli("run", "line", "--out", tmp_path / "X", "--no-plots", "--set", "plant.m1=-1", cwd=tmp_path, timeout=120)
+    line = _one_line_2(r)
+    assert line.startswith("ckc-fmu run: error: --set plant.m1: invalid parameter: ") and "m1" in line, line
+    assert "line.toml" not in line and "components.plant" not in line, line
+    text = (SC / "line.toml").read_text()
+    assert text.count("parameters = { max_step = 1e-3 }") == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("parameters = { max_step = 1e-3 }", "parameters = { max_step = 1e-3, m1 = -1.0 }"))
+    r = cli("run", bad, "--out", tmp_path / "Y", "--no-plots", "--set", "plant.max_step=1e-3", cwd=tmp_path,
+            timeout=120)
+    line = _one_line_2(r)
+    assert f"{bad}: components.plant.parameters: invalid parameter: " in line and "--set" not in line, line

@@ -16,7 +16,21 @@ from .core.errors import ConfigurationError, InputError, ParameterError, RunErro
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's own errors: status 2, one line
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {_suggest(message)}\n")
+
+
+def _suggest(message: str) -> str:
+    """argparse's "invalid choice: 'rn' (choose from 'build', 'run', ...)" with the closest
+    choice offered first: "invalid choice: 'rn' (did you mean 'run'?); choose from ..."."""
+    import re
+
+    from .cosim.scenario import did_you_mean
+
+    m = re.match(r"(.*invalid choice: '([^']*)') \(choose from (.*)\)$", message, re.S)
+    if not m:
+        return message
+    hint = did_you_mean(m.group(2), re.findall(r"'([^']*)'", m.group(3)))
+    return f"{m.group(1)}{hint}; choose from {m.group(3)}" if hint else message
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -598,7 +598,24 @@ def _refuse_parameters(scenario: Scenario, log: LogSink) -> None:
     for inst, status, _cat, msg in log.messages:
         if status >= fmi2Error and INVALID_PARAMETER in msg:
             text = msg[len(inst) + 2:] if msg.startswith(f"{inst}: ") else msg
-            raise InputError(f"{scenario.file}: components.{inst}.parameters: {text}")
+            raise InputError(f"{_refused_key(scenario, inst, text)}: {text}")
+
+
+def _refused_key(scenario: Scenario, inst: str, text: str) -> str:
+    """Where the refused value of ``inst`` was given: ``--set inst.p`` when every parameter the
+    FMU's message names came from the command line, the file's key when none did, both otherwise."""
+    import re
+
+    comp = next((c for c in scenario.components if c.name == inst), None)
+    in_file = f"{scenario.file}: components.{inst}.parameters"
+    if comp is None or not comp.from_set:
+        return in_file
+    named = [n for n, _ in comp.parameters if re.search(rf"(?<!\w){re.escape(n)}(?!\w)", text)]
+    given = [n for n in named if n in comp.from_set]
+    on_line = ", ".join(f"--set {inst}.{n}" for n in (given or sorted(comp.from_set)))
+    if named and len(given) == len(named):
+        return on_line
+    return in_file if named and not given else f"{in_file} or {on_line}"
 
 
 def _fail_logged(log: LogSink, since: int, when: str):

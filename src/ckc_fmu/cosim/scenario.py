@@ -105,8 +105,9 @@ class VariableInfo:
 @dataclass(frozen=True)
 class Component:
     """One FMU instance: name (instance name), fmu (resolved path), model (modelName),
-    guid, parameters ((name, value), ... in file order, applied before initialization) and
-    its model description's variables by name."""
+    guid, parameters ((name, value), ... in file order, applied before initialization), its
+    model description's variables by name, and the names whose value came from ``--set``
+    (``from_set``, so that a message blames the command line, not the file)."""
 
     name: str
     fmu: Path
@@ -114,6 +115,7 @@ class Component:
     guid: str
     parameters: tuple[tuple[str, Value], ...]
     variables: Mapping[str, VariableInfo] = field(repr=False, compare=False)
+    from_set: frozenset = field(default=frozenset(), repr=False, compare=False)
 
     def parameter(self, name: str, default: Any = None) -> Any:
         """The scenario's value of a parameter, else the model description's start, else default."""
@@ -645,7 +647,8 @@ def _component(ck: _Checker, spec: ComponentSpec, describe: Describe,
         values[pname] = check_value(f"{ck.file}: {key}.parameters.{pname}", model, variables, pname, value)
     for pname, value in spec.sets:
         values[pname] = check_value(f"--set {spec.name}.{pname}", model, variables, pname, value)
-    return Component(spec.name, path, model, guid, tuple(values.items()), variables)
+    return Component(spec.name, path, model, guid, tuple(values.items()), variables,
+                     frozenset(n for n, _ in spec.sets))
 
 
 def _check_connection(ck: _Checker, c: Connection, by_name: Mapping[str, Component]) -> None:
@@ -749,8 +752,9 @@ def _check_ref(ck: _Checker, key: str, by_name: Mapping[str, Component], inst: s
 def check_value(key: str, model: str, variables: Mapping[str, VariableInfo], name: str, value: Any) -> Value:
     """A parameter (or unconnected input) value checked against the model description."""
     if name not in variables:
-        settable = [v.name for v in variables.values() if v.causality in ("parameter", "input")]
-        raise InputError(f"{key}: {model} has no parameter {name!r}; expected one of {', '.join(settable)}")
+        raise InputError(f"{key}: {model} has no parameter {name!r}{did_you_mean(name, settable_names(variables))}; "
+                         f"expected one of its parameters {', '.join(settable_names(variables, inputs=False))} "
+                         "(or an input no connection feeds)")
     var = variables[name]
     if var.causality not in ("parameter", "input"):
         raise InputError(f"{key}: {name} is an {var.causality} of {model}, it cannot be given a value; "
@@ -781,6 +785,20 @@ def check_value(key: str, model: str, variables: Mapping[str, VariableInfo], nam
         raise InputError(f"{key}: is a string of {len(value)} characters{nul}; expected at most "
                          f"{bounds.MAX_STRING} characters and no NUL (String of {model})")
     return value
+
+
+def settable_names(variables: Mapping[str, VariableInfo], inputs: bool = True) -> list[str]:
+    """The names that can be given a value: the parameters (not constants) and, with ``inputs``, the inputs."""
+    kinds = ("parameter", "input") if inputs else ("parameter",)
+    return [v.name for v in variables.values() if v.causality in kinds and v.variability != "constant"]
+
+
+def did_you_mean(word: str, choices: Sequence[str]) -> str:
+    """' (did you mean 'x'?)' for the closest of ``choices`` to a mistyped ``word``, else ''."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=3, cutoff=0.6)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
 
 
 def with_experiment(s: Scenario, **changes: Any) -> Scenario:
