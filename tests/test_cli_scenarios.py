@@ -18,7 +18,9 @@ def test_copy_refuses_to_overwrite_unless_forced(cli, tmp_path):
     dest = tmp_path / "new" / "folder"
     r = cli("scenarios", "--copy", str(dest))
     assert r.returncode == 0, r.stderr
-    assert {p.name: p.read_bytes() for p in dest.iterdir()} == {p.name: p.read_bytes() for p in SCENARIOS.glob("*.toml")}
+    want = [*SCENARIOS.glob("*.toml"), SCENARIOS / "README.md"]  # the format beside the files
+    assert {p.name: p.read_bytes() for p in dest.iterdir()} == {p.name: p.read_bytes() for p in want}
+    assert "and their format, README.md," in r.stdout
     (dest / "line.toml").write_text("# my edit\n")
     r = cli("scenarios", "--copy", str(dest))
     assert r.returncode == 2 and r.stdout == ""

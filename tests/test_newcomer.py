@@ -121,3 +121,62 @@ def test_a_value_the_fmu_refuses_is_blamed_where_it_was_given(tmp_path):
             timeout=120)
     line = _one_line_2(r)
     assert f"{bad}: components.plant.parameters: invalid parameter: " in line and "--set" not in line, line
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. run --fmus DIR; sweeps by name
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """``ckc-fmu build --out DIR --only`` the line study's three FMUs."""
+    folder = tmp_path_factory.mktemp("fmus")
+    r = cli("build", "--out", folder, "--only", "CkcPlant", "CartesianPD", "PathGenerator", cwd=folder)
+    assert r.returncode == 0, r.stderr
+    return folder
+
+
+def test_run_takes_the_fmus_of_the_folder_given_and_says_so(built, tmp_path):
+    import hashlib
+    import json
+
+    r = cli("run", "line", "--fmus", built, "--out", tmp_path / "A", "--no-plots", "--stop", 0.5, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    for inst, model in (("plant", "CkcPlant"), ("controller", "CartesianPD"), ("path", "PathGenerator")):
+        assert f"ckc-fmu run: {inst} = {model} from {built / (model + '.fmu')}" in r.stderr, r.stderr
+    ran = json.loads((tmp_path / "A" / "metrics.json").read_text())["components"]
+    assert {c: ran[c]["fmu"] for c in ran} == {"path": str(built / "PathGenerator.fmu"),
+                                              "controller": str(built / "CartesianPD.fmu"),
+                                              "plant": str(built / "CkcPlant.fmu")}
+    r = cli("run", "line", "--out", tmp_path / "B", "--no-plots", "--stop", 0.5, cwd=tmp_path)  # built on demand
+    assert r.returncode == 0, r.stderr
+    a, b = (hashlib.sha256((tmp_path / x / "results.csv").read_bytes()).hexdigest() for x in "AB")
+    assert a == b
+
+
+def test_run_fmus_refuses_a_folder_without_the_fmu_or_with_a_stale_one(built, tmp_path):
+    import shutil
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    line = _one_line_2(cli("run", "line", "--fmus", empty, "--out", tmp_path / "X", cwd=tmp_path))
+    assert f"--fmus {empty}: no " in line and f"build it with 'ckc-fmu build --out {empty}'" in line, line
+    line = _one_line_2(cli("run", "line", "--fmus", empty, "--fmi", "3", "--out", tmp_path / "X", cwd=tmp_path))
+    assert "no fmi3/" in line and f"'ckc-fmu build --fmi 3 --out {empty}'" in line, line
+    stale = tmp_path / "stale"
+    shutil.copytree(built, stale)
+    shutil.copyfile(built / "PathGenerator.fmu", stale / "CartesianPD.fmu")  # not the build of CartesianPD
+    for p in stale.glob("CartesianPD*"):  # (and no stamp that vouches for it)
+        if p.name != "CartesianPD.fmu":
+            p.unlink()
+    line = _one_line_2(cli("run", "line", "--fmus", stale, "--out", tmp_path / "X", cwd=tmp_path))
+    assert f"{stale / 'CartesianPD.fmu'} is not the build of this ckc-fmu's sources" in line, line
+    assert not (tmp_path / "X").exists()
+
+
+def test_a_bundled_sweep_is_found_by_name(tmp_path):
+    from ckc_fmu.commands.sweep import find_sweep
+
+    assert find_sweep("rate_vs_gain") == ROOT / "sweeps" / "rate_vs_gain.toml"
+    assert find_sweep(str(ROOT / "sweeps" / "payload_noise.toml")) == ROOT / "sweeps" / "payload_noise.toml"
+    line = _one_line_2(cli("sweep", "rate_vs_gan", cwd=tmp_path))
+    assert "one of the bundled sweeps: payload_noise, rate_vs_gain" in line, line

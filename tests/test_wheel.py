@@ -108,6 +108,8 @@ def test_wheel_carries_the_package_the_adapters_and_the_scenarios(wheel):
         assert f"ckc_fmu/_bundled/fmus/{f.name}" in names
     for f in [*(ROOT / "scenarios").glob("*.toml"), ROOT / "scenarios" / "README.md"]:
         assert f"ckc_fmu/_bundled/scenarios/{f.name}" in names
+    for f in [*(ROOT / "sweeps").glob("*.toml"), ROOT / "sweeps" / "README.md"]:
+        assert f"ckc_fmu/_bundled/sweeps/{f.name}" in names
     assert "ckc_fmu/export/native/fmi2_python_shim.c" in names
     assert not [n for n in names if n.endswith(".fmu") or "/build/" in n or n.startswith(("fmus/", "scenarios/"))]
 
@@ -138,6 +140,15 @@ def test_bundled_scenarios_are_listed_copied_and_run(user, clone_line, tmp_path)
     # the FMUs the run needed were built in the per-user cache, not in the installed package
     cached = user.cache / "ckc-fmu" / __version__ / "fmus"
     assert {"CkcPlant.fmu", "CartesianPD.fmu", "PathGenerator.fmu"} <= {p.name for p in cached.glob("*.fmu")}
+
+
+def test_a_bundled_sweep_is_found_by_name_from_an_empty_folder(user, tmp_path):
+    """``ckc-fmu sweep NAME`` finds the wheel's sweeps: an unknown name lists them (the sweep
+    itself, 39 runs of 20 s, is not run here)."""
+    r = user("sweep", "no_such_sweep", cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "one of the bundled sweeps: " + ", ".join(sorted(p.stem for p in (ROOT / "sweeps").glob("*.toml"))) \
+        in r.stderr, r.stderr
 
 
 def test_run_a_bundled_scenario_by_name_from_an_empty_folder(user, clone_line, tmp_path):

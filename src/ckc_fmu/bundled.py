@@ -1,8 +1,8 @@
-"""Where the files shipped with ckc-fmu are: the FMU adapter scripts and the scenarios.
+"""Where the files shipped with ckc-fmu are: the FMU adapter scripts, the scenarios and the sweeps.
 
-Installed from a wheel, they are package data under ``ckc_fmu/_bundled/fmus`` and
-``ckc_fmu/_bundled/scenarios`` (pyproject maps the repository's top-level ``fmus/`` and
-``scenarios/`` there). In a clone (an editable install) they are those top-level folders
+Installed from a wheel, they are package data under ``ckc_fmu/_bundled/fmus``,
+``ckc_fmu/_bundled/scenarios`` and ``ckc_fmu/_bundled/sweeps`` (pyproject maps the
+repository's top-level ``fmus/``, ``scenarios/`` and ``sweeps/`` there). In a clone (an editable install) they are those top-level folders
 themselves. Standard library only: every layer may import this module.
 """
 from __future__ import annotations
@@ -33,6 +33,17 @@ def scenarios_dir() -> Path:
 def scenario_files() -> dict[str, Path]:
     """The bundled scenario files by name (the file name without ``.toml``), sorted by name."""
     return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}
+
+
+def sweeps_dir() -> Path:
+    """The folder of the bundled sweep files (``*.toml``; their ``scenario = "../scenarios/..."``
+    finds the bundled scenarios in a wheel as in a clone)."""
+    return _find("sweeps")
+
+
+def sweep_files() -> dict[str, Path]:
+    """The bundled sweep files by name (the file name without ``.toml``), sorted by name."""
+    return {p.stem: p for p in sorted(sweeps_dir().glob("*.toml"))}
 
 
 def in_clone() -> bool:

@@ -70,10 +70,11 @@ def scenario_overrides(args, extra_sets: tuple = ()) -> Overrides:
                      sets=Overrides.parse_sets(args.set) + tuple(extra_sets))
 
 
-def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2) -> Scenario:
+def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, fmus=None) -> Scenario:
     """The validated scenario a SCENARIO argument names: a TOML file, an SSP archive (.ssp) or
     a bundled scenario's name (``line``); model names are built on demand, as FMI ``fmi`` (2 or
-    3) FMUs (an SSP archive's embedded FMUs are used as they are). InputError on bad input."""
+    3) FMUs, or taken from the folder ``fmus`` (``run --fmus DIR``, see :func:`from_folder`);
+    an SSP archive's embedded FMUs are used as they are. InputError on bad input."""
     import functools
 
     from ..cosim.scenario import find_scenario, load
@@ -86,9 +87,38 @@ def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2) -
 
         scenario = load_ssp(text, overrides)
     else:
-        scenario = load(find_scenario(text), overrides, resolve_model=functools.partial(resolve_model, fmi=fmi))
+        resolve = (functools.partial(resolve_model, fmi=fmi) if fmus is None
+                   else functools.partial(from_folder, Path(fmus), fmi=fmi))
+        scenario = load(find_scenario(text), overrides, resolve_model=resolve)
     check_run(scenario)  # no algebraic loop, and the run's recorder fits in memory
     return scenario
+
+
+def from_folder(folder: Path, name: str, where: str, fmi: int = 2) -> Path:
+    """``run --fmus DIR``'s resolve_model: the build of model ``name`` in ``folder`` (in its
+    ``fmi3/`` for FMI 3, as ``ckc-fmu build --out DIR`` writes them), never built here;
+    InputError naming --fmus when it is not there or is not the build of the installed
+    sources (stale)."""
+    from ..export import fmubuild
+
+    if fmi == 3:
+        from ..export import fmi3build as builder
+
+        tables, sub, flag = builder.interfaces(), folder / builder.SUBDIR, " --fmi 3"
+    else:
+        builder, tables, sub, flag = fmubuild, fmubuild.REGISTRY, folder, ""
+    if name not in tables:
+        raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
+                         f"({', '.join(sorted(tables))}) or a path ending in .fmu")
+    path = sub / f"{name}.fmu"
+    again = f"ckc-fmu build{flag} --out {folder}"
+    if not path.is_file():
+        raise InputError(f"--fmus {folder}: no {path.relative_to(folder)} there ({where} names model {name}); "
+                         f"build it with '{again}'")
+    if not builder.is_up_to_date(tables[name], path):
+        raise InputError(f"--fmus {folder}: {path} is not the build of this ckc-fmu's sources (an older "
+                         f"build?); rebuild it with '{again}'")
+    return path
 
 
 def warn_long_run(scenario: Scenario, verb: str = "run") -> None:

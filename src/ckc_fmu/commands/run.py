@@ -47,6 +47,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--fmi", metavar="VERSION", default="2",
                     help="FMI version of the FMUs a scenario names by model name: 2 (default) or 3 "
                          "(the FMI 3.0 builds, needs pythonfmu3); FMUs given as files run as they are")
+    ap.add_argument("--fmus", metavar="DIR",
+                    help="take the FMUs a scenario names by model name from DIR, as 'ckc-fmu build --out DIR' "
+                         "wrote them (DIR/fmi3/ with --fmi 3), never building: refused when one is missing or "
+                         "not the build of this ckc-fmu (default: build them on demand into the build folder)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--animate", action="store_true",
                     help="also write animation.gif of the mechanism into the output folder (ckc-fmu animate)")
@@ -84,9 +88,11 @@ def _run(args: argparse.Namespace) -> int:
         rt = (f"--rt-priority={args.rt_priority}",) if args.rt_priority else ()
         return run_with_server(ServerRun(
             profile=args.with_server, server_args=tuple(args.server_arg or ()) + rt,
-            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args)),
+            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args),
+                                            getattr(args, "fmus", None)),
             execute=lambda scenario, stop_server: execute(scenario, args, finish=stop_server)))
-    return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args)), args)
+    return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args),
+                                 getattr(args, "fmus", None)), args)
 
 
 def run_fmi(args: argparse.Namespace) -> int:
@@ -191,6 +197,9 @@ def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], di
         renderer = Renderer.start()  # (forked before the lock is taken: they never hold it)
     try:
         with RunFolder(out) as folder:
+            if not quiet and getattr(args, "fmus", None):  # which FMU files run, from --fmus DIR or not
+                for c in scenario.components:
+                    print(f"ckc-fmu run: {c.name} = {c.model} from {c.fmu}", file=sys.stderr)
             if not quiet:
                 print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
                       f"{ex.stop:g} s, {ex.steps} steps) -> {out}")

@@ -37,13 +37,15 @@ def describe(path: Path) -> str:
 
 
 def copy_scenarios(dest: Path, force: bool = False) -> list[Path]:
-    """Copy every bundled scenario file into ``dest`` (created); returns the files written.
+    """Copy every bundled scenario file and the format's README.md into ``dest`` (created);
+    returns the files written.
 
     InputError naming ``--copy`` when dest cannot be a folder or (without force) when a
     file of the same name is already there; nothing is copied then.
     """
     dest = output_dir(dest, "--copy")
-    files = bundled.scenario_files().values()
+    readme = bundled.scenarios_dir() / "README.md"
+    files = [*bundled.scenario_files().values(), *([readme] if readme.is_file() else [])]
     taken = [src.name for src in files if (dest / src.name).exists()]
     folders = [name for name in taken if (dest / name).is_dir()]
     if folders:
@@ -56,8 +58,9 @@ def copy_scenarios(dest: Path, force: bool = False) -> list[Path]:
 def run(args: argparse.Namespace) -> int:
     if args.copy is not None:
         written = copy_scenarios(args.copy, args.force)
-        print(f"copied {len(written)} scenario files to {args.copy} "
-              f"(edit one, then: ckc-fmu run {Path(args.copy) / 'NAME.toml'})")
+        n = sum(p.suffix == ".toml" for p in written)
+        print(f"copied {n} scenario files{' and their format, README.md,' if n < len(written) else ''} to "
+              f"{args.copy} (edit one, then: ckc-fmu run {Path(args.copy) / 'NAME.toml'})")
         return 0
     files = bundled.scenario_files()
     width = max(map(len, files), default=0)

@@ -20,7 +20,8 @@ from .common import output_dir
 def register(sub) -> None:
     ap = sub.add_parser("sweep", help="many runs of a scenario (grid, random, latin hypercube) on Dask",
                         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (format: sweeps/README.md)")
+    ap.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (format: sweeps/README.md), or the name "
+                    "of a bundled sweep, e.g. rate_vs_gain")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                     help="LocalCluster worker processes (default: the number of cores)")
     ap.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://host:8786")
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected at least 1")
-    sweep = load(args.sweep, resolve_model)
+    sweep = load(find_sweep(args.sweep), resolve_model)
     out = output_dir(args.out or Path("results") / sweep.name, "--out")
     table = RunTable(out, sweep, args.resume)
     for note in table.notes:
@@ -63,6 +64,24 @@ def run(args: argparse.Namespace) -> int:
     else:
         table.write_parquet()
     return _report(sweep, table, out, args)
+
+
+def find_sweep(text: str) -> Path:
+    """The sweep a command-line argument names: an existing file as given; else, for a bare name
+    (no folder, no suffix, e.g. ``rate_vs_gain``), the bundled ``<name>.toml``
+    (:func:`ckc_fmu.bundled.sweeps_dir`), an InputError listing the bundled names if there is
+    none; anything else as given (the loader then reports it missing)."""
+    from .. import bundled
+    from ..core.errors import InputError
+
+    path = Path(text)
+    if path.exists() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
+        return path
+    named = bundled.sweep_files()
+    if path.name in named:
+        return named[path.name]
+    raise InputError(f"{text}: no such sweep file, and no bundled sweep of that name; expected a file, or "
+                     f"one of the bundled sweeps: {', '.join(named) or '(none)'}")
 
 
 def _report(sweep, table, out: Path, args) -> int:
