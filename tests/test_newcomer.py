@@ -180,3 +180,25 @@ def test_a_bundled_sweep_is_found_by_name(tmp_path):
     assert find_sweep(str(ROOT / "sweeps" / "payload_noise.toml")) == ROOT / "sweeps" / "payload_noise.toml"
     line = _one_line_2(cli("sweep", "rate_vs_gan", cwd=tmp_path))
     assert "one of the bundled sweeps: payload_noise, rate_vs_gain" in line, line
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. validate finds the FMI 3 builds of a build folder
+
+def test_validate_finds_the_fmi3_builds_that_build_wrote(tmp_path):
+    pytest.importorskip("pythonfmu3")
+    x = tmp_path / "X"
+    r = cli("build", "--fmi", "3", "--out", x, "--only", "PathGenerator", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == f"1 FMU(s) in {(x / 'fmi3').resolve()}", r.stdout  # where they are
+    assert [p.name for p in x.rglob("*.fmu")] == ["PathGenerator.fmu"]
+    r = cli("validate", x, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.splitlines() == ["fmi3/PathGenerator.fmu: ok", "1 FMU(s) valid"], r.stdout
+
+
+def test_validate_of_an_empty_or_missing_folder_names_the_builds(tmp_path):
+    for folder in (tmp_path, tmp_path / "missing"):
+        line = _one_line_2(cli("validate", folder, cwd=tmp_path))
+        assert f"'ckc-fmu build --out {folder}' (FMI 2.0)" in line, line
+        assert f"'ckc-fmu build --fmi 3 --out {folder}' (FMI 3.0, into fmi3/)" in line, line

@@ -61,11 +61,11 @@ def run(args: argparse.Namespace) -> int:
     unknown = [n for n in names if n not in known]
     if unknown:
         raise InputError(f"--only {' '.join(unknown)}: unknown FMU; known: {', '.join(known)}")
-    count = 0
+    where = {}  # folder -> FMUs built or kept there (FMI 3 in out/fmi3)
     for _version, tables, build_one in builders:
         for name in (n for n in names if n in tables):
             path, built = build_one(tables[name], out, args.force)
             print(f"{'built     ' if built else 'up to date'}  {path}")
-            count += 1
-    print(f"{count} FMU(s) in {out.resolve()}")
+            where[path.parent.resolve()] = where.get(path.parent.resolve(), 0) + 1
+    print(", ".join(f"{n} FMU(s) in {folder}" for folder, n in where.items()) or f"0 FMU(s) in {out.resolve()}")
     return 0

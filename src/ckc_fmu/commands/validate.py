@@ -20,7 +20,8 @@ from .build import BUILD_DIR_HELP
 
 def register(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("validate", help="validate the built FMUs (zero problems expected)",
-                        description="Validate every *.fmu in DIR with fmpy's validation and the house checks "
+                        description="Validate every *.fmu in DIR and in DIR/fmi3 (where 'ckc-fmu build "
+                                    "--fmi 3 --out DIR' puts the FMI 3.0 builds) with fmpy's validation and the house checks "
                                     "(unit on every Real, descriptions, explicit variabilities, model version, "
                                     "DefaultExperiment, ports and output dependencies of the interface table; the "
                                     "binaries of this platform load). "
@@ -31,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    results = {p.name: fmu_problems(p) for p in _fmus(args.dir)}
+    folder, fmus = _fmus(args.dir)
+    results = {p.relative_to(folder).as_posix(): fmu_problems(p) for p in fmus}
     bad = 0
     for name, problems in results.items():
         print(f"{name}: {'ok' if not problems else f'{len(problems)} problem(s)'}")
@@ -45,18 +47,22 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fmus(directory) -> list[Path]:
-    """The ``*.fmu`` files of ``directory`` (default: the build folder); InputError if none."""
+def _fmus(directory) -> tuple[Path, list[Path]]:
+    """The folder (default: the build folder) and its ``*.fmu`` files, the FMI 2 builds then
+    the FMI 3 ones of its ``fmi3/``; InputError if there are none, naming the build to run."""
     from ..core.errors import InputError
     from ..export.fmubuild import default_build_dir
 
+    given = directory is not None
     directory = Path(directory or default_build_dir())
+    build = "ckc-fmu build" + (f" --out {directory}" if given else "")
+    both = f"'{build}' (FMI 2.0) or '{build.replace('build', 'build --fmi 3', 1)}' (FMI 3.0, into fmi3/)"
     if not directory.is_dir():
-        raise InputError(f"FMU folder {directory} does not exist (build it with 'ckc-fmu build')")
-    fmus = sorted(directory.glob("*.fmu"))
+        raise InputError(f"FMU folder {directory} does not exist (build the FMUs with {both})")
+    fmus = sorted(directory.glob("*.fmu")) + sorted((directory / "fmi3").glob("*.fmu"))
     if not fmus:
-        raise InputError(f"no *.fmu files in {directory} (build them with 'ckc-fmu build --out {directory}')")
-    return fmus
+        raise InputError(f"no *.fmu files in {directory} or {directory / 'fmi3'} (build them with {both})")
+    return directory, fmus
 
 
 def fmu_problems(path: Path) -> list[str]:
