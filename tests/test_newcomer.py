@@ -202,3 +202,36 @@ def test_validate_of_an_empty_or_missing_folder_names_the_builds(tmp_path):
         line = _one_line_2(cli("validate", folder, cwd=tmp_path))
         assert f"'ckc-fmu build --out {folder}' (FMI 2.0)" in line, line
         assert f"'ckc-fmu build --fmi 3 --out {folder}' (FMI 3.0, into fmi3/)" in line, line
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. export-crosscheck without pythonfmu3
+
+#: a sitecustomize that makes ``import pythonfmu3`` fail, as when the fmi3 extra is not installed
+_NO_PYTHONFMU3 = '''import sys
+
+class _Hide:
+    def find_spec(self, name, path=None, target=None):
+        if name == "pythonfmu3" or name.startswith("pythonfmu3."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+
+sys.meta_path.insert(0, _Hide())
+'''
+
+
+def test_export_crosscheck_without_pythonfmu3_exports_the_fmi2_builds_with_a_note(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(_NO_PYTHONFMU3)
+    env = {**ENV, "PYTHONPATH": os.pathsep.join([str(site), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    probe = subprocess.run([sys.executable, "-c", "import pythonfmu3"], capture_output=True, text=True, env=env)
+    assert probe.returncode == 1 and "No module named 'pythonfmu3'" in probe.stderr, probe.stderr  # hidden
+    out = tmp_path / "vendor"
+    r = cli("export-crosscheck", out, "--stop", 0.5, cwd=tmp_path, env=env, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "note: FMI 3.0 left out (FMI 3.0 needs pythonfmu3" in r.stderr, r.stderr
+    assert (out / "fmus" / "2.0").is_dir() and not (out / "fmus" / "3.0").exists()
+    assert list((out / "fmus" / "2.0").rglob("*.fmu"))
+    r = cli("export-crosscheck", tmp_path / "v3", "--fmi", "3", cwd=tmp_path, env=env)  # asked for: refused
+    assert r.returncode == 2 and "needs pythonfmu3" in r.stderr and "Traceback" not in r.stderr, r.stderr

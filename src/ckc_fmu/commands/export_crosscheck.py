@@ -18,8 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "every FMU of the FMI versions asked for (HardwarePlant left out: it needs a "
                                     "robot server). Check it with python -m fmpy.cross_check.validate_vendor_repo DIR.")
     ap.add_argument("dir", metavar="DIR", type=Path, help="the vendor folder to write (created)")
-    ap.add_argument("--fmi", metavar="VERSIONS", default="2,3",
-                    help="FMI versions: 2, 3 or 2,3 (default; 3 needs pythonfmu3)")
+    ap.add_argument("--fmi", metavar="VERSIONS",
+                    help="FMI versions: 2, 3 or 2,3 (3 needs pythonfmu3; default: those that can be built "
+                         "here, 2,3 with pythonfmu3 installed, else 2 and a note)")
     ap.add_argument("--scenario", default="line", metavar="SCENARIO",
                     help="the run whose recorded signals are the inputs (default: the bundled line study)")
     ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] of the run and the references")
@@ -35,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from .build import _builders, parse_fmi
     from .common import load_scenario, output_dir
 
-    builders = _builders(parse_fmi(args.fmi))
+    builders = _builders(parse_fmi(args.fmi) if args.fmi is not None else _buildable())
     root = output_dir(args.dir, "DIR")
     scenario = load_scenario(args.scenario, Overrides(stop=args.stop))
     entries = []
@@ -52,3 +53,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote      {folder}")
     print(f"{len(entries)} FMU(s) in {root.resolve()}; check with: python -m fmpy.cross_check.validate_vendor_repo {root}")
     return 0
+
+
+def _buildable() -> tuple[int, ...]:
+    """The FMI versions that can be built here: 2, and 3 when pythonfmu3 is installed (else a
+    note on stderr saying how to add it)."""
+    import sys
+
+    from ..core.errors import InputError
+    from ..export.fmi3build import require_pythonfmu3
+
+    try:
+        require_pythonfmu3()
+    except InputError as exc:
+        print(f"ckc-fmu export-crosscheck: note: FMI 3.0 left out ({exc}; then --fmi 2,3)", file=sys.stderr)
+        return (2,)
+    return (2, 3)
