@@ -235,3 +235,41 @@ def test_export_crosscheck_without_pythonfmu3_exports_the_fmi2_builds_with_a_not
     assert list((out / "fmus" / "2.0").rglob("*.fmu"))
     r = cli("export-crosscheck", tmp_path / "v3", "--fmi", "3", cwd=tmp_path, env=env)  # asked for: refused
     assert r.returncode == 2 and "needs pythonfmu3" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. design --poles -a+bj,... as its help shows it
+
+POLES = "-16.95+61.83j,-16.95-61.83j,-16.95+64.58j,-16.95-64.58j"
+
+
+def test_design_takes_poles_with_a_leading_minus_as_a_separate_argument(tmp_path):
+    import json
+
+    r = cli("design", "--poles", POLES, "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)["design"]
+    def order(zs):
+        return sorted(zs, key=lambda z: (round(z.real, 6), round(z.imag, 6)))
+
+    want = order(complex(p) for p in POLES.split(","))
+    assert order(complex(*p) for p in got["requested"]) == want
+    for a, w in zip(order(complex(*p) for p in got["achieved"]), want):  # the placement achieved them
+        assert abs(a - w) <= 1e-9 * abs(w), (a, w)
+    same = cli("design", f"--poles={POLES}", "--json", cwd=tmp_path)
+    assert same.returncode == 0 and json.loads(same.stdout) == json.loads(r.stdout)
+
+
+def test_negative_values_are_joined_only_to_options_that_take_one():
+    from ckc_fmu.cli import build_parser, join_negative_values
+
+    ap = build_parser()
+    assert join_negative_values(ap, ["design", "--poles", POLES, "--json"]) == ["design", f"--poles={POLES}", "--json"]
+    assert join_negative_values(ap, ["design", "--at", "-.5,0.8"]) == ["design", "--at=-.5,0.8"]
+    assert join_negative_values(ap, ["run", "line", "--stop", "-1"]) == ["run", "line", "--stop=-1"]
+    # a flag takes no value; after -- nothing is an option; an option's own value is left alone
+    for argv in (["design", "--json", "-1"], ["run", "--", "--stop", "-1"], ["run", "--set", "a.b=-1"],
+                 ["design", "--poles", "--json"], ["nosuchverb", "--x", "-1"]):
+        assert join_negative_values(ap, argv) == argv
+    args = ap.parse_args(join_negative_values(ap, ["design", "--poles", POLES]))
+    assert args.poles == POLES

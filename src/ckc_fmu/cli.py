@@ -44,8 +44,36 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def join_negative_values(ap: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--poles -16.95+61.83j,...`` as ``--poles=-16.95+61.83j,...``: argparse reads a value that
+    starts with '-' as an option unless it is one plain negative number, so a list of them (or a
+    complex pole) after an option of the verb that takes a value is joined to it. Tokens after
+    ``--`` and those of options without a value are left as they are."""
+    import re
+
+    sub = next((a for a in ap._actions if isinstance(a, argparse._SubParsersAction)), None)
+    if sub is None or not argv or argv[0] not in sub.choices:
+        return list(argv)
+    options = sub.choices[argv[0]]._option_string_actions
+    out, i = [argv[0]], 1
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            return out + list(argv[i:])
+        action = options.get(tok)
+        if (action is not None and action.nargs in (None, 1, "?") and i + 1 < len(argv)
+                and re.match(r"-\.?\d", argv[i + 1])):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    ap = build_parser()
+    args = ap.parse_args(join_negative_values(ap, sys.argv[1:] if argv is None else list(argv)))
     try:
         return int(args.func(args) or 0)
     except (InputError, ConfigurationError, ParameterError) as exc:
