@@ -51,15 +51,30 @@ def venv(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def wheel(tmp_path_factory) -> Path:
-    """The wheel, built from the sdist as ``python -m build`` does (no stale build/ folder)."""
+def build_run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
+    """``python -m build`` of the clone (the sdist, then the wheel from it): its output and folder."""
     out = tmp_path_factory.mktemp("dist")
     r = subprocess.run([sys.executable, "-m", "build", "--outdir", str(out), str(ROOT)],
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
-    wheels = list(out.glob("*.whl"))
+    return r, out
+
+
+@pytest.fixture(scope="module")
+def wheel(build_run) -> Path:
+    """The wheel, built from the sdist as ``python -m build`` does (no stale build/ folder)."""
+    wheels = list(build_run[1].glob("*.whl"))
     assert len(wheels) == 1, wheels
     return wheels[0]
+
+
+def test_build_prints_no_deprecation_warning(build_run, wheel):
+    """The license as an SPDX expression (not the deprecated table), and it reaches the metadata."""
+    r = build_run[0]
+    assert "Deprecat" not in r.stdout + r.stderr, [ln for ln in (r.stdout + r.stderr).splitlines() if "eprecat" in ln]
+    with zipfile.ZipFile(wheel) as z:
+        meta = z.read(next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))).decode()
+    assert "License-Expression: MIT" in meta.splitlines(), meta[:1500]
 
 
 @pytest.fixture(scope="module")
