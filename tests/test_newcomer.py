@@ -65,6 +65,34 @@ def test_progress_redraws_in_place_only_on_a_terminal(stream, tty):
         assert got == pytest.approx([0.8 * k for k in range(1, 11)]), text
 
 
+class _Table:
+    """What the sweep's progress reads of its run table: the rows so far and their counts."""
+
+    def __init__(self) -> None:
+        self.rows = []
+
+    def counts(self) -> dict:
+        return {"ok": len(self.rows), "failed": 0, "diverged": 0}
+
+
+@pytest.mark.parametrize("tty", [False, True])
+def test_sweep_progress_redraws_in_place_only_on_a_terminal(tty):
+    from ckc_fmu.sweep.execute import Progress
+
+    stream = _Terminal() if tty else io.StringIO()
+    p, table = Progress(False, 0, stream=stream), _Table()
+    for k in range(39):  # the 39 runs of rate_vs_gain, one finished at a time
+        table.rows.append(k)
+        p(table, 39)
+    text = stream.getvalue()
+    if tty:
+        assert text.startswith("\r") and text.endswith("\n") and text.count("\n") == 1
+    else:
+        assert "\r" not in text
+        done = [int(m.group(1)) for m in re.finditer(r"\] (\d+)/39 runs", text)]
+        assert done == [1, 4, 8, 12, 16, 20, 24, 28, 32, 36, 39], text  # the first run, then the first past each tenth
+
+
 def test_quiet_prints_only_the_files_written(tmp_path):
     r = cli("run", "line", "--out", tmp_path / "X", "--no-plots", "--stop", 0.5, "--quiet", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

@@ -175,28 +175,34 @@ def _keep(keep_dir: Path, run: int, data: tuple) -> None:
 
 
 class Progress:
-    """runs done / failed / diverged and an ETA on one stderr line (nothing when quiet)."""
+    """runs done / failed / diverged and an ETA on stderr (nothing when quiet): one line redrawn
+    in place on a terminal; otherwise (a pipe, a log) a line per tenth of the runs done."""
 
-    def __init__(self, quiet: bool, already: int) -> None:
+    def __init__(self, quiet: bool, already: int, stream=None) -> None:
         self.quiet, self.already = quiet, already
+        self.stream = stream if stream is not None else sys.stderr
+        try:
+            self.tty = bool(self.stream.isatty())
+        except (AttributeError, ValueError, OSError):
+            self.tty = False
         self.w0 = time.perf_counter()
         self.last = 0.0
+        self.tenths = -1  # the last tenth of the runs reported off a terminal
 
     def __call__(self, table: RunTable, total: int) -> None:
         if self.quiet:
             return
         done = len(table.rows) - self.already
         now = time.perf_counter()
-        if now - self.last < 0.2 and done < total:
+        tenths = 10 * done // total if total else 10
+        if (now - self.last < 0.2 and done < total) if self.tty else tenths <= self.tenths:
             return
-        self.last = now
+        self.last, self.tenths = now, tenths
         c = table.counts()
         rate = done / (now - self.w0) if now > self.w0 else 0.0
         eta = (total - done) / rate if rate > 0 else math.inf
         bar = "#" * int(30 * done / total) if total else ""
         left = f", ETA {eta:4.0f} s" if math.isfinite(eta) and done < total else ""
-        sys.stderr.write(f"\r  [{bar:<30}] {done}/{total} runs, {c['failed']} failed, "
-                         f"{c['diverged']} diverged{left}   ")
-        if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        line = f"  [{bar:<30}] {done}/{total} runs, {c['failed']} failed, {c['diverged']} diverged{left}"
+        self.stream.write((f"\r{line}   " + ("\n" if done >= total else "")) if self.tty else f"{line}\n")
+        self.stream.flush()
