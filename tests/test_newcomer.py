@@ -301,3 +301,20 @@ def test_negative_values_are_joined_only_to_options_that_take_one():
         assert join_negative_values(ap, argv) == argv
     args = ap.parse_args(join_negative_values(ap, ["design", "--poles", POLES]))
     assert args.poles == POLES
+
+
+# ---------------------------------------------------------------------------------------------
+# --help in plain text
+
+def test_no_verb_help_shows_restructuredtext_markup():
+    import argparse
+
+    from ckc_fmu.cli import build_parser
+
+    ap = build_parser()
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    assert "sweep" in sub.choices and len(sub.choices) >= 14
+    for verb, parser in sub.choices.items():
+        text = parser.format_help()
+        for markup in ("``", ":func:", ":class:", ":mod:"):
+            assert markup not in text, (verb, markup)

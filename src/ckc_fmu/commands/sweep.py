@@ -4,8 +4,10 @@ Writes ``runs.csv`` (appended as runs finish; each row carries its experiment an
 digest of what determines it), ``runs.parquet``, ``sweep.json`` (the sweep's definition)
 and plots into ``--out`` (default ``results/<sweep name>/``); ``--resume`` keeps the rows
 whose digest this sweep reproduces and refuses a folder of another sweep definition;
-with ``--keep-results`` each run's results.csv under ``runs/<id>/``. Without ``--scheduler`` a LocalCluster of ``--workers`` processes is
-started and stopped; with ``--scheduler tcp://HOST:PORT`` the runs go to that cluster.
+with ``--keep-results`` each run's results.csv under ``runs/<id>/``. Without ``--scheduler``
+a LocalCluster of ``--workers`` processes is started and stopped; with ``--scheduler
+tcp://HOST:PORT`` the runs go to that cluster. SWEEP may be a bundled sweep's name
+(``rate_vs_gain``, ``payload_noise``).
 """
 from __future__ import annotations
 
@@ -19,7 +21,8 @@ from .common import output_dir
 
 def register(sub) -> None:
     ap = sub.add_parser("sweep", help="many runs of a scenario (grid, random, latin hypercube) on Dask",
-                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                        description=__doc__.replace("``", "'"),  # the docstring, without its markup
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (format: sweeps/README.md), or the name "
                     "of a bundled sweep, e.g. rate_vs_gain")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
