@@ -318,3 +318,23 @@ def test_no_verb_help_shows_restructuredtext_markup():
         text = parser.format_help()
         for markup in ("``", ":func:", ":class:", ":mod:"):
             assert markup not in text, (verb, markup)
+
+
+# ---------------------------------------------------------------------------------------------
+# design --rates: no figure in the current folder itself, none with --json unless asked
+
+def test_design_rates_draws_under_results_and_not_with_json_unless_asked(tmp_path):
+    import json
+
+    r = cli("design", "--rates", "30,100", "--json", cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["sampled"]["plot"] is None
+    assert list(tmp_path.rglob("*.png")) == []
+    r = cli("design", "--rates", "30,100", cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    png = tmp_path / "results" / "design" / "spectral_radius.png"
+    assert list(tmp_path.rglob("*.png")) == [png] and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "  plot: results/design/spectral_radius.png" in r.stdout.splitlines()
+    asked = tmp_path / "mine" / "rho.png"
+    r = cli("design", "--rates", "30,100", "--json", "--plot", asked, cwd=tmp_path, timeout=300)
+    assert r.returncode == 0 and json.loads(r.stdout)["sampled"]["plot"] == str(asked) and asked.is_file(), r.stderr

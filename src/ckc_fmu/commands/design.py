@@ -26,6 +26,8 @@ _REPORT = ",".join(f"{g:g}" for g in REPORT_GAINS)
 
 #: rates [Hz] tabulated by ``--rates`` without a list
 DEFAULT_RATES = (3.0, 10.0, 30.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)
+#: where --rates draws its plot without --plot (never into the current folder itself)
+DEFAULT_PLOT = "results/design/spectral_radius.png"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,8 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "the slowest stable rate and a plot")
     ap.add_argument("--gravity-feedforward", action="store_true",
                     help="--rates: the loop with gravity feed-forward G(l_k) added at each sample (P -> P - K)")
-    ap.add_argument("--plot", metavar="FILE.png", default="spectral_radius.png",
-                    help="where --rates writes its plot (default ./spectral_radius.png)")
+    ap.add_argument("--plot", metavar="FILE.png",
+                    help=f"where --rates writes its plot (default {DEFAULT_PLOT}; with --json only when given)")
     ap.add_argument("--path-points", default="60", metavar="N",
                     help="configurations sampled along each path for the workspace min/max (default 60, "
                          f"{bounds.PATH_POINTS[0]} to {bounds.PATH_POINTS[1]:,})")
@@ -204,15 +206,22 @@ def _sampled(args: argparse.Namespace, gains, l1: float, l2: float, p) -> dict:
     f_star = D.slowest_stable_rate(gains, l1, l2, p, gravity_feedforward=ff)
     curve_f = np.geomspace(1.0, 5000.0, 300)
     curve_rho = [D.spectral_radius(gains, f, l1, l2, p, ff) for f in curve_f]
+    plot = args.plot or (None if args.json else DEFAULT_PLOT)
+    if plot is None:
+        return {"rates": rates, "spectral_radius": rho, "slowest_stable_rate": f_star,
+                "gravity_feedforward": ff, "plot": None}
+    from .common import output_file
+
+    output_file(plot, "--plot")
     try:
-        D.plot_spectral_radius(curve_f, curve_rho, args.plot, f_star,
+        D.plot_spectral_radius(curve_f, curve_rho, plot, f_star,
                                f"sampled PD loop at l = ({l1:.4f}, {l2:.4f}) m, gains "
                                f"{', '.join(f'{g:.4g}' for g in gains)}"
                                + (", gravity feed-forward" if ff else ""))
     except OSError as exc:
-        raise InputError(f"--plot {args.plot!r}: cannot write the plot: {exc}") from None
+        raise InputError(f"--plot {plot!r}: cannot write the plot: {exc}") from None
     return {"rates": rates, "spectral_radius": rho, "slowest_stable_rate": f_star,
-            "gravity_feedforward": ff, "plot": args.plot}
+            "gravity_feedforward": ff, "plot": str(plot)}
 
 
 def _print(out: dict, design) -> None:
