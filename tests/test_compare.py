@@ -74,9 +74,10 @@ def test_the_figure_is_written_and_opens(work):
 
     p = ckc_fmu("compare", "report", "gff", cwd=work)
     assert p.returncode == 0, p.stderr
-    im = Image.open(work / "compare.png")
+    im = Image.open(work / "results" / "compare" / "compare.png")  # the default: under results/
     assert im.format == "PNG" and im.size[0] > 1000
-    assert (work / "compare.md").is_file()
+    assert (work / "results" / "compare" / "compare.md").is_file()
+    assert not list(work.glob("compare.*"))
 
 
 def test_a_run_stopped_at_the_guard_compares_with_its_metrics_missing(work):

@@ -12,6 +12,10 @@ from ..core.errors import InputError
 from .animate import writable
 
 
+#: compare's figure without -o (under results/, never the current folder itself)
+DEFAULT_OUT = "results/compare/compare.png"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("compare", help="compare runs of one path: paths, deviation and metrics side by side",
                         description="Overlay the x-y paths (full and a millimetre zoom) and the deviation over "
@@ -19,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "metrics table (one column per run) and write it as Markdown beside the "
                                     "figure. See docs/viewer.md.")
     ap.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run folders (results.csv + metrics.json)")
-    ap.add_argument("-o", "--out", metavar="FILE.png", default="compare.png",
-                    help="the figure (default compare.png); the table goes beside it as FILE.md")
+    ap.add_argument("-o", "--out", metavar="FILE.png", default=DEFAULT_OUT,
+                    help=f"the figure (default {DEFAULT_OUT}, its folder created); the table goes beside it "
+                         "as FILE.md")
     ap.add_argument("--labels", metavar="A,B,...", help="a label per run, comma-separated (default: folder names)")
     ap.set_defaults(func=run)
 
