@@ -338,3 +338,48 @@ def test_design_rates_draws_under_results_and_not_with_json_unless_asked(tmp_pat
     asked = tmp_path / "mine" / "rho.png"
     r = cli("design", "--rates", "30,100", "--json", "--plot", asked, cwd=tmp_path, timeout=300)
     assert r.returncode == 0 and json.loads(r.stdout)["sampled"]["plot"] == str(asked) and asked.is_file(), r.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# the first run says what it builds (on a terminal)
+
+def _on_a_terminal(args, cwd: Path, env: dict) -> tuple[int, str, str]:
+    """Run ``ckc-fmu ARGS`` with stderr on a pseudo-terminal: (status, stdout, what the terminal got)."""
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", *map(str, args)], cwd=cwd, env=env,
+                                stdout=subprocess.PIPE, stderr=slave, stdin=subprocess.DEVNULL)
+        os.close(slave)
+        seen = b""
+        while True:  # read as it comes (a full terminal buffer would stall the run)
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:  # EIO: every writer closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        out = proc.stdout.read()
+        proc.wait(timeout=300)
+    finally:
+        os.close(master)
+    return proc.returncode, out.decode(), seen.decode(errors="replace")
+
+
+def test_the_first_run_says_which_fmus_it_builds_on_a_terminal_and_later_runs_do_not(tmp_path):
+    from ckc_fmu.export.fmubuild import BUILD_DIR_VARIABLE
+
+    env = {**ENV, BUILD_DIR_VARIABLE: str(tmp_path / "build")}
+    args = ("run", "line", "--out", tmp_path / "X", "--no-plots", "--stop", 0.2)
+    status, _out, tty = _on_a_terminal(args, tmp_path, env)
+    assert status == 0, tty
+    for model in ("CkcPlant", "CartesianPD", "PathGenerator"):
+        assert f"ckc-fmu: building {model}.fmu into {tmp_path / 'build'} (once:" in tty, tty
+        assert (tmp_path / "build" / f"{model}.fmu").is_file()
+    status, _out, tty = _on_a_terminal(args, tmp_path, env)
+    assert status == 0 and "building" not in tty, tty
+    r = cli(*args[:-1], 0.3, cwd=tmp_path, env={**env, BUILD_DIR_VARIABLE: str(tmp_path / "other")})
+    assert r.returncode == 0 and "building" not in r.stderr, r.stderr  # (a pipe: not said, built all the same)
+    assert (tmp_path / "other" / "CkcPlant.fmu").is_file()

@@ -70,11 +70,13 @@ def scenario_overrides(args, extra_sets: tuple = ()) -> Overrides:
                      sets=Overrides.parse_sets(args.set) + tuple(extra_sets))
 
 
-def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, fmus=None) -> Scenario:
+def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, fmus=None,
+                  announce: bool = True) -> Scenario:
     """The validated scenario a SCENARIO argument names: a TOML file, an SSP archive (.ssp) or
     a bundled scenario's name (``line``); model names are built on demand, as FMI ``fmi`` (2 or
-    3) FMUs, or taken from the folder ``fmus`` (``run --fmus DIR``, see :func:`from_folder`);
-    an SSP archive's embedded FMUs are used as they are. InputError on bad input."""
+    3) FMUs (``announce``: saying so on a terminal, see :func:`announcing`), or taken from the
+    folder ``fmus`` (``run --fmus DIR``, see :func:`from_folder`); an SSP archive's embedded
+    FMUs are used as they are. InputError on bad input."""
     import functools
 
     from ..cosim.scenario import find_scenario, load
@@ -89,9 +91,56 @@ def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, f
     else:
         resolve = (functools.partial(resolve_model, fmi=fmi) if fmus is None
                    else functools.partial(from_folder, Path(fmus), fmi=fmi))
+        if fmus is None and announce:
+            resolve = announcing(resolve, fmi)
         scenario = load(find_scenario(text), overrides, resolve_model=resolve)
     check_run(scenario)  # no algebraic loop, and the run's recorder fits in memory
     return scenario
+
+
+def announcing(resolve, fmi: int = 2, stream=None):
+    """``resolve`` (a resolve_model) that first says on ``stream`` (default stderr), when it is a
+    terminal, which FMU it is about to build: the few seconds of a first run are not silent."""
+    import sys
+
+    def resolve_and_say(name: str, where: str) -> Path:
+        out = stream if stream is not None else sys.stderr
+        target = _to_build(name, fmi)
+        if target is not None and isatty(out):
+            out.write(f"ckc-fmu: building {target.name} into {target.parent} (once: later runs reuse it "
+                      "until its sources change)\n")
+            out.flush()
+        return resolve(name, where)
+
+    return resolve_and_say
+
+
+def _to_build(name: str, fmi: int):
+    """The default build folder's FMU of model ``name`` when it is missing or stale, else None
+    (None too when that cannot be told: the resolver then reports what is wrong)."""
+    from ..export import fmubuild
+
+    try:
+        if fmi == 3:
+            from ..export import fmi3build as builder
+
+            tables, folder = builder.interfaces(), builder.build_dir()
+        else:
+            builder, tables, folder = fmubuild, fmubuild.REGISTRY, fmubuild.default_build_dir()
+        if name not in tables:
+            return None
+        target = folder / f"{name}.fmu"
+        return None if builder.is_up_to_date(tables[name], target) else target
+    except Exception:  # noqa: BLE001 - only a message depends on it
+        return None
+
+
+def isatty(stream) -> bool:
+    """Whether ``stream`` is a terminal (False for anything that cannot say)."""
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 def from_folder(folder: Path, name: str, where: str, fmi: int = 2) -> Path:

@@ -89,10 +89,10 @@ def _run(args: argparse.Namespace) -> int:
         return run_with_server(ServerRun(
             profile=args.with_server, server_args=tuple(args.server_arg or ()) + rt,
             load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args),
-                                            getattr(args, "fmus", None)),
+                                            getattr(args, "fmus", None), not getattr(args, "quiet", False)),
             execute=lambda scenario, stop_server: execute(scenario, args, finish=stop_server)))
     return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args),
-                                 getattr(args, "fmus", None)), args)
+                                 getattr(args, "fmus", None), not getattr(args, "quiet", False)), args)
 
 
 def run_fmi(args: argparse.Namespace) -> int:
@@ -137,7 +137,7 @@ class _Progress:
     def __init__(self, enabled: bool, stream=None, after: float = 2.0, clock=time.perf_counter) -> None:
         self.enabled = bool(enabled)
         self.stream = stream if stream is not None else sys.stderr
-        self.tty = _isatty(self.stream)
+        self.tty = common.isatty(self.stream)
         self.after, self.clock = after, clock
         self.w0 = clock()
         self.shown = False
@@ -166,14 +166,6 @@ class _Progress:
         if self.shown and self.tty:
             self.stream.write("\n")
             self.stream.flush()
-
-
-def _isatty(stream) -> bool:
-    """Whether ``stream`` is a terminal (False for anything that cannot say)."""
-    try:
-        return bool(stream.isatty())
-    except (AttributeError, ValueError, OSError):
-        return False
 
 
 def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], dict]] = None) -> int:
