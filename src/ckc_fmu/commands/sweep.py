@@ -61,6 +61,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             X.execute(sweep, prepared, table, client, out / "runs" if args.keep_results else None,
                       X.Progress(args.quiet, len(table.rows)))
+        except KeyboardInterrupt:  # before the CLI's "interrupted": what was kept, how to go on
+            print(f"ckc-fmu sweep: kept {len(table.rows)} of {len(sweep.runs)} runs in {table.csv}; the same "
+                  "command with --resume runs the rest", file=sys.stderr, flush=True)
+            raise
         finally:
             table.write_parquet()
             X.disconnect(client, cluster)
