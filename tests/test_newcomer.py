@@ -383,3 +383,16 @@ def test_the_first_run_says_which_fmus_it_builds_on_a_terminal_and_later_runs_do
     r = cli(*args[:-1], 0.3, cwd=tmp_path, env={**env, BUILD_DIR_VARIABLE: str(tmp_path / "other")})
     assert r.returncode == 0 and "building" not in r.stderr, r.stderr  # (a pipe: not said, built all the same)
     assert (tmp_path / "other" / "CkcPlant.fmu").is_file()
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback(tmp_path):
+    """``ckc-fmu design | head -1``: the pipe closes while the verb still prints."""
+    proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "design"], cwd=tmp_path, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = proc.stdout.readline()
+    proc.stdout.close()  # as head does after its line
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert first.startswith(b"Configuration l1 = ")
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    assert proc.returncode in (0, 141), (proc.returncode, err)  # 0: it had written everything already

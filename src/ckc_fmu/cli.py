@@ -85,6 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ckc-fmu {args.verb}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (ckc-fmu design | head): no traceback, nothing more written
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # as a shell reports a process that SIGPIPE ended
 
 
 if __name__ == "__main__":
