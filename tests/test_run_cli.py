@@ -121,7 +121,7 @@ def test_fmu_error_mid_run_exits_1_with_every_step_before_it(tmp_path):
 ])
 def test_parameter_values_an_fmu_refuses_are_bad_input(tmp_path, setting, component, words):
     """A value only the FMU can judge (checked at initialization) still exits 2, naming the
-    component's parameters and the FMU's reason, with no traceback and no run: one line (the
+    --set that gave it (not the file's parameters: issue 23) and the FMU's reason, with no traceback and no run: one line (the
     FMU's own log line of the refusal is not echoed beside it). The first refusal ends the
     initialization: no second error from a component fed the refusing one's NaN outputs (the
     controller's "force is not finite")."""
@@ -129,7 +129,8 @@ def test_parameter_values_an_fmu_refuses_are_bad_input(tmp_path, setting, compon
                    "--set", setting, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     last = proc.stderr.strip().splitlines()[-1]
-    assert f"line.toml: components.{component}.parameters: invalid parameter:" in last, last
+    assert last.startswith(f"ckc-fmu run: error: --set {setting.split('=')[0]}: invalid parameter:"), last
+    assert "line.toml" not in last and component == setting.split(".")[0]
     assert words in last and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "] Error:" not in proc.stderr, proc.stderr
     assert "not finite" not in proc.stderr, proc.stderr
