@@ -396,3 +396,11 @@ def test_a_reader_that_leaves_early_gets_no_traceback(tmp_path):
     assert first.startswith(b"Configuration l1 = ")
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
     assert proc.returncode in (0, 141), (proc.returncode, err)  # 0: it had written everything already
+
+
+def test_the_help_never_splits_an_example_at_a_minus_sign(tmp_path):
+    """design --help shows the --poles example as one word, as it must be typed."""
+    r = cli("design", "--help", cwd=tmp_path, env={**ENV, "COLUMNS": "80"})
+    assert r.returncode == 0, r.stderr
+    example = "-16.95+61.83j,-16.95-61.83j,-16.95+64.58j,-16.95-64.58j"
+    assert example in r.stdout.split(), r.stdout

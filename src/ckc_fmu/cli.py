@@ -14,7 +14,21 @@ from .commands import VERB_MODULES
 from .core.errors import ConfigurationError, InputError, ParameterError, RunError
 
 
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help, wrapped at spaces only: an example such as -16.95+61.83j,-16.95-61.83j
+    is never split at a minus sign (it would read as two arguments when copied)."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        import textwrap
+
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False, break_long_words=False)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # argparse's own errors: status 2, one line
         self.exit(2, f"{self.prog}: error: {_suggest(message)}\n")
 
