@@ -14,9 +14,37 @@ from .commands import VERB_MODULES
 from .core.errors import ConfigurationError, InputError, ParameterError, RunError
 
 
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help, wrapped at spaces only: an example such as -16.95+61.83j,-16.95-61.83j
+    is never split at a minus sign (it would read as two arguments when copied)."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        import textwrap
+
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False, break_long_words=False)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # argparse's own errors: status 2, one line
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {_suggest(message)}\n")
+
+
+def _suggest(message: str) -> str:
+    """argparse's "invalid choice: 'rn' (choose from 'build', 'run', ...)" with the closest
+    choice offered first: "invalid choice: 'rn' (did you mean 'run'?); choose from ..."."""
+    import re
+
+    from .cosim.scenario import did_you_mean
+
+    m = re.match(r"(.*invalid choice: '([^']*)') \(choose from (.*)\)$", message, re.S)
+    if not m:
+        return message
+    hint = did_you_mean(m.group(2), re.findall(r"'([^']*)'", m.group(3)))
+    return f"{m.group(1)}{hint}; choose from {m.group(3)}" if hint else message
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,8 +58,36 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def join_negative_values(ap: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--poles -16.95+61.83j,...`` as ``--poles=-16.95+61.83j,...``: argparse reads a value that
+    starts with '-' as an option unless it is one plain negative number, so a list of them (or a
+    complex pole) after an option of the verb that takes a value is joined to it. Tokens after
+    ``--`` and those of options without a value are left as they are."""
+    import re
+
+    sub = next((a for a in ap._actions if isinstance(a, argparse._SubParsersAction)), None)
+    if sub is None or not argv or argv[0] not in sub.choices:
+        return list(argv)
+    options = sub.choices[argv[0]]._option_string_actions
+    out, i = [argv[0]], 1
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            return out + list(argv[i:])
+        action = options.get(tok)
+        if (action is not None and action.nargs in (None, 1, "?") and i + 1 < len(argv)
+                and re.match(r"-\.?\d", argv[i + 1])):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    ap = build_parser()
+    args = ap.parse_args(join_negative_values(ap, sys.argv[1:] if argv is None else list(argv)))
     try:
         return int(args.func(args) or 0)
     except (InputError, ConfigurationError, ParameterError) as exc:
@@ -43,6 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ckc-fmu {args.verb}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (ckc-fmu design | head): no traceback, nothing more written
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # as a shell reports a process that SIGPIPE ended
 
 
 if __name__ == "__main__":

@@ -47,10 +47,16 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--fmi", metavar="VERSION", default="2",
                     help="FMI version of the FMUs a scenario names by model name: 2 (default) or 3 "
                          "(the FMI 3.0 builds, needs pythonfmu3); FMUs given as files run as they are")
+    ap.add_argument("--fmus", metavar="DIR",
+                    help="take the FMUs a scenario names by model name from DIR, as 'ckc-fmu build --out DIR' "
+                         "wrote them (DIR/fmi3/ with --fmi 3), never building: refused when one is missing or "
+                         "not the build of this ckc-fmu (default: build them on demand into the build folder)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--animate", action="store_true",
                     help="also write animation.gif of the mechanism into the output folder (ckc-fmu animate)")
-    ap.add_argument("--quiet", action="store_true", help="no progress bar, no FMU messages below error")
+    ap.add_argument("--quiet", action="store_true",
+                    help="print only errors (FMU messages below error are dropped) and the line naming the "
+                         "files written: no header, no progress, no metrics block (they are in metrics.json)")
     ap.add_argument("--with-server", nargs="?", const="ideal", choices=("ideal", "lab"), metavar="PROFILE",
                     help="start a local emulator robot server (profile ideal or lab, default ideal) for the run "
                          "and point the scenario's HardwarePlant components at it")
@@ -82,9 +88,11 @@ def _run(args: argparse.Namespace) -> int:
         rt = (f"--rt-priority={args.rt_priority}",) if args.rt_priority else ()
         return run_with_server(ServerRun(
             profile=args.with_server, server_args=tuple(args.server_arg or ()) + rt,
-            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args)),
+            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args),
+                                            getattr(args, "fmus", None), not getattr(args, "quiet", False)),
             execute=lambda scenario, stop_server: execute(scenario, args, finish=stop_server)))
-    return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args)), args)
+    return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args),
+                                 getattr(args, "fmus", None), not getattr(args, "quiet", False)), args)
 
 
 def run_fmi(args: argparse.Namespace) -> int:
@@ -121,29 +129,43 @@ def out_dir(args: argparse.Namespace, scenario) -> Path:
 
 
 class _Progress:
-    """A one-line progress bar on stderr, shown only once a run has taken more than 2 s."""
+    """Progress on stderr, shown only once a run has taken more than ``after`` [s] of wall time:
+    on a terminal a one-line bar redrawn in place (``\\r``); otherwise (a pipe, a log file) one
+    plain line each time the simulated time passes another tenth of the stop time, e.g.
+    ``  t =   0.812 / 8 s  (10 %,   2.1 s wall)``."""
 
-    def __init__(self, enabled: bool) -> None:
+    def __init__(self, enabled: bool, stream=None, after: float = 2.0, clock=time.perf_counter) -> None:
         self.enabled = bool(enabled)
-        self.w0 = time.perf_counter()
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = common.isatty(self.stream)
+        self.after, self.clock = after, clock
+        self.w0 = clock()
         self.shown = False
+        self.tenths = 0  # the last tenth of the stop time reported off a terminal
 
     def __call__(self, t: float, stop: float) -> None:
         if not self.enabled:
             return
-        elapsed = time.perf_counter() - self.w0
-        if elapsed < 2.0 and not self.shown:
+        elapsed = self.clock() - self.w0
+        if elapsed < self.after and not self.shown:
             return
-        self.shown = True
         frac = min(1.0, max(0.0, t / stop if stop else 1.0))
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r  [{bar:<30}] t = {t:7.3f} / {stop:g} s  ({elapsed:5.1f} s wall)")
-        sys.stderr.flush()
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r  [{bar:<30}] t = {t:7.3f} / {stop:g} s  ({elapsed:5.1f} s wall)")
+        else:
+            tenths = int(10 * frac + 1e-9)
+            if tenths <= self.tenths:
+                return
+            self.tenths = tenths
+            self.stream.write(f"  t = {t:7.3f} / {stop:g} s  ({10 * tenths:3d} %, {elapsed:5.1f} s wall)\n")
+        self.shown = True
+        self.stream.flush()
 
     def done(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        if self.shown and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], dict]] = None) -> int:
@@ -167,8 +189,12 @@ def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], di
         renderer = Renderer.start()  # (forked before the lock is taken: they never hold it)
     try:
         with RunFolder(out) as folder:
-            print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
-                  f"{ex.stop:g} s, {ex.steps} steps) -> {out}", file=sys.stderr if quiet else sys.stdout)
+            if not quiet and getattr(args, "fmus", None):  # which FMU files run, from --fmus DIR or not
+                for c in scenario.components:
+                    print(f"ckc-fmu run: {c.name} = {c.model} from {c.fmu}", file=sys.stderr)
+            if not quiet:
+                print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
+                      f"{ex.stop:g} s, {ex.steps} steps) -> {out}")
             return _simulate_and_write(scenario, args, folder, log, _Progress(not quiet), renderer, finish)
     finally:
         if renderer is not None:
@@ -250,7 +276,7 @@ def _write_outputs(scenario, args, folder, result, failure, extra: dict, rendere
     folder.commit(stale=_run_outputs())
     if not caught[0]:
         written += _animation(args, folder)
-    _summary(ex, result, info, m, out, written)
+    _summary(ex, result, info, m, out, written, quiet=bool(getattr(args, "quiet", False)))
     return 0
 
 
@@ -322,8 +348,11 @@ def _animation(args, folder) -> list[Path]:
     return [folder.path / name for name in folder.commit(last="animation.gif")]
 
 
-def _summary(ex, result, info: dict, m, out: Path, written) -> None:
-    """The lines printed after a completed run: speed, real-time timing, metrics, files."""
+def _summary(ex, result, info: dict, m, out: Path, written, quiet: bool = False) -> None:
+    """The lines printed after a completed run: speed, real-time timing, metrics, files (only
+    the files when ``quiet``)."""
+    if quiet:
+        return _wrote(out, written)
     print(f"  {ex.stop - ex.start:g} s simulated in {result.wall_time:.2f} s wall "
           f"({info['real_time_factor']:.1f}x real time)")
     if result.timing:
@@ -335,6 +364,11 @@ def _summary(ex, result, info: dict, m, out: Path, written) -> None:
         from ..analysis.metrics import table
 
         print(table(m))
+    _wrote(out, written)
+
+
+def _wrote(out: Path, written) -> None:
+    """The line naming the files a completed run wrote."""
     print(f"  wrote {out / 'results.csv'}, {out / 'metrics.json'}"
           + (", " + ", ".join(p.name for p in written) if written else ""))
 
