@@ -244,8 +244,11 @@ def test_resume_runs_only_what_is_missing(mixed_sweep, tmp_path):
 
 
 def test_ctrl_c_keeps_every_finished_row(tmp_path):
+    # many more runs than can finish between seeing two rows and the signal, however the
+    # machine schedules the worker and the master (12 runs of 1 s once all finished first)
+    n = 400
     f = write(tmp_path, name="long", stop=1.0, params='"controller.kp1" = [' + ", ".join(
-        str(2000.0 + 10 * i) for i in range(12)) + "]")
+        str(2000.0 + 0.5 * i) for i in range(n)) + "]")
     proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "sweep", str(f), "--workers", "1", "--out",
                              str(tmp_path / "o"), "--quiet", "--no-plots"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -257,9 +260,9 @@ def test_ctrl_c_keeps_every_finished_row(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     rows = rows_by_run(csv)
-    assert 2 <= len(rows) < 12 and all(r["status"] == "ok" for r in rows.values())
+    assert 2 <= len(rows) < n and all(r["status"] == "ok" for r in rows.values())
     assert (tmp_path / "o" / "runs.parquet").is_file()
-    assert f"ckc-fmu sweep: kept {len(rows)} of 12 runs in {csv}; the same command with --resume runs the rest" \
+    assert f"ckc-fmu sweep: kept {len(rows)} of {n} runs in {csv}; the same command with --resume runs the rest" \
         in err, err
 
 
