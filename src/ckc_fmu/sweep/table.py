@@ -237,8 +237,11 @@ class RunTable:
         """Add a finished run (written at once, with its experiment and digest)."""
         run = row["run"]
         full = {**dict(self.sweep.runs[run]), **dict(self.sweep.experiment), "digest": self.sweep.digest(run), **row}
-        _append(self.csv, _line([_text(full[c]) for c in self.columns]))
+        line = _line([_text(full[c]) for c in self.columns])
+        # the row in memory first: a Ctrl-C that lands while the line is written is handled after
+        # the write returns, so runs.parquet and the "kept" count hold every row runs.csv has
         self.rows[run] = {c: full[c] for c in self.columns}
+        _append(self.csv, line)
 
     def sorted_rows(self) -> list[dict]:
         return [self.rows[k] for k in sorted(self.rows)]
