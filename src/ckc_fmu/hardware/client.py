@@ -283,14 +283,9 @@ class RobotClient:
             spin_end = min(deadline, self.clock() + self.spin)
             try:
                 while self.clock() < spin_end:
-                    try:
-                        return sock.recv(P.MAX_DATAGRAM + 1)
-                    except BlockingIOError:
-                        continue
-                    except ConnectionRefusedError:
-                        raise self._refused(what) from None
-                    except OSError as exc:
-                        raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
+                    data = self._recv_queued(sock, what)
+                    if data is not None:
+                        return data
             finally:
                 sock.setblocking(True)
         left = deadline - self.clock()
@@ -298,13 +293,7 @@ class RobotClient:
             # the deadline passed while this process did not run: take a reply already queued
             sock.setblocking(False)
             try:
-                return sock.recv(P.MAX_DATAGRAM + 1)
-            except BlockingIOError:
-                return None
-            except ConnectionRefusedError:
-                raise self._refused(what) from None
-            except OSError as exc:
-                raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
+                return self._recv_queued(sock, what)
             finally:
                 sock.setblocking(True)
         sock.settimeout(left)
@@ -353,6 +342,17 @@ class RobotClient:
         else:
             why = f"the server's reply does not verify with {self.key_name}: the keys differ"
         return AuthenticationFailed(f"authentication failed with robot server at {self.address}: {why}")
+
+    def _recv_queued(self, sock, what: str) -> Optional[bytes]:
+        """A datagram already queued on the non-blocking ``sock``, or None; LinkError as a receive fails."""
+        try:
+            return sock.recv(P.MAX_DATAGRAM + 1)
+        except BlockingIOError:
+            return None
+        except ConnectionRefusedError:
+            raise self._refused(what) from None
+        except OSError as exc:
+            raise LinkError(f"robot server {self.address}: receive failed during {what}: {exc}") from None
 
     def _refused(self, what: str) -> LinkError:
         return LinkRefused(f"no robot server at {self.address}: {what} was refused (nothing listens on that "
