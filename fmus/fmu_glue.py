@@ -20,9 +20,10 @@ from __future__ import annotations
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
+from .core.fmitypes import TABLE_TYPES
 from .fmu_table import TableLogic
 
-_KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_KIND = dict(zip(TABLE_TYPES, (Real, Integer, Boolean, String)))  # pythonfmu names them as the table does
 
 
 class TableSlave(TableLogic, Fmi2Slave):

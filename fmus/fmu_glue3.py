@@ -27,9 +27,11 @@ from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Status, Fmi3StepResu
     String
 from pythonfmu3.fmi3slave import Fmi3SlaveBase
 
+from .core.fmitypes import TABLE_TYPES, fmi3_element
 from .fmu_table import TableLogic
 
-_KIND = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
+_KIND = {t: {"Float64": Float64, "Int32": Int32, "Boolean": Boolean, "String": String}[fmi3_element(t)]
+         for t in TABLE_TYPES}
 
 
 class TableSlave(TableLogic, Fmi3SlaveBase):

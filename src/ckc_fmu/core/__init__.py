@@ -15,5 +15,6 @@ commands).
 * :mod:`.gain_schedule` gains scheduled over the workspace
 * :mod:`.paths`        desired position and velocity along line, sinusoid, circle
 * :mod:`.interfaces`   one port table per FMU
+* :mod:`.fmitypes`     the FMI type vocabulary: table types, FMI 3.0 elements
 * :mod:`.roles`        which ports the path, controller and plant roles need
 """

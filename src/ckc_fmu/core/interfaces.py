@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Iterable, Optional, Union
 
+from .fmitypes import TABLE_TYPES
 from .kinematics import forward
 from .params import NAMES, REPORT, REPORT_GAINS
 
@@ -48,7 +49,6 @@ UNITS: dict[str, dict[str, int]] = {
 
 CAUSALITIES = ("parameter", "input", "output")
 VARIABILITIES = ("fixed", "tunable", "discrete", "continuous")
-TYPES = ("Real", "Integer", "Boolean", "String")
 
 
 @dataclass(frozen=True)
@@ -77,8 +77,8 @@ class Variable:
             raise ValueError(f"{where}: causality {self.causality!r} not in {CAUSALITIES}")
         if self.variability not in VARIABILITIES:
             raise ValueError(f"{where}: variability {self.variability!r} not in {VARIABILITIES}")
-        if self.type not in TYPES:
-            raise ValueError(f"{where}: type {self.type!r} not in {TYPES}")
+        if self.type not in TABLE_TYPES:
+            raise ValueError(f"{where}: type {self.type!r} not in {TABLE_TYPES}")
         if self.type == "Real" and self.unit not in UNITS:
             raise ValueError(f"{where}: a Real needs a unit from UNITS, got {self.unit!r}")
         if self.type != "Real" and self.unit is not None:

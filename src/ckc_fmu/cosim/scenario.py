@@ -39,6 +39,7 @@ from .slave import LOG_LEVELS  # fmi2Status order: messages at or above the leve
 from ..core import bounds
 from ..core.bounds import TIME_LIMIT
 from ..core.errors import InputError
+from ..core.fmitypes import table_type
 from ..core.roles import GRIPPER, ROLES, SETPOINT
 from ..core.units import MM
 
@@ -244,11 +245,6 @@ class ScenarioSpec:
 # ---------------------------------------------------------------------------------------------
 # model descriptions
 
-#: the checker's type of each FMI 3.0 variable type (FMI 2.0 types are the checker's own; the
-#: names both versions share map to themselves)
-FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
-              "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
-              "UInt64": "Integer", "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
 #: the FMI versions the master runs
 FMI_VERSIONS = ("2.0", "3.0")
 
@@ -284,7 +280,7 @@ def _read_description(path: Path) -> dict:
         deps[u.variable.name] = None if u.dependencies is None else [
             d.name for d in u.dependencies if d.causality == "input"]
     return {"model": md.modelName, "guid": md.guid,
-            "variables": [[v.name, int(v.valueReference), FMI3_TYPES.get(v.type, v.type), v.causality or "local",
+            "variables": [[v.name, int(v.valueReference), table_type(v.type), v.causality or "local",
                            v.variability or "continuous", None if v.start is None else str(v.start),
                            deps.get(v.name)] for v in md.modelVariables
                           if not (md.fmiVersion == "3.0" and v.causality == "independent")]}

@@ -37,9 +37,8 @@ from pathlib import Path
 from typing import Optional, Union
 
 from ..core.errors import RunError
+from ..core.fmitypes import FMI3_ELEMENT
 from .archive import validated_replace, xml_value
-
-_CONTAINER_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
 def _start_text(v, value) -> Optional[str]:
@@ -73,7 +72,7 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
     mvar = {c.name: {v.name: v for v in mds[c.name].modelVariables} for c in scenario.components}
 
     def typed(v):
-        return attrs.evolve(v, type=_CONTAINER_TYPES.get(v.type, v.type))
+        return attrs.evolve(v, type=FMI3_ELEMENT.get(v.type, v.type))
 
     # connections in the transfer order of the scenario's algorithm
     order = plan_order(scenario)

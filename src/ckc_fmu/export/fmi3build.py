@@ -34,6 +34,7 @@ from typing import Iterable, Optional
 
 from .. import __version__
 from ..core.errors import InputError, RunError
+from ..core.fmitypes import fmi3_element
 from ..core.interfaces import DERIVATIVES, MODEL_EXCHANGE, REGISTRY, UNITS, Interface
 from . import buildinputs, fmubuild
 from .archive import validated_replace, xml_value
@@ -41,8 +42,6 @@ from .archive import validated_replace, xml_value
 GLUE3 = "fmu_glue3.py"
 #: the sub-folder of a build folder that holds the FMI 3 builds
 SUBDIR = "fmi3"
-#: FMI 3 element of each table type
-TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 INSTALL_HINT = "FMI 3.0 needs pythonfmu3: pip install 'ckc-fmu[fmi3]' (or pip install pythonfmu3)"
 _ALLOWED = frozenset(fmubuild.ALLOWED_IMPORTS - {"pythonfmu"} | {"pythonfmu3"})
 
@@ -240,9 +239,9 @@ def _complete_variables(mv, interface: Interface) -> dict[str, int]:
     index = {e.get("name"): int(e.get("valueReference")) for e in elements}
     derivative_of = dict(DERIVATIVES.get(interface.model_name, ()))
     for e, v in zip(elements, interface.variables):
-        if e.tag != TYPES[v.type] or e.get("causality") != v.causality:
+        if e.tag != fmi3_element(v.type) or e.get("causality") != v.causality:
             raise RunError(f"{interface.model_name}.{v.name}: {e.tag} {e.get('causality')} != table "
-                           f"{TYPES[v.type]} {v.causality}")
+                           f"{fmi3_element(v.type)} {v.causality}")
         e.attrib.clear()
         for child in list(e):
             e.remove(child)

@@ -43,6 +43,7 @@ from typing import Iterable, Iterator, Optional
 
 from .. import __version__, bundled
 from ..core.errors import CkcError, InputError, RunError
+from ..core.fmitypes import table_type
 from ..core.interfaces import MODEL_EXCHANGE, REGISTRY, UNITS, Interface
 from . import buildinputs
 from .archive import validated_replace, xml_value
@@ -551,7 +552,7 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
     if interface is None:
         interface = REGISTRY.get(md.modelName) or MODEL_EXCHANGE.get(md.modelName)
     if interface is not None:
-        got = [(v.name, v.causality, TABLE_TYPES.get(v.type, v.type)) for v in md.modelVariables
+        got = [(v.name, v.causality, table_type(v.type)) for v in md.modelVariables
                if v.causality != "independent"]
         want = [(v.name, v.causality, v.type) for v in interface.variables]
         if got != want:
@@ -564,10 +565,6 @@ def validate_fmu(path: Path, interface: Optional[Interface] = None) -> list[str]
                 if deps.get(v.name) != sorted(v.depends):
                     problems.append(f'output "{v.name}" dependencies {deps.get(v.name)} != table {sorted(v.depends)}')
     return problems
-
-
-#: table type of each FMI 3.0 variable type the builds write (FMI 2.0 types are table types)
-TABLE_TYPES = {"Float64": "Real", "Int32": "Integer"}
 
 
 def _variable_elements(root) -> Iterator[tuple[str, str, Optional[str]]]:

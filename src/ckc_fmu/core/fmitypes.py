@@ -1,0 +1,35 @@
+"""The FMI type vocabulary: the interface tables' four types and each FMI version's names for them.
+
+The tables (:mod:`.interfaces`) speak FMI 2.0's type names (Real, Integer, Boolean, String);
+an FMI 3.0 build writes each as one FMI 3.0 element, and an FMI 3.0 model description read
+by the master is described back in the tables' terms. Standard library only and vendored into
+every FMU (the glues import it), so the build, the scenario checks, the container export, the
+slaves and the glues share this one table.
+"""
+from __future__ import annotations
+
+#: the types of the interface tables (FMI 2.0's names)
+TABLE_TYPES = ("Real", "Integer", "Boolean", "String")
+
+#: the FMI 3.0 element an FMI 3.0 build writes for each table type
+FMI3_ELEMENT = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+#: the table type of every FMI 3.0 variable type a co-simulation FMU may declare (the float
+#: types as Real, every integer type as Integer; Enumeration kept as such)
+TABLE_TYPE_OF_FMI3 = {
+    "Float64": "Real", "Float32": "Real",
+    "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer", "UInt16": "Integer",
+    "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer",
+    "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration",
+}
+
+
+def table_type(fmi_type: str) -> str:
+    """The table's name of a model description's variable type of either FMI version (FMI 2.0
+    types are the table's own; an unknown name is returned unchanged for the caller to refuse)."""
+    return TABLE_TYPE_OF_FMI3.get(fmi_type, fmi_type)
+
+
+def fmi3_element(table: str) -> str:
+    """The FMI 3.0 element written for a table type (KeyError for a type the tables do not have)."""
+    return FMI3_ELEMENT[table]
