@@ -30,8 +30,8 @@ def test_fmi3_builds_validate_with_zero_problems(built_fmus3):
 def test_fmi3_and_fmi2_builds_describe_the_same_table(name, built_fmus, built_fmus3):
     """One source of truth: both versions' variables are the table's rows, with its units,
     starts, descriptions and dependencies (as the scenario checker and fmpy read them)."""
-    _m2, _g2, v2 = describe_fmu(built_fmus[name])
-    _m3, _g3, v3 = describe_fmu(built_fmus3[name])
+    v2 = describe_fmu(built_fmus[name]).variables
+    v3 = describe_fmu(built_fmus3[name]).variables
     assert v3 == v2
     md2, md3 = (read_model_description(str(p)) for p in (built_fmus[name], built_fmus3[name]))
     row = {v.name: v for v in interfaces.REGISTRY[name].variables}

@@ -91,7 +91,7 @@ def standin_scenario(connections, components=None, **experiment):
                                          "gain": {"fmu": "Gain", "parameters": {"a": 20.0}}},
             "connections": connections, "metrics": {"path": None} if False else {}}
     data.pop("metrics")
-    return scenario.from_dict(data, None, describe=lambda p: (p.name, "guid", STANDIN_MODELS[p.name]),
+    return scenario.from_dict(data, None, describe=lambda p: scenario.ModelDescription(p.name, "guid", "2.0", STANDIN_MODELS[p.name]),
                               resolve_model=lambda name, where: Path(name))
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from ..core.errors import RunError
-from ..cosim.scenario import LOG_LEVELS
+from ..core.fmitypes import LEVELS, LOG_LEVELS
 from . import common
 from .common import add_scenario_overrides, load_scenario, output_dir, scenario_overrides
 
@@ -174,7 +174,7 @@ def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], di
     stepping has ended (on every path) and returns more entries for metrics.json (the
     --with-server counters)."""
     from ..cosim.results import RunFolder
-    from ..cosim.slave import LEVELS, LogSink
+    from ..cosim.slave import LogSink
 
     ex = scenario.experiment
     common.warn_long_run(scenario)  # one line on stderr before a very long run

@@ -33,3 +33,14 @@ def table_type(fmi_type: str) -> str:
 def fmi3_element(table: str) -> str:
     """The FMI 3.0 element written for a table type (KeyError for a type the tables do not have)."""
     return FMI3_ELEMENT[table]
+
+
+#: the names of the status values, in their order (fmi2Status and fmi3Status share 0..4:
+#: OK, Warning, Discard, Error, Fatal; Pending is FMI 2.0's only)
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+#: the log levels a scenario (``experiment.log_level``) or ``ckc-fmu run --log-level`` names, in
+#: status order: messages whose status is at or above the level are shown
+LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")
+#: log level name -> the lowest status shown
+LEVELS = {name: status for status, name in enumerate(LOG_LEVELS)}

@@ -42,11 +42,12 @@ import numpy as np
 
 from ..core.bounds import check_memory
 from ..core.errors import INVALID_PARAMETER, InputError, RunError
+from ..core.fmitypes import LEVELS
 from ..core.roles import GRIPPER, SETPOINT
 from ..core.units import MM
 from .interrupt import Interrupted, defer_signals, message, restore_signals
 from .scenario import Component, Scenario
-from .slave import LEVELS, LogSink, Slave, failed, fmi2Error, fmi2Warning, make_fmu_slaves, status_name
+from .slave import LogSink, Slave, failed, fmi2Error, fmi2Warning, make_fmu_slaves, status_name
 
 
 class AlgebraicLoopError(RunError):

@@ -35,16 +35,15 @@ from typing import Any, Callable, Mapping, Optional, Sequence, Union
 import tomllib
 
 from ..bundled import scenarios_dir
-from .slave import LOG_LEVELS  # fmi2Status order: messages at or above the level are shown
 from ..core import bounds
 from ..core.bounds import TIME_LIMIT
 from ..core.errors import InputError
-from ..core.fmitypes import table_type
+from ..core.fmitypes import LOG_LEVELS, table_type
 from ..core.roles import GRIPPER, ROLES, SETPOINT
 from ..core.units import MM
 
 Value = Union[float, int, bool, str]
-Describe = Callable[[Path], "tuple[str, str, dict[str, VariableInfo]]"]
+Describe = Callable[[Path], "ModelDescription"]
 ResolveModel = Callable[[str, str], Path]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -106,7 +105,7 @@ class VariableInfo:
 @dataclass(frozen=True)
 class Component:
     """One FMU instance: name (instance name), fmu (resolved path), model (modelName),
-    guid, parameters ((name, value), ... in file order, applied before initialization), its
+    guid, fmi_version, parameters ((name, value), ... in file order, applied before initialization), its
     model description's variables by name, and the names whose value came from ``--set``
     (``from_set``, so that a message blames the command line, not the file)."""
 
@@ -117,6 +116,8 @@ class Component:
     parameters: tuple[tuple[str, Value], ...]
     variables: Mapping[str, VariableInfo] = field(repr=False, compare=False)
     from_set: frozenset = field(default=frozenset(), repr=False, compare=False)
+    #: the model description's fmiVersion ("2.0" or "3.0"), which picks the slave that runs it
+    fmi_version: str = "2.0"
 
     def parameter(self, name: str, default: Any = None) -> Any:
         """The scenario's value of a parameter, else the model description's start, else default."""
@@ -249,20 +250,30 @@ class ScenarioSpec:
 FMI_VERSIONS = ("2.0", "3.0")
 
 
-def describe_fmu(path: Path) -> tuple[str, str, dict[str, VariableInfo]]:
-    """(modelName, guid, variables by name) from an FMU's modelDescription.xml (no binary
-    loaded); kept between runs by the file's content hash (:mod:`.fmucache`). FMI 3.0
-    co-simulation FMUs are described in the checker's terms (Float64 as Real, the integer
-    types as Integer; the independent variable left out)."""
+@dataclass(frozen=True)
+class ModelDescription:
+    """What the scenario checker and the master use of an FMU's modelDescription.xml: its
+    modelName, guid (FMI 3.0's instantiationToken), fmiVersion ("2.0" or "3.0") and variables by name."""
+
+    model: str
+    guid: str
+    fmi_version: str
+    variables: Mapping[str, VariableInfo] = field(repr=False)
+
+
+def describe_fmu(path: Path) -> ModelDescription:
+    """An FMU's :class:`ModelDescription` (no binary loaded); kept between runs by the file's
+    content hash (:mod:`.fmucache`). FMI 3.0 co-simulation FMUs are described in the checker's
+    terms (Float64 as Real, the integer types as Integer; the independent variable left out)."""
     from . import fmucache
 
     data = fmucache.cached_description(path)
-    if data is None:
+    if data is None or "fmi" not in data:  # (an entry of an older ckc-fmu lacks the version: read again)
         data = _read_description(path)
         fmucache.store_description(path, data)
-    return data["model"], data["guid"], {v[0]: VariableInfo(v[0], v[1], v[2], v[3], v[4], v[5],
-                                                            None if v[6] is None else tuple(v[6]))
-                                         for v in data["variables"]}
+    return ModelDescription(data["model"], data["guid"], data["fmi"],
+                            {v[0]: VariableInfo(v[0], v[1], v[2], v[3], v[4], v[5], None if v[6] is None else tuple(v[6]))
+                             for v in data["variables"]})
 
 
 def _read_description(path: Path) -> dict:
@@ -279,7 +290,7 @@ def _read_description(path: Path) -> dict:
     for u in md.outputs:
         deps[u.variable.name] = None if u.dependencies is None else [
             d.name for d in u.dependencies if d.causality == "input"]
-    return {"model": md.modelName, "guid": md.guid,
+    return {"model": md.modelName, "guid": md.guid, "fmi": md.fmiVersion,
             "variables": [[v.name, int(v.valueReference), table_type(v.type), v.causality or "local",
                            v.variability or "continuous", None if v.start is None else str(v.start),
                            deps.get(v.name)] for v in md.modelVariables
@@ -632,7 +643,7 @@ def _component(ck: _Checker, spec: ComponentSpec, describe: Describe,
         raise ck.fail(key, f"instance name {spec.name!r} is not an identifier", "letters, digits and '_'")
     path = _fmu_path(ck, spec, resolve_model)
     try:
-        model, guid, variables = describe(path)
+        md = describe(path)
     except InputError:
         raise
     except Exception as exc:  # a broken archive or XML: still bad input, no traceback
@@ -640,11 +651,11 @@ def _component(ck: _Checker, spec: ComponentSpec, describe: Describe,
                       "an FMI 2.0 co-simulation FMU") from None
     values: dict[str, Value] = {}
     for pname, value in spec.parameters:
-        values[pname] = check_value(f"{ck.file}: {key}.parameters.{pname}", model, variables, pname, value)
+        values[pname] = check_value(f"{ck.file}: {key}.parameters.{pname}", md.model, md.variables, pname, value)
     for pname, value in spec.sets:
-        values[pname] = check_value(f"--set {spec.name}.{pname}", model, variables, pname, value)
-    return Component(spec.name, path, model, guid, tuple(values.items()), variables,
-                     frozenset(n for n, _ in spec.sets))
+        values[pname] = check_value(f"--set {spec.name}.{pname}", md.model, md.variables, pname, value)
+    return Component(spec.name, path, md.model, md.guid, tuple(values.items()), md.variables,
+                     frozenset(n for n, _ in spec.sets), md.fmi_version)
 
 
 def _check_connection(ck: _Checker, c: Connection, by_name: Mapping[str, Component]) -> None:

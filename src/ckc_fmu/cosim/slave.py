@@ -24,16 +24,10 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 from ..core.errors import INVALID_PARAMETER, RunError
+from ..core.fmitypes import STATUS
 
 #: the fmi2Status values (FMI 2.0, fmi2FunctionTypes.h)
 fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending = range(6)
-STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-
-#: the log levels a scenario (``experiment.log_level``) or ``ckc-fmu run --log-level`` names, in
-#: fmi2Status order: messages whose status is at or above the level are shown
-LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")
-#: log level name -> the lowest fmi2Status shown
-LEVELS = {name: status for status, name in enumerate(LOG_LEVELS)}
 
 
 def status_name(status: int) -> str:
@@ -327,7 +321,7 @@ def _check_libraries(folder: str) -> Optional[str]:
 def make_fmu_slaves(components: Sequence) -> list[Slave]:
     """One slave per scenario component (not yet instantiated): an :class:`FmuSlave` for an
     FMI 2.0 FMU, a :class:`~ckc_fmu.cosim.slave3.Fmu3Slave` for an FMI 3.0 one."""
-    from .slave3 import Fmu3Slave, fmi_version
+    from .slave3 import Fmu3Slave
 
-    return [(Fmu3Slave if fmi_version(c.fmu).startswith("3.") else FmuSlave)(c.name, c.fmu, c.guid)
+    return [(Fmu3Slave if c.fmi_version.startswith("3.") else FmuSlave)(c.name, c.fmu, c.guid)
             for c in components]

@@ -15,27 +15,11 @@ fmi2Status ones. The differences the master does not see:
 """
 from __future__ import annotations
 
-import re
-import zipfile
 from ctypes import byref, c_bool, c_char_p, c_double, c_int32, c_int64, c_uint
 from pathlib import Path
 
 from ..core.errors import RunError
 from .slave import FmuSlave, LogSink, _ROUTES, _route, fmi2OK
-
-_VERSION_RE = re.compile(rb'fmiVersion\s*=\s*"([^"]*)"')
-
-
-def fmi_version(fmu: Path) -> str:
-    """The ``fmiVersion`` attribute of an FMU's modelDescription.xml ("2.0", "3.0", ...; "" if unreadable)."""
-    try:
-        with zipfile.ZipFile(fmu) as z:
-            with z.open("modelDescription.xml") as f:
-                m = _VERSION_RE.search(f.read(4096))  # the head only: never a whole (bomb) member
-    except (OSError, KeyError, zipfile.BadZipFile):
-        return ""
-    return m.group(1).decode() if m else ""
-
 
 #: FMI 3 variable type -> (setter function, ctypes element type) for start values
 _SETTERS = {"Float64": ("fmi3SetFloat64", c_double), "Int32": ("fmi3SetInt32", c_int32),

@@ -489,7 +489,7 @@ def _component_specs(archive: Path, found: dict, connections, describe) -> tuple
     fed = {c.target for c in connections}
     specs = []
     for name, (fmu, params) in found.items():
-        _, _, variables = describe(fmu)
+        variables = describe(fmu).variables
         kept = []
         for pname, value in params:
             if pname not in variables:

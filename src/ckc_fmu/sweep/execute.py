@@ -58,13 +58,11 @@ def prepare(sweep: Sweep, todo: list[int], resolve_model: scen.ResolveModel) -> 
             raise InputError(f"{sweep.file}: run {run} ({values}): {exc}") from None
     base = scenarios[todo[0]] if todo else scen.load(sweep.scenario_file, sweep.overrides, describe=describe,
                                                       resolve_model=resolve)
-    from ..cosim.slave3 import fmi_version
-
     files: dict[str, Path] = {}
     digests = {}
     for c in base.components:
-        if not fmi_version(c.fmu).startswith("2."):
-            raise InputError(f"{sweep.file}: component {c.name} ({c.fmu}) is an FMI {fmi_version(c.fmu)} FMU; "
+        if not c.fmi_version.startswith("2."):
+            raise InputError(f"{sweep.file}: component {c.name} ({c.fmu}) is an FMI {c.fmi_version} FMU; "
                              "a sweep reuses FMI 2.0 instances (fmi2Reset); expected the FMI 2.0 builds")
         digest = hashlib.sha256(Path(c.fmu).read_bytes()).hexdigest()
         digests[c.name] = digest

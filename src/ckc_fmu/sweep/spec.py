@@ -197,9 +197,7 @@ def _base(w: _Where, scenario_file: Path, overrides: scen.Overrides, resolve_mod
 
 def _experiment_of(base: scen.Scenario) -> tuple[tuple[str, Any], ...]:
     """(stop, step, algorithm, fmi) of the base scenario after the overrides: what every row ran."""
-    from ..cosim.slave3 import fmi_version
-
-    versions = sorted({fmi_version(Path(c.fmu)) for c in base.components})
+    versions = sorted({c.fmi_version for c in base.components})
     ex = base.experiment
     return (("stop", float(ex.stop)), ("step", float(ex.step)), ("algorithm", ex.algorithm),
             ("fmi", ",".join(versions)))
