@@ -95,7 +95,7 @@ def load(folder, resolve_model=None) -> Run:
     if plant is None or lacking:
         raise InputError(f"{folder / 'results.csv'}: missing the plant's columns "
                          f"({', '.join(lacking) if plant else 'no plant role'})")
-    robot, trajectory = _robot_and_path(folder, components, roles)
+    robot, trajectory = robot_and_path(folder, components, roles)
     return Run(folder, info, columns, data, roles, components, robot, trajectory, source)
 
 
@@ -209,7 +209,7 @@ def path_spec_of(params: Mapping) -> PathSpec:
     return PathSpec(**kw)
 
 
-def _robot_and_path(folder: Path, components: Mapping, roles: Mapping) -> tuple[RobotParams, Trajectory]:
+def robot_and_path(folder: Path, components: Mapping, roles: Mapping) -> tuple[RobotParams, Trajectory]:
     """The mechanism's constants (plant's, else controller's, else path's) and the desired trajectory."""
     where = folder / "metrics.json"
     params = {r: parameters(components.get(roles.get(r)) or {}) for r in ROLES}

@@ -20,5 +20,6 @@ VERB_MODULES: tuple[str, ...] = (
     "sweep",
     "animate",
     "compare",
+    "view",
     "reproduce",
 )
