@@ -153,3 +153,45 @@ def test_a_non_loopback_bind_refuses_requests_without_the_token(line_run):
 def test_view_refuses_what_is_not_a_run_folder(tmp_path):
     p = run_cli("view", str(tmp_path), "--no-browser")
     assert p.returncode == 2 and "not a run folder" in p.stderr and p.stderr.count("\n") == 1, p.stderr
+
+
+def test_a_sweep_folder_shows_its_runs_and_opens_a_kept_run(browser, tmp_path):
+    sweep = tmp_path / "kp.toml"
+    sweep.write_text(f'scenario = "{ROOT / "scenarios" / "line.toml"}"\nname = "kp"\n[experiment]\nstop = 0.5\n'
+                     '[sweep]\nmode = "grid"\n[sweep.parameters]\n"controller.kp1" = [1200.0, 2400.0]\n'
+                     '"controller.kp2" = [2600.0, 5200.0]\n')
+    p = run_cli("sweep", str(sweep), "--workers", "1", "--out", str(tmp_path / "out"), "--keep-results",
+                "--quiet", "--no-plots", timeout=600)
+    assert p.returncode == 0, p.stderr
+    proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "view", str(tmp_path / "out"), "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        m = re.search(r"(http://127\.0\.0\.1:\d+/)", proc.stdout.readline())
+        assert m
+        pg, errors = open_page(browser, m.group(1))
+        heat = pg.evaluate("document.getElementById('sweepplot').data[0]")
+        assert heat["type"] == "heatmap" and heat["x"] == [1200, 2400] and heat["y"] == [2600, 5200]
+        rows = pg.evaluate("Array.from(document.querySelectorAll('#runs tr')).map(r => r.innerText)")
+        assert len(rows) == 5  # the header and four runs
+        with open(tmp_path / "out" / "runs.csv") as f:
+            assert {int(r.split(",")[0]) for r in f.readlines()[1:]} == {0, 1, 2, 3}
+        pg.click("#runs tr:nth-child(3)")  # the second run
+        pg.wait_for_function("window.ckcView && window.ckcView.ready", timeout=90_000)
+        assert pg.url.endswith("/runs/1/")
+        head, data = recorded(tmp_path / "out" / "runs" / "00001")
+        pg.evaluate("window.ckcView.setTime(0.4)")
+        row = pg.evaluate("window.ckcView.row()")
+        pivots, ends = drawn_links(pg)
+        lengths = np.linalg.norm(ends - pivots, axis=1) * 1e-3
+        assert abs(lengths[0] - data[row, head.index("plant.l1")]) < 1e-9
+        with open(tmp_path / "out" / "runs.csv") as f:
+            head_runs = f.readline().strip().split(",")
+            run1 = dict(zip(head_runs, f.readlines()[1].strip().split(",")))
+        source = pg.evaluate("document.getElementById('source').innerText")
+        assert (f"controller.kp1={float(run1['controller.kp1'])!r}, controller.kp2={float(run1['controller.kp2'])!r}"
+                in source), source
+        assert errors == []
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+

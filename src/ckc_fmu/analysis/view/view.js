@@ -314,7 +314,7 @@
     table($("runs"), S.rows, S.head);
     Array.from($("runs").rows).slice(1).forEach((tr, k) => {
       const href = S.links[k];
-      if (href) { tr.classList.add("clickable"); tr.title = "open this run"; tr.onclick = () => { location.href = href; }; }
+      if (href && location.protocol !== "file:") { tr.classList.add("clickable"); tr.title = "open this run"; tr.onclick = () => { location.href = href; }; }
     });
     const p = S.plot;
     if (!p) return Promise.resolve();
