@@ -19,7 +19,8 @@ experiment overrides, and the parameters to vary::
 fixed order (run id = position), each a tuple of (parameter, value). Every value of every
 run is checked against the base scenario's model descriptions exactly as a ``--set`` of
 ``ckc-fmu run`` would be; every problem is an :class:`~ckc_fmu.core.errors.InputError`
-naming the sweep file and key. Every size the file sets is bounded before anything is
+naming the sweep file and key (the scenario's :class:`~ckc_fmu.cosim.scenario.Checker`). The
+distributions of random and lhs axes are one table, :data:`DISTRIBUTIONS`. Every size the file sets is bounded before anything is
 built: the runs (a grid is counted, the product of its axes' lengths, before its runs are
 made; ``samples``) at :data:`MAX_RUNS` (core.bounds; a run's steps and memory are bounded by the scenario and the master), the file
 itself at :data:`MAX_FILE_BYTES`; numbers out of a double's (an FMI 2.0 Integer's) range
@@ -33,16 +34,16 @@ import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any, Callable, Union
 
 from ..core import bounds
 from ..core.errors import InputError
 from ..cosim import scenario as scen
+from ..cosim.scenario import Checker
 from ..cosim.results import sha256_of
 from . import identity
 
 MODES = ("grid", "random", "lhs")
-DISTRIBUTIONS = ("uniform", "normal", "choice")
 _TOP_KEYS = {"scenario", "name", "description", "experiment", "sweep"}
 _SWEEP_KEYS = {"mode", "samples", "seed", "parameters"}
 _EXPERIMENT_KEYS = {"stop", "step", "algorithm"}
@@ -60,7 +61,7 @@ INT_RANGE = bounds.INT32
 @dataclass(frozen=True)
 class Axis:
     """One swept parameter: ``instance.parameter`` and either grid ``values`` or a
-    distribution (``kind`` in DISTRIBUTIONS, ``args`` its numbers or choices)."""
+    distribution (``kind`` a key of :data:`DISTRIBUTIONS`, ``args`` its checked numbers or choices)."""
 
     key: str
     values: tuple[Value, ...] = ()
@@ -123,16 +124,6 @@ class Sweep:
                               algorithm=self.overrides.algorithm, sets=self.overrides.sets + sets)
 
 
-class _Where:
-    """``file: key: problem; expected ...`` messages."""
-
-    def __init__(self, file: Path) -> None:
-        self.file = file
-
-    def fail(self, key: str, problem: str, expected: str = "") -> InputError:
-        return InputError(f"{self.file}: {key}: {problem}" + (f"; expected {expected}" if expected else ""))
-
-
 def load(path: Union[str, Path], resolve_model: scen.ResolveModel) -> Sweep:
     """Read and validate a sweep file (InputError naming file and key otherwise);
     ``resolve_model`` turns the base scenario's model names into built FMUs (see
@@ -152,40 +143,40 @@ def load(path: Union[str, Path], resolve_model: scen.ResolveModel) -> Sweep:
 
 def from_dict(data: dict, file: Path, resolve_model: scen.ResolveModel) -> Sweep:
     """Validate a parsed sweep file (see :func:`load`); the base scenario is loaded once."""
-    w = _Where(file)
-    _known(w, data, _TOP_KEYS, "")
-    name = _name(w, data.get("name", file.stem))
-    scenario_file = _scenario_file(w, data, file)
-    overrides = _experiment(w, data.get("experiment", {}))
+    ck = Checker(file)
+    ck.keys(data, _TOP_KEYS, "")
+    name = _name(ck, data.get("name", file.stem))
+    scenario_file = _scenario_file(ck, data, file)
+    overrides = _experiment(ck, data.get("experiment", {}))
     sw = data.get("sweep")
     if not isinstance(sw, dict):
-        raise w.fail("sweep", "missing or not a table", "a [sweep] table with mode and parameters")
-    _known(w, sw, _SWEEP_KEYS, "sweep")
-    mode = _choice(w, sw, "mode", "grid", MODES)
-    samples, seed = _sampling(w, sw, mode)
-    base = _base(w, scenario_file, overrides, resolve_model)
-    axes = _axes(w, sw.get("parameters"), mode, base)
+        raise ck.fail("sweep", "missing or not a table", "a [sweep] table with mode and parameters")
+    ck.keys(sw, _SWEEP_KEYS, "sweep")
+    mode = ck.choice("sweep.mode", sw.get("mode", "grid"), MODES)
+    samples, seed = _sampling(ck, sw, mode)
+    base = _base(ck, scenario_file, overrides, resolve_model)
+    axes = _axes(ck, sw.get("parameters"), mode, base)
     if mode == "grid":
-        _count(w, axes)
+        _count(ck, axes)
         runs = grid(axes)
     else:
         runs = sample(axes, mode, samples, seed)
-        _finite_draws(w, axes, runs)
+        _finite_draws(ck, axes, runs)
     fmus = tuple((c.name, sha256_of(Path(c.fmu))) for c in base.components)
     return Sweep(name, file, scenario_file, overrides, mode, seed, axes, tuple(runs), samples,
                  _experiment_of(base), identity.base_digest(base, dict(fmus)), fmus)
 
 
-def _name(w: _Where, name: Any) -> str:
+def _name(ck: Checker, name: Any) -> str:
     """The sweep's name: one plain folder name (it makes the default output results/<name>)."""
     if (not isinstance(name, str) or name in ("", ".", "..") or any(c in name for c in "/\\")
             or not name.isprintable() or Path(name).name != name):
-        raise w.fail("name", f"is {name!r}", "a single plain folder name (no '/', not '.' or '..'; the "
-                     "default output is results/<name>; to write elsewhere use --out DIR)")
+        raise ck.fail("name", f"is {name!r}", "a single plain folder name (no '/', not '.' or '..'; the "
+                      "default output is results/<name>; to write elsewhere use --out DIR)")
     return name
 
 
-def _base(w: _Where, scenario_file: Path, overrides: scen.Overrides, resolve_model) -> scen.Scenario:
+def _base(ck: Checker, scenario_file: Path, overrides: scen.Overrides, resolve_model) -> scen.Scenario:
     """The base scenario with the experiment overrides; the scenario's own checks bound its
     times and steps (core.bounds), the master's what one run preallocates."""
     from ..cosim.master import check_run
@@ -203,19 +194,21 @@ def _experiment_of(base: scen.Scenario) -> tuple[tuple[str, Any], ...]:
             ("fmi", ",".join(versions)))
 
 
-def _count(w: _Where, axes: tuple[Axis, ...]) -> None:
+def _count(ck: Checker, axes: tuple[Axis, ...]) -> None:
     """Refuse a grid of more than MAX_RUNS runs, counted before it is built."""
     n = math.prod(len(a.values) for a in axes)
     if n > MAX_RUNS:
         sizes = " x ".join(str(len(a.values)) for a in axes)
-        raise w.fail("sweep.parameters", f"the grid is {n} runs ({sizes} values)", f"at most {MAX_RUNS} runs")
+        raise ck.fail("sweep.parameters", f"the grid is {n} runs ({sizes} values)", f"at most {MAX_RUNS} runs")
 
 
-def _finite_draws(w: _Where, axes: tuple[Axis, ...], runs) -> None:
+def _finite_draws(ck: Checker, axes: tuple[Axis, ...], runs) -> None:
+    """Refuse a distribution whose draws overflow a double (a normal's tail, say); a choice's
+    values were each checked finite."""
     for j, a in enumerate(axes):
-        if a.kind != "choice" and not all(math.isfinite(r[j][1]) for r in runs):
-            raise w.fail(f"sweep.parameters.\"{a.key}\".{a.kind}", f"{list(a.args)!r} draws values beyond a "
-                         "double's range", "a distribution of finite values")
+        if any(isinstance(r[j][1], float) and not math.isfinite(r[j][1]) for r in runs):
+            raise ck.fail(f"sweep.parameters.\"{a.key}\".{a.kind}", f"{list(a.args)!r} draws values beyond a "
+                          "double's range", "a distribution of finite values")
 
 
 def _real(x: Any) -> bool:
@@ -225,140 +218,183 @@ def _real(x: Any) -> bool:
     return abs(x) <= sys.float_info.max if isinstance(x, int) else math.isfinite(x)
 
 
-def _known(w: _Where, data: dict, allowed: set, key: str) -> None:
-    for k in data:
-        if k not in allowed:
-            raise w.fail(f"{key}.{k}" if key else k, "unknown key", "one of " + ", ".join(sorted(allowed)))
-
-
-def _choice(w: _Where, data: dict, name: str, default: str, choices: tuple) -> str:
-    v = data.get(name, default)
-    if v not in choices:
-        raise w.fail(f"sweep.{name}", f"is {v!r}", "one of " + ", ".join(repr(c) for c in choices))
-    return v
-
-
-def _scenario_file(w: _Where, data: dict, file: Path) -> Path:
+def _scenario_file(ck: Checker, data: dict, file: Path) -> Path:
     text = data.get("scenario")
     if not isinstance(text, str) or not text:
-        raise w.fail("scenario", "missing" if text is None else f"is {text!r}",
-                     "a scenario file relative to the sweep file, or a bundled scenario name")
+        raise ck.fail("scenario", "missing" if text is None else f"is {text!r}",
+                      "a scenario file relative to the sweep file, or a bundled scenario name")
     candidate = (file.parent / text).resolve()
     if candidate.is_file():
         return candidate
     try:
         return scen.find_scenario(text)
     except InputError as exc:
-        raise w.fail("scenario", f"{text!r} is neither a file next to the sweep file nor a bundled "
-                     f"scenario ({exc})") from None
+        raise ck.fail("scenario", f"{text!r} is neither a file next to the sweep file nor a bundled "
+                      f"scenario ({exc})") from None
 
 
-def _experiment(w: _Where, ex: Any) -> scen.Overrides:
-    if not isinstance(ex, dict):
-        raise w.fail("experiment", f"is {type(ex).__name__}", "a table")
-    _known(w, ex, _EXPERIMENT_KEYS, "experiment")
+def _experiment(ck: Checker, ex: Any) -> scen.Overrides:
+    ck.keys(ck.table(ex, "experiment"), _EXPERIMENT_KEYS, "experiment")
     for k in ("stop", "step"):
         if k in ex and (not _real(ex[k]) or ex[k] <= 0):
-            raise w.fail(f"experiment.{k}", f"is {bounds.show(ex[k])}", "a positive finite time in s")
-    if "algorithm" in ex and ex["algorithm"] not in scen.ALGORITHMS:
-        raise w.fail("experiment.algorithm", f"is {ex['algorithm']!r}", "one of " + ", ".join(scen.ALGORITHMS))
+            raise ck.fail(f"experiment.{k}", f"is {bounds.show(ex[k])}", "a positive finite time in s")
+    if "algorithm" in ex:
+        ck.choice("experiment.algorithm", ex["algorithm"], scen.ALGORITHMS)
     return scen.Overrides(step=None if "step" not in ex else float(ex["step"]),
                           stop=None if "stop" not in ex else float(ex["stop"]), algorithm=ex.get("algorithm"),
-                          origin=f"{w.file}: experiment")
+                          origin=f"{ck.file}: experiment")
 
 
-def _sampling(w: _Where, sw: dict, mode: str) -> tuple[int, int]:
+def _sampling(ck: Checker, sw: dict, mode: str) -> tuple[int, int]:
     if mode == "grid":
         for k in ("samples", "seed"):
             if k in sw:
-                raise w.fail(f"sweep.{k}", "is given in grid mode", "samples and seed only with random or lhs")
+                raise ck.fail(f"sweep.{k}", "is given in grid mode", "samples and seed only with random or lhs")
         return 0, 0
     samples, seed = sw.get("samples"), sw.get("seed", 0)
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_RUNS:
-        raise w.fail("sweep.samples", "missing" if samples is None else f"is {bounds.show(samples)}",
-                     f"a whole number >= 1 and <= {MAX_RUNS} of runs for mode {mode!r}")
+        raise ck.fail("sweep.samples", "missing" if samples is None else f"is {bounds.show(samples)}",
+                      f"a whole number >= 1 and <= {MAX_RUNS} of runs for mode {mode!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 64:
-        raise w.fail("sweep.seed", f"is {bounds.show(seed)}", "a non-negative integer below 2**64")
+        raise ck.fail("sweep.seed", f"is {bounds.show(seed)}", "a non-negative integer below 2**64")
     return samples, seed
 
 
-def _axes(w: _Where, params: Any, mode: str, base: scen.Scenario) -> tuple[Axis, ...]:
+def _axes(ck: Checker, params: Any, mode: str, base: scen.Scenario) -> tuple[Axis, ...]:
     if not isinstance(params, dict) or not params:
-        raise w.fail("sweep.parameters", "missing or empty", "a table of \"<instance>.<parameter>\" = values")
+        raise ck.fail("sweep.parameters", "missing or empty", "a table of \"<instance>.<parameter>\" = values")
     axes = []
     for key, spec in params.items():
         where = f"sweep.parameters.\"{key}\""
-        var = _variable(w, where, key, base)
+        var = _variable(ck, where, key, base)
         model = base.component(key.split(".", 1)[0]).model
         if isinstance(spec, dict):
-            axes.append(_distribution(w, where, key, spec, mode, var, model))
+            axes.append(_distribution(ck, where, key, spec, mode, var, model))
         elif isinstance(spec, list):
             if mode != "grid":
-                raise w.fail(where, f"is a list of values in {mode!r} mode",
-                             "a distribution { uniform = [lo, hi] } | { normal = [mean, std] } | { choice = [..] }")
+                raise ck.fail(where, f"is a list of values in {mode!r} mode",
+                              "a distribution " + " | ".join(d.form for d in DISTRIBUTIONS.values()))
             if not spec:
-                raise w.fail(where, "is an empty list", "at least one value")
-            axes.append(Axis(key, tuple(_value(w, where, v, var, model) for v in spec)))
+                raise ck.fail(where, "is an empty list", "at least one value")
+            axes.append(Axis(key, tuple(_value(ck, where, v, var, model) for v in spec)))
         else:
-            raise w.fail(where, f"is {spec!r}", "a list of values (grid) or a distribution table (random, lhs)")
+            raise ck.fail(where, f"is {spec!r}", "a list of values (grid) or a distribution table (random, lhs)")
     return tuple(axes)
 
 
-def _variable(w: _Where, where: str, key: str, base: scen.Scenario) -> scen.VariableInfo:
-    if key.count(".") < 1 or key.startswith(".") or key.endswith("."):
-        raise w.fail(where, f"{key!r} is not a parameter reference", "\"<instance>.<parameter>\"")
-    inst, name = key.split(".", 1)
+def _variable(ck: Checker, where: str, key: str, base: scen.Scenario) -> scen.VariableInfo:
+    """The parameter an axis sweeps: ``instance.parameter``, a parameter (not a constant, not an
+    input) of one of the base scenario's components."""
+    ref = scen.split_ref(key)
+    if ref is None:
+        raise ck.fail(where, f"{key!r} is not a parameter reference", "\"<instance>.<parameter>\"")
+    inst, name = ref
     names = [c.name for c in base.components]
     if inst not in names:
-        raise w.fail(where, f"unknown instance {inst!r}", "one of " + ", ".join(names))
+        raise ck.fail(where, f"unknown instance {inst!r}", "one of " + ", ".join(names))
     comp = base.component(inst)
     var = comp.variables.get(name)
     if var is None or var.causality != "parameter" or var.variability == "constant":
-        settable = [v.name for v in comp.variables.values() if v.causality == "parameter"
-                    and v.variability != "constant"]
-        raise w.fail(where, f"{comp.model} ({inst}) has no parameter {name!r}", "one of " + ", ".join(settable))
+        settable = scen.settable_names(comp.variables, inputs=False)
+        raise ck.fail(where, f"{comp.model} ({inst}) has no parameter {name!r}{scen.did_you_mean(name, settable)}",
+                      "one of " + ", ".join(settable))
     return var
 
 
-def _value(w: _Where, where: str, value: Any, var: scen.VariableInfo, model: str) -> Value:
+def _value(ck: Checker, where: str, value: Any, var: scen.VariableInfo, model: str) -> Value:
     """A value checked the way the scenario checks a parameter value, and within the range of
     its type (a double; an FMI 2.0 Integer: a C int)."""
     if isinstance(value, int) and not isinstance(value, bool):
         if var.type in ("Integer", "Enumeration") and not INT_RANGE[0] <= value <= INT_RANGE[1]:
-            raise w.fail(where, f"is {bounds.show(value)}", f"an integer in [{INT_RANGE[0]}, {INT_RANGE[1]}] "
-                         f"({var.type} of {model})")
+            raise ck.fail(where, f"is {bounds.show(value)}", f"an integer in [{INT_RANGE[0]}, {INT_RANGE[1]}] "
+                          f"({var.type} of {model})")
         if var.type == "Real" and not _real(value):
-            raise w.fail(where, f"is {bounds.show(value)}", f"a finite number within a double's range (Real of {model})")
-    try:
-        return scen.check_value(where, model, {var.name: var}, var.name, value)
-    except InputError as exc:
-        raise InputError(f"{w.file}: {exc}") from None
+            raise ck.fail(where, f"is {bounds.show(value)}", f"a finite number within a double's range (Real of {model})")
+    return scen.check_value(f"{ck.file}: {where}", model, {var.name: var}, var.name, value)
 
 
-def _distribution(w: _Where, where: str, key: str, spec: dict, mode: str, var, model: str) -> Axis:
+def _distribution(ck: Checker, where: str, key: str, spec: dict, mode: str, var: scen.VariableInfo,
+                  model: str) -> Axis:
+    """An axis of a random or lhs sweep: ``{ <kind> = [args] }``, its args checked by the kind's :class:`Dist`."""
     if mode == "grid":
-        raise w.fail(where, "is a distribution in grid mode", "a list of values (or mode = \"random\" / \"lhs\")")
+        raise ck.fail(where, "is a distribution in grid mode", "a list of values (or mode = \"random\" / \"lhs\")")
     if len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
-        raise w.fail(where, f"is {spec!r}", "one of { uniform = [lo, hi] }, { normal = [mean, std] }, { choice = [..] }")
+        raise ck.fail(where, f"is {spec!r}", "one of " + ", ".join(d.form for d in DISTRIBUTIONS.values()))
     kind, args = next(iter(spec.items()))
     if not isinstance(args, list) or not args:
-        raise w.fail(f"{where}.{kind}", f"is {args!r}", "a non-empty list")
-    if kind == "choice":
-        return Axis(key, kind=kind, args=tuple(_value(w, where, v, var, model) for v in args))
+        raise ck.fail(f"{where}.{kind}", f"is {args!r}", "a non-empty list")
+    return Axis(key, kind=kind, args=DISTRIBUTIONS[kind].check(ck, where, key, args, var, model))
+
+
+# ---------------------------------------------------------------------------------------------
+# the distributions: one table that the parser, the checks, the sampling and the messages read
+
+@dataclass(frozen=True)
+class Dist:
+    """A distribution a random or lhs axis draws from: ``form``, how a sweep file writes it (for
+    messages); ``check(ck, where, key, args, var, model)``, the file's args checked against the
+    parameter (InputError naming the file and key otherwise) as the axis's args; ``sample(args, u)``,
+    its values at probabilities ``u`` in [0, 1) (an array)."""
+
+    form: str
+    check: Callable[[Checker, str, str, list, scen.VariableInfo, str], tuple]
+    sample: Callable[[tuple, Any], list]
+
+
+def _two_reals(ck: Checker, where: str, kind: str, key: str, args: list, var: scen.VariableInfo) -> tuple[float, float]:
+    """The two numbers of a distribution of a Real parameter."""
     if var.type != "Real":
-        raise w.fail(where, f"{kind} needs a Real parameter, {key} is {var.type}", "{ choice = [..] }")
+        raise ck.fail(where, f"{kind} needs a Real parameter, {key} is {var.type}", DISTRIBUTIONS["choice"].form)
     if len(args) != 2 or not all(_real(a) for a in args):
-        raise w.fail(f"{where}.{kind}", f"is [{', '.join(bounds.show(a) for a in args)}]",
-                     "two finite numbers within a double's range")
-    lo, hi = float(args[0]), float(args[1])
-    if kind == "uniform" and not lo < hi:
-        raise w.fail(f"{where}.uniform", f"lower bound {lo!r} is not below the upper bound {hi!r}", "[lo, hi], lo < hi")
-    if kind == "uniform" and not math.isfinite(hi - lo):
-        raise w.fail(f"{where}.uniform", f"the width {hi!r} - ({lo!r}) is beyond a double's range",
-                     "bounds less than 1.7e308 apart")
-    if kind == "normal" and hi < 0:
-        raise w.fail(f"{where}.normal", f"standard deviation {hi!r} is negative", "[mean, std], std >= 0")
-    return Axis(key, kind=kind, args=(lo, hi))
+        raise ck.fail(f"{where}.{kind}", f"is [{', '.join(bounds.show(a) for a in args)}]",
+                      "two finite numbers within a double's range")
+    return float(args[0]), float(args[1])
+
+
+def _check_uniform(ck: Checker, where: str, key: str, args: list, var, model: str) -> tuple[float, float]:
+    lo, hi = _two_reals(ck, where, "uniform", key, args, var)
+    if not lo < hi:
+        raise ck.fail(f"{where}.uniform", f"lower bound {lo!r} is not below the upper bound {hi!r}", "[lo, hi], lo < hi")
+    if not math.isfinite(hi - lo):
+        raise ck.fail(f"{where}.uniform", f"the width {hi!r} - ({lo!r}) is beyond a double's range",
+                      "bounds less than 1.7e308 apart")
+    return lo, hi
+
+
+def _check_normal(ck: Checker, where: str, key: str, args: list, var, model: str) -> tuple[float, float]:
+    mean, std = _two_reals(ck, where, "normal", key, args, var)
+    if std < 0:
+        raise ck.fail(f"{where}.normal", f"standard deviation {std!r} is negative", "[mean, std], std >= 0")
+    return mean, std
+
+
+def _check_choice(ck: Checker, where: str, key: str, args: list, var, model: str) -> tuple[Value, ...]:
+    return tuple(_value(ck, where, v, var, model) for v in args)
+
+
+def _sample_uniform(args: tuple, u) -> list[float]:
+    lo, hi = args
+    return [float(lo + (hi - lo) * p) for p in u]
+
+
+def _sample_normal(args: tuple, u) -> list[float]:
+    from scipy.stats import norm
+
+    mean, std = args
+    return [float(v) for v in norm.ppf(u, loc=mean, scale=std)] if std > 0 else [float(mean)] * len(u)
+
+
+def _sample_choice(args: tuple, u) -> list[Value]:
+    n = len(args)
+    return [args[min(n - 1, int(p * n))] for p in u]
+
+
+#: the distributions of random and lhs sweeps, by the name a sweep file gives them
+DISTRIBUTIONS: dict[str, Dist] = {
+    "uniform": Dist("{ uniform = [lo, hi] }", _check_uniform, _sample_uniform),
+    "normal": Dist("{ normal = [mean, std] }", _check_normal, _sample_normal),
+    "choice": Dist("{ choice = [..] }", _check_choice, _sample_choice),
+}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -382,21 +418,8 @@ def sample(axes: tuple[Axis, ...], mode: str, samples: int, seed: int) -> list[t
         u = qmc.LatinHypercube(d=len(axes), seed=np.random.default_rng(seed)).random(samples)
     else:
         u = np.random.default_rng(seed).random((samples, len(axes)))
-    columns = [_quantiles(a, u[:, j]) for j, a in enumerate(axes)]
+    columns = [DISTRIBUTIONS[a.kind].sample(a.args, u[:, j]) for j, a in enumerate(axes)]
     return [tuple((a.key, columns[j][i]) for j, a in enumerate(axes)) for i in range(samples)]
-
-
-def _quantiles(axis: Axis, u) -> list[Value]:
-    """Values of the axis's distribution at probabilities u in [0, 1)."""
-    if axis.kind == "choice":
-        n = len(axis.args)
-        return [axis.args[min(n - 1, int(p * n))] for p in u]
-    lo, hi = axis.args
-    if axis.kind == "uniform":
-        return [float(lo + (hi - lo) * p) for p in u]
-    from scipy.stats import norm
-
-    return [float(v) for v in norm.ppf(u, loc=lo, scale=hi)] if hi > 0 else [float(lo)] * len(u)
 
 
 def describe(s: Sweep) -> str:
@@ -404,10 +427,3 @@ def describe(s: Sweep) -> str:
     axes = ", ".join(f"{a.key} ({len(a.values)} values)" if a.values else f"{a.key} ~ {a.kind}{list(a.args)}"
                      for a in s.axes)
     return f"{s.name}: {s.mode}, {len(s.runs)} runs over {axes}"
-
-
-def parameter_value(run: tuple[tuple[str, Value], ...], key: str) -> Optional[Value]:
-    for k, v in run:
-        if k == key:
-            return v
-    return None
