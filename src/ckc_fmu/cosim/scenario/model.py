@@ -159,7 +159,7 @@ class ComponentSpec:
     """A component as written: name (the instance name); source, a Path (an .fmu file) or a
     str (a model name, for the caller's resolve_model); parameters ((name, value), ... as
     written, in order); sets ((name, value), ... from ``--set``, applied after the
-    parameters; filled in by :func:`apply_overrides` only)."""
+    parameters; filled in by :func:`.overrides.apply_overrides` only)."""
 
     name: str
     source: Union[Path, str]
@@ -180,7 +180,7 @@ class RolesSpec:
 @dataclass(frozen=True)
 class ScenarioSpec:
     """A scenario as written, every value of its type, nothing yet checked against a model
-    description or a range (the experiment may still say step = -1): :func:`build_scenario`
+    description or a range (the experiment may still say step = -1): :func:`.loading.build_scenario`
     does that. record None: every Real output. file: the scenario file or archive."""
 
     name: str
