@@ -17,7 +17,7 @@ from conftest import ROOT, run_cli
 from ckc_fmu.hardware import auth, protocol as P
 from ckc_fmu.hardware.client import AuthenticationFailed, LinkError, RobotClient
 from ckc_fmu.hardware.emulator import make_emulator
-from ckc_fmu.hardware.server import RobotServer
+from ckc_fmu.hardware.server import ServerConfig
 from test_hardware_server import _raw, client, handshake, run_steps, serving, wait_for
 
 KEY = b"a-test-key-of-32-bytes-0123456789"
@@ -229,7 +229,7 @@ def _answer_as_version_4(sock):
 
 def test_non_loopback_bind_without_a_key_is_bad_input(cli, tmp_path):
     with pytest.raises(ValueError, match="only loopback"):
-        RobotServer(make_emulator("ideal"), host="0.0.0.0", port=0)
+        ServerConfig(host="0.0.0.0", port=0)
     r = cli("robot-server", "--host", "0.0.0.0", "--port", "0", "--duration", "0.1", timeout=30)
     assert r.returncode == 2 and "--host 0.0.0.0" in r.stderr and "--key-file" in r.stderr
     assert "Traceback" not in r.stderr

@@ -11,7 +11,7 @@ import pytest
 
 from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.hardware.emulator import make_emulator
-from ckc_fmu.hardware.server import RobotServer
+from ckc_fmu.hardware.server import RobotServer, ServerConfig
 from ckc_fmu.core.params import REPORT
 from conftest import ROOT, free_port, run_cli
 from fmu_driver import FmuFailure, Instance
@@ -34,7 +34,7 @@ class ThreadServer:
 
     def __init__(self, driver=None, die_after=None, **kw):
         self.driver = driver or make_emulator("ideal")
-        self.srv = RobotServer(self.driver, port=0, **kw)
+        self.srv = RobotServer(self.driver, ServerConfig(port=0, **kw)).open()
         self.port = self.srv.address[1]
         self.die_after = die_after
         self.done = threading.Event()

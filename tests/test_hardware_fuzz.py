@@ -6,8 +6,6 @@ import random
 import socket
 import time
 
-import pytest
-
 from ckc_fmu.hardware import auth, protocol as P
 from ckc_fmu.hardware.emulator import Emulator, make_emulator
 from ckc_fmu.hardware.server import VERDICTS
@@ -106,7 +104,6 @@ def test_fuzzing_never_applies_a_force_and_every_datagram_is_accounted_for():
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger:
                 stranger.bind(("127.0.0.1", 0))
                 stranger.setblocking(False)
-                senders = {"peer": c.sock, "stranger": stranger}
                 for burst in range(N_FUZZ // BURST):
                     for _ in range(BURST):
                         role, data = mutate(rng, c, old, c._seq)

@@ -13,13 +13,13 @@ from ckc_fmu.core.dynamics import derivative, gravity
 from ckc_fmu.hardware import auth, protocol as P
 from ckc_fmu.hardware.client import LinkRefused, LinkTimeout, RobotClient, ServerFault, auto_retries
 from ckc_fmu.hardware.emulator import make_emulator
-from ckc_fmu.hardware.server import RobotServer
+from ckc_fmu.hardware.server import RobotServer, ServerConfig
 from ckc_fmu.core.params import REPORT
 
 
 @contextmanager
 def serving(driver=None, **kw):
-    srv = RobotServer(driver or make_emulator("ideal"), port=0, **kw)
+    srv = RobotServer(driver or make_emulator("ideal"), ServerConfig(port=0, **kw)).open()
     th = threading.Thread(target=srv.serve, kwargs={"duration": 60.0}, daemon=True)
     th.start()
     try:

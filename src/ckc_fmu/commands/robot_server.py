@@ -9,7 +9,7 @@ import math
 import signal
 import sys
 
-from ..core.errors import InputError
+from ..core.errors import InputError, RunError
 from ..hardware.envelope import DEFAULT_MAX_FORCE, DEFAULT_MAX_SPEED, DEFAULT_STROKE_MARGIN
 from .common import output_file
 
@@ -160,7 +160,8 @@ def _write_stats(args: argparse.Namespace, stats: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..hardware.envelope import describe
     from ..hardware.realtime import current_policy
-    from ..hardware.server import RobotServer
+    from ..hardware.driver import DriverFault
+    from ..hardware.server import RobotServer, ServerConfig
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr,
                         format="robot-server: %(levelname)s: %(message)s")
@@ -176,25 +177,31 @@ def run(args: argparse.Namespace) -> int:
     envelope = make_envelope(args, driver.params)
     modes = ("lockstep", "realtime") if args.timing == "any" else (args.timing,)
     try:
-        server = RobotServer(driver, host=args.host, port=args.port, watchdog=args.watchdog, modes=modes,
-                             drop_rate=args.drop_rate, seed=args.seed, key=key, envelope=envelope)
-    except OSError as exc:
-        raise InputError(f"--host {args.host} --port {args.port}: cannot bind ({exc})") from None
+        server = RobotServer(driver, ServerConfig(host=args.host, port=args.port, watchdog=args.watchdog, modes=modes,
+                                                  drop_rate=args.drop_rate, seed=args.seed, key=key,
+                                                  envelope=envelope))
     except ValueError as exc:
         raise InputError(str(exc)) from None
+    try:
+        server.open()
+    except OSError as exc:
+        raise InputError(f"--host {args.host} --port {args.port}: cannot bind ({exc})") from None
+    except DriverFault as exc:
+        raise RunError(f"backend {driver.name}: cannot open the robot's I/O: {exc}") from None
 
     def _stop(signum, frame):
         server.stop()
 
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    apply_scheduling(priority, cpus)
-    host, port = server.address
-    print(f"robot-server listening on {host}:{port} (backend {driver.name}, timing {', '.join(modes)}, "
-          f"watchdog {args.watchdog:g} s (cap), {'authenticated' if key else 'unauthenticated'}; envelope: "
-          f"{describe(envelope)}; scheduling {current_policy()})", flush=True)
     try:
-        server.serve(duration=args.duration)
+        with server:
+            signal.signal(signal.SIGTERM, _stop)
+            signal.signal(signal.SIGINT, _stop)
+            apply_scheduling(priority, cpus)
+            host, port = server.address
+            print(f"robot-server listening on {host}:{port} (backend {driver.name}, timing {', '.join(modes)}, "
+                  f"watchdog {args.watchdog:g} s (cap), {'authenticated' if key else 'unauthenticated'}; envelope: "
+                  f"{describe(envelope)}; scheduling {current_policy()})", flush=True)
+            server.serve(duration=args.duration)
     finally:
         stats = server.stats()
         stats["scheduling"] = current_policy()

@@ -1,7 +1,7 @@
 """The interface a data-acquisition driver implements to back the robot I/O server.
 
 A lab plugs its real I/O in by subclassing :class:`RobotDriver` and passing an instance to
-:class:`~ckc_fmu.hardware.server.RobotServer` (or ``ckc-fmu robot-server --driver
+:class:`~ckc_fmu.hardware.server.RobotServer` (or ``ckc-fmu robot-server --backend
 module:Class``). The server owns the network, the session, the watchdog and the timing
 mode; the driver only touches the hardware. The calls, in the order the server makes them:
 
@@ -10,6 +10,9 @@ mode; the driver only touches the hardware. The calls, in the order the server m
 ``reset() -> bool``
     bring the robot to its initial state if the backend can (an emulator can; a real
     robot cannot and returns False: the robot is where it is).
+``begin(realtime)``
+    a session starts in real-time (True) or lock-step (False) mode (after ``reset`` and a
+    zero-force ``write``); a no-op unless the backend keeps a clock of its own.
 ``time() -> float [s]``
     the robot clock, monotonic; the time stamp of :meth:`read`'s samples.
 ``read() -> Reading``
@@ -27,14 +30,18 @@ mode; the driver only touches the hardware. The calls, in the order the server m
     zero the forces and release the I/O; called on every path out of the server.
 
 Any exception raised by a driver call is a *fault*: the server sets the forces to zero,
-tells the client with an ERROR datagram naming the exception, and accepts no further
-commands in that session. Raise :class:`DriverFault` with a clear message for faults you
-detect yourself (end stop, amplifier fault, sensor out of range).
+answers with an ERROR datagram and accepts no further commands in that session. Raise
+:class:`DriverFault` for the faults you detect yourself (end stop, amplifier fault, sensor
+out of range): its text is meant for the peer and travels as it is in the ERROR (so write a
+sentence an operator understands, with the values). Any other exception is a defect of the
+driver: the peer is told only its type ("internal error of backend ..."), the server's log
+gets the traceback.
 
 Attributes the server sends in the handshake: ``name`` (str), ``params`` (a
 :class:`~ckc_fmu.core.params.RobotParams`: the robot's constants), ``sample_rate`` [Hz] (the
 data-acquisition rate), ``max_step`` [s] (the physics sub-step of a simulator, 0 for
-hardware) and ``lockstep`` (bool).
+hardware) and ``lockstep`` (bool). The server also reports ``lag`` [s] in its counters: the
+physics a simulated backend gave up because the CPU could not keep up (0 for hardware).
 """
 from __future__ import annotations
 
@@ -44,7 +51,9 @@ from ..core.params import REPORT, RobotParams
 
 
 class DriverFault(RuntimeError):
-    """A fault the backend reports (end stop, model left its domain, I/O error)."""
+    """A fault the backend reports (end stop, model left its domain, I/O error).
+
+    Its text is meant for the peer: the server sends it as it is in the ERROR ``fault``."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,7 @@ class RobotDriver:
     sample_rate: float = 0.0
     max_step: float = 0.0
     lockstep: bool = False
+    lag: float = 0.0
 
     def open(self) -> None:
         """Acquire the I/O; forces start at zero."""
@@ -76,6 +86,9 @@ class RobotDriver:
     def reset(self) -> bool:
         """Return the robot to its initial state if possible; False if the backend cannot."""
         return False
+
+    def begin(self, realtime: bool) -> None:
+        """A session starts, in real-time (True) or lock-step mode; nothing to do by default."""
 
     def time(self) -> float:
         """Robot clock [s]."""

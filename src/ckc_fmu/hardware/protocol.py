@@ -421,11 +421,6 @@ def _payload(head: Header, body: bytes) -> Payload:
     return Bye()
 
 
-def describe_flags(flags: int) -> str:
-    names = [n.lower() for n, b in vars(Flag).items() if not n.startswith("_") and flags & b]
-    return "|".join(names) or "none"
-
-
 def describe_stop(stop: tuple) -> str:
     """A sentence naming a latched stop's limit, e.g. 'stroke limit: l1 = 1.0912 m crossed 1.09 m'."""
     code, axis, value, limit = stop
@@ -434,6 +429,26 @@ def describe_stop(stop: tuple) -> str:
     if code == Stop.SPEED:
         return f"speed limit: |l{axis}_dot| = {abs(value):.6g} m/s exceeded {limit:g} m/s"
     return f"stop code {code}"
+
+
+def step_notes(mode: int, step: float, sample_rate: float, watchdog: float) -> list[str]:
+    """Why a communication step ``step`` [s] suits a session badly (empty: it suits it).
+
+    In real time the robot runs on the wall clock, so a step shorter than the data-acquisition
+    period ``1 / sample_rate`` [s] gets the same sample in several replies, and a paced master
+    whose step is not shorter than half the ``watchdog`` [s] (the client's retry budget) trips
+    the watchdog with one lost datagram. Lock-step commands come as fast as the master
+    computes, so no step is too long or too short there."""
+    if mode != REALTIME:
+        return []
+    notes = []
+    if sample_rate > 0.0 and step < 1.0 / sample_rate * (1.0 - 1e-9):
+        notes.append(f"communication step {step:g} s is shorter than the backend's data-acquisition period "
+                     f"{1.0 / sample_rate:g} s: several replies carry the same sample")
+    if step >= 0.5 * watchdog:
+        notes.append(f"communication step {step:g} s is not shorter than half the watchdog time {watchdog:g} s: "
+                     f"a paced run trips the watchdog as soon as one datagram is lost")
+    return notes
 
 
 def mode_code(name: Optional[str]) -> int:

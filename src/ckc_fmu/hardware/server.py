@@ -27,13 +27,30 @@ place without locks. Policies (``docs/protocol.md``):
   following reply has the WATCHDOG flag, the forces stay zero and another peer may open a
   session. A pending handshake is forgotten after the watchdog time too.
 * **Faults.** An exception from the driver (a fault) zeroes the forces, latches the fault
-  and answers this and every later command of the session with ERROR ``fault``.
+  and answers this and every later command of the session with ERROR ``fault``. The text of a
+  :class:`~.driver.DriverFault` is meant for the peer and sent as it is; any other exception is
+  a defect of the driver: the peer learns its type only, the log gets the traceback.
+* **Communication step.** The HELLO's step is the client's nominal one (an FMU learns its
+  real step only with its first doStep, after the handshake); every COMMAND carries its h,
+  and the first one's is the session's step. Both are logged and checked against the
+  backend's data-acquisition period and the watchdog (:func:`.protocol.step_notes`): a warning, never
+  a refusal.
+* **Refusals in the log.** Every refused datagram (malformed, unauthenticated, replayed,
+  foreign; a HELLO refused busy, unsupported or a bad request) is counted, and logged as one
+  warning line per reason and source address per ``refusal_period`` (:class:`RefusalLog`):
+  later ones of the same kind are counted into the next line ("k more"), and at most
+  :data:`REFUSAL_LINES` lines per period are written in all, so that a flood cannot flood the
+  log. Stale datagrams (late copies from the session's own peer) are counted only.
 * **Authentication** (with a key). Every datagram carries an HMAC tag (:mod:`.auth`); one
   that does not verify is *unauthenticated*, one whose seq is not above the last accepted
   one of its session is *replayed*, and so is a HELLO nonce seen before. Both are dropped
   and counted; only a HELLO that fails gets an answer (ERROR ``auth_failed``, at most one
   per 10 ms), so that a wrong key is reported, not a time-out. Without a key the server binds
   loopback addresses only.
+* **Life cycle.** Constructing a :class:`RobotServer` (from a :class:`ServerConfig`, checked
+  when it is made) binds nothing and opens nothing; :meth:`RobotServer.open` binds the socket
+  and opens the driver, :meth:`RobotServer.close` (also the end of a ``with`` block and of
+  :meth:`RobotServer.serve`) tells the peer, zeroes the forces and releases both.
 * **Safety envelope** (:mod:`.envelope`). Forces are saturated before the driver sees them;
   a measurement outside the soft stroke or above the speed limit latches a *stop*: forces
   zero, flag STOPPED and the cause in every later answer, until a new session.
@@ -43,7 +60,6 @@ place without locks. Policies (``docs/protocol.md``):
 from __future__ import annotations
 
 import ipaddress
-import json
 import logging
 import math
 import random
@@ -51,13 +67,13 @@ import select
 import socket
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 from ..core.kinematics import forward
 from . import auth
 from . import protocol as P
-from .driver import Reading, RobotDriver
+from .driver import DriverFault, Reading, RobotDriver
 from .envelope import Envelope
 
 log = logging.getLogger("ckc_fmu.hardware.server")
@@ -68,6 +84,125 @@ COUNTERS = P.COUNTER_FIELDS + ("received", "accepted", "commands", "sessions", "
 ANSWER_PERIOD = 0.01        # [s] at most one answer per this time to a HELLO that fails authentication
 NONCE_MEMORY = 4096         # HELLO nonces remembered against replays (per process: a restart forgets them)
 PENDING_MAX = 32            # pending handshakes kept (the oldest is forgotten first)
+REFUSAL_LINES = 20          # refusal log lines per refusal period at most, all reasons and sources together
+#: the verdicts that refuse a datagram and are logged (stale ones, late copies from the peer, are not)
+REFUSED = ("malformed", "unauthenticated", "replayed", "foreign")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """What a :class:`RobotServer` is told; checked when it is made (ValueError naming the value).
+
+    host, port : bind address (port 0 = an ephemeral port; see :attr:`RobotServer.address`);
+    without a ``key`` only a loopback host is accepted;
+    watchdog : the watchdog cap [s]: a HELLO may ask for a shorter time, never a longer one;
+    modes : timing modes offered (``'lockstep'``, ``'realtime'``);
+    drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
+    datagram (seeded by ``seed``);
+    poll : longest wait of the loop while a real-time session runs [s] (the emulator also
+    catches up with the clock on every read and write, so this only bounds how much physics
+    one catch-up computes);
+    key : the pre-shared key (bytes, at least :data:`~.auth.MIN_KEY`) or None; never shown by ``repr``;
+    envelope : the safety :class:`~ckc_fmu.hardware.envelope.Envelope` (None: no limits);
+    refusal_period : [s] at most one log line per refusing reason and source address in this time.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 0
+    watchdog: float = 1.0
+    modes: tuple[str, ...] = ("lockstep", "realtime")
+    drop_rate: float = 0.0
+    seed: int = 0
+    poll: float = 5e-3
+    key: Optional[bytes] = field(default=None, repr=False)
+    envelope: Optional[Envelope] = None
+    refusal_period: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.port, int) and 0 <= self.port < 65536):
+            raise ValueError(f"port must be an integer in 0..65535, got {self.port!r}")
+        for name in ("watchdog", "poll", "refusal_period"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0.0 and math.isfinite(v)):
+                raise ValueError(f"{name} must be a positive time in s, got {v!r}")
+        if not (0.0 <= self.drop_rate < 1.0):
+            raise ValueError(f"drop rate must be in [0, 1), got {self.drop_rate!r}")
+        if not self.modes:
+            raise ValueError("modes: offer at least one timing mode ('lockstep', 'realtime')")
+        for m in self.modes:
+            P.mode_code(m)                      # ProtocolError (a ValueError) naming the mode
+        if self.key is not None and not (isinstance(self.key, bytes) and len(self.key) >= auth.MIN_KEY):
+            raise ValueError(f"key must be bytes of at least {auth.MIN_KEY}, got "
+                             f"{type(self.key).__name__} of {len(self.key) if isinstance(self.key, bytes) else '?'}")
+        if self.key is None and not is_loopback(self.host):
+            raise ValueError(f"--host {self.host}: without a key (--key-file) the robot server binds only loopback "
+                             f"addresses, since anyone who reaches the port could command forces")
+
+
+class RefusalLog:
+    """Log refused datagrams: one warning line per (reason, source host) per ``period`` [s].
+
+    The first refusal of a kind is logged at once; the later ones within the period are only
+    counted, and one line reports their number ("k more") once the period is over (by
+    :meth:`flush`, which the server calls on every pass of its loop, or :meth:`close`). At most
+    ``lines`` lines per period are written in all, a flood from many (spoofed) sources included:
+    the refusals beyond are counted and summed up in one line. Memory is bounded the same way:
+    only the kinds logged in the current period are kept.
+    """
+
+    def __init__(self, logger: logging.Logger, period: float, clock: Callable[[], float],
+                 lines: int = REFUSAL_LINES) -> None:
+        self.log, self.period, self.clock, self.lines = logger, float(period), clock, int(lines)
+        self._kinds: dict[tuple[str, str], list] = {}   # (reason, host) -> [logged until, refusals since]
+        self._window_end = -math.inf                     # the line budget's period
+        self._written = 0                                # lines of the budget's period
+        self._unlogged = 0                               # refusals beyond the budget
+        self._due = math.inf                             # the earliest time a count is to be reported
+
+    def note(self, reason: str, addr) -> None:
+        """One datagram from ``addr`` (host, port) refused for ``reason``."""
+        now = self.clock()
+        host = str(addr[0])
+        kind = self._kinds.get((reason, host))
+        if kind is not None and now < kind[0]:
+            kind[1] += 1
+            return
+        self._roll(now)
+        if self._written >= self.lines:
+            self._unlogged += 1
+            self._due = min(self._due, self._window_end)
+            return
+        self._written += 1
+        self._kinds[(reason, host)] = [now + self.period, 0]
+        self._due = min(self._due, now + self.period)
+        self.log.warning("refused a %s datagram from %s:%s (logged once per %g s per reason and source)",
+                         reason, host, addr[1], self.period)
+
+    def flush(self) -> None:
+        """Report the counts whose period is over (cheap when none is)."""
+        now = self.clock()
+        if now >= self._due:
+            self._roll(now)
+
+    def close(self) -> None:
+        """Report every count still held."""
+        self._roll(math.inf)
+
+    def _roll(self, now: float) -> None:
+        for key in [k for k, (until, _) in self._kinds.items() if now >= until]:
+            more = self._kinds.pop(key)[1]
+            if more:
+                self.log.warning("refused %d more %s datagram(s) from %s in the %g s after the line above",
+                                 more, key[0], key[1], self.period)
+        if now >= self._window_end:
+            if self._unlogged:
+                self.log.warning("refused %d more datagram(s) of other kinds or sources in the last %g s "
+                                 "(more than %d refusal lines)", self._unlogged, self.period, self.lines)
+            self._unlogged = self._written = 0
+            self._window_end = now + self.period
+        self._due = min((until for until, _ in self._kinds.values()), default=math.inf)
+        if self._unlogged:
+            self._due = min(self._due, self._window_end)
 
 
 @dataclass
@@ -133,64 +268,85 @@ def is_loopback(host: str) -> bool:
 
 
 class RobotServer:
-    """Serve one :class:`~ckc_fmu.hardware.driver.RobotDriver` over UDP.
+    """Serve one :class:`~ckc_fmu.hardware.driver.RobotDriver` over UDP, as ``config`` says.
 
-    host, port : bind address (port 0 = an ephemeral port; see :attr:`address`); without a
-    ``key`` only a loopback host is accepted (ValueError otherwise);
-    watchdog : the watchdog cap [s]: a HELLO may ask for a shorter time, never a longer one;
-    modes : timing modes offered (``'lockstep'``, ``'realtime'``);
-    drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
-    datagram (seeded by ``seed``); poll : longest wait of the loop while a real-time session runs [s]
-    (the emulator also catches up with the clock on every read and write, so this only bounds
-    how much physics one catch-up computes); key : the pre-shared key (bytes) or None;
-    envelope : the safety :class:`~ckc_fmu.hardware.envelope.Envelope` (None: no limits).
+    Constructing binds nothing and opens nothing (a ValueError if the driver offers none of
+    the configured timing modes); :meth:`open` binds the socket and opens the driver,
+    :meth:`close` releases both, and a ``with`` block opens (if not yet open) and closes::
+
+        with RobotServer(driver, ServerConfig(port=0)) as server:
+            server.serve()
+
+    clock : the server's clock [s] (watchdog, pending handshakes, answer and log rates).
     """
 
-    def __init__(self, driver: RobotDriver, host: str = "127.0.0.1", port: int = 0, watchdog: float = 1.0,
-                 modes: tuple[str, ...] = ("lockstep", "realtime"), drop_rate: float = 0.0, seed: int = 0,
-                 poll: float = 5e-3, clock: Callable[[], float] = time.monotonic, key: Optional[bytes] = None,
-                 envelope: Optional[Envelope] = None) -> None:
-        if not (watchdog > 0.0 and math.isfinite(watchdog)):
-            raise ValueError(f"watchdog must be a positive time in s, got {watchdog!r}")
-        if not (0.0 <= drop_rate < 1.0):
-            raise ValueError(f"drop rate must be in [0, 1), got {drop_rate!r}")
-        if key is None and not is_loopback(host):
-            raise ValueError(f"--host {host}: without a key (--key-file) the robot server binds only loopback "
-                             f"addresses, since anyone who reaches the port could command forces")
+    def __init__(self, driver: RobotDriver, config: ServerConfig = ServerConfig(),
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.driver = driver
-        self.watchdog = float(watchdog)
-        self.modes = tuple(P.mode_code(m) for m in modes)
+        self.config = config
+        self.watchdog = float(config.watchdog)
+        self.modes = tuple(P.mode_code(m) for m in config.modes)
         if P.LOCKSTEP in self.modes and not driver.lockstep:
             self.modes = tuple(m for m in self.modes if m != P.LOCKSTEP)
         if not self.modes:
-            raise ValueError(f"backend {driver.name!r} offers none of the timing modes {modes}")
-        self.drop_rate = float(drop_rate)
-        self.rng = random.Random(seed)
+            raise ValueError(f"backend {driver.name!r} offers none of the timing modes {config.modes}")
+        self.drop_rate = float(config.drop_rate)
+        self.rng = random.Random(config.seed)
         self.sid_rng = random.Random()
-        self.poll_period = float(poll)
+        self.poll_period = float(config.poll)
         self.clock = clock
-        self.key = key
-        self.envelope = envelope or Envelope()
+        self.key = config.key
+        self.envelope = config.envelope or Envelope()
+        self.refusals = RefusalLog(log, config.refusal_period, clock)
         self.counters = {name: 0 for name in COUNTERS}
         self.forces = (0.0, 0.0)            # the forces last written to the driver [N]
         self.session: Optional[Session] = None
         self._nonces: deque = deque(maxlen=NONCE_MEMORY)
         self._pending: dict[int, Pending] = {}
         self._answer_at = -math.inf
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, int(port)))
-        self.sock.setblocking(False)
-        self.address = self.sock.getsockname()
+        self.sock: Optional[socket.socket] = None
+        self._address: Optional[tuple] = None
+        self._closed = False
         self._stop = False
-        self.driver.open()
 
     # -- lifecycle ------------------------------------------------------------------------
+    def open(self) -> "RobotServer":
+        """Bind the socket and open the driver (OSError: cannot bind; the driver's own errors); self."""
+        if self.sock is not None or self._closed:
+            raise RuntimeError("RobotServer.open(): the server is " + ("closed" if self._closed else "already open"))
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((self.config.host, self.config.port))
+            sock.setblocking(False)
+            self.driver.open()
+        except BaseException:
+            sock.close()
+            raise
+        self.sock = sock
+        self._address = sock.getsockname()
+        return self
+
+    def __enter__(self) -> "RobotServer":
+        return self if self.sock is not None else self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def address(self) -> tuple:
+        """(host, port) the socket is bound to (after :meth:`open`)."""
+        if self._address is None:
+            raise RuntimeError("RobotServer.address before open(): constructing a server binds nothing")
+        return self._address
+
     def stop(self) -> None:
         """Ask :meth:`serve` to return (safe from a signal handler or another thread)."""
         self._stop = True
 
     def serve(self, duration: Optional[float] = None) -> None:
         """Run the loop until :meth:`stop` (or for ``duration`` [s]); then close."""
+        if self.sock is None:
+            raise RuntimeError("RobotServer.serve() before open()")
         end = None if duration is None else self.clock() + duration
         try:
             while not self._stop and (end is None or self.clock() < end):
@@ -217,6 +373,7 @@ class RobotServer:
                     break
                 self.handle(data, addr)
         self._watchdog()
+        self.refusals.flush()
         s = self.session
         if s is not None and s.live and s.mode == P.REALTIME and s.started:
             try:
@@ -226,11 +383,16 @@ class RobotServer:
                 self._fault(s, exc)
 
     def close(self) -> None:
+        """Tell the peer, zero the forces, close the driver and the socket (once; a no-op before :meth:`open`)."""
+        if self.sock is None or self._closed:
+            return
+        self._closed = True
         s = self.session
         if s is not None and not s.closed:
             self._send(P.encode_error(s.id, 0, self._robot_time(), s.flags, P.ErrorCode.SHUTDOWN,
                                       "robot server is shutting down", s.key), s.peer, inject=False)
         self._zero()
+        self.refusals.close()
         try:
             self.driver.close()
         finally:
@@ -238,19 +400,14 @@ class RobotServer:
 
     def stats(self) -> dict:
         out = dict(self.counters)
-        out["address"] = f"{self.address[0]}:{self.address[1]}"
+        out["address"] = f"{self.address[0]}:{self.address[1]}" if self._address else ""
         out["backend"] = self.driver.name
         out["authenticated"] = self.key is not None
         out["forces"] = list(self.forces)
-        if hasattr(self.driver, "lag"):
-            out["realtime_lag_s"] = float(self.driver.lag)      # physics given up by a driver that fell behind
+        out["realtime_lag_s"] = float(self.driver.lag)      # physics given up by a driver that fell behind
         s = self.session
         out["stop"] = P.describe_stop(s.stop) if s is not None and s.stop else ""
         return out
-
-    def write_stats(self, path: str) -> None:
-        with open(path, "w") as fh:
-            json.dump(self.stats(), fh, indent=1)
 
     # -- datagrams ------------------------------------------------------------------------
     def handle(self, data: bytes, addr) -> None:
@@ -261,6 +418,8 @@ class RobotServer:
             return
         verdict = self._accept(data, addr)
         self.counters[verdict] += 1
+        if verdict in REFUSED:
+            self.refusals.note(verdict, addr)
 
     def _accept(self, data: bytes, addr) -> str:
         """The verdict on one datagram (a :data:`VERDICTS` name), acting on it if 'accepted'."""
@@ -350,6 +509,7 @@ class RobotServer:
                                          version=exc.version, key=self.key if tagged else None), addr)
 
     def _refuse_hello(self, head: P.Header, addr, code: int, text: str) -> str:
+        self.refusals.note(f"HELLO ({P.ERROR_NAMES[code]})", addr)
         self._send(P.encode_error(0, head.seq, self._robot_time(), 0, code, text, self.key), addr)
         return "accepted"
 
@@ -419,6 +579,7 @@ class RobotServer:
         del self._pending[p.id]
         s = self.session
         if s is not None and s.live and s.peer != addr:
+            self.refusals.note("CONFIRM (busy)", addr)
             self._send(P.encode_error(p.id, head.seq, self._robot_time(), 0, P.ErrorCode.BUSY,
                                       f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active",
                                       p.key), addr)
@@ -438,8 +599,7 @@ class RobotServer:
             if hello.reset:
                 self.driver.reset()
             self._write(0.0, 0.0)
-            if hasattr(self.driver, "begin"):
-                self.driver.begin(hello.mode == P.REALTIME)
+            self.driver.begin(hello.mode == P.REALTIME)
             sample = self._sample(-1, self.driver.read(), 0.0, 0.0)
         except Exception as exc:
             self._fault(s, exc)
@@ -449,9 +609,10 @@ class RobotServer:
         s.last_sample = sample
         s.welcome = P.encode_welcome(sid, head.seq, sample.t, s.flags, self._welcome(s, sample, p.server_nonce),
                                      s.key)
-        log.info("session %08x with %s:%s, %s, step %g s, watchdog %g s (asked %g s), %s", sid, addr[0], addr[1],
-                 P.MODE_NAMES[hello.mode], hello.step, s.watchdog, hello.watchdog,
+        log.info("session %08x with %s:%s, %s, nominal step %g s, watchdog %g s (asked %g s), %s", sid, addr[0],
+                 addr[1], P.MODE_NAMES[hello.mode], hello.step, s.watchdog, hello.watchdog,
                  "authenticated" if self.key is not None else "unauthenticated")
+        self._check_step(s, hello.step, "nominal")
         self._send(s.welcome, addr)
 
     def _welcome(self, s: Session, sample: P.Sample, server_nonce: bytes) -> P.Welcome:
@@ -474,7 +635,9 @@ class RobotServer:
                         f"h={cmd.h!r} s, F1={cmd.f1!r} N, F2={cmd.f2!r} N", addr)
             return
         s.last_heard = self.clock()
-        s.started = True
+        if not s.started:
+            s.started = True
+            self._first_step(s, cmd.h)
         self.counters["commands"] += 1
         if cmd.k == s.last_k:
             self.counters["duplicate"] += 1
@@ -561,10 +724,29 @@ class RobotServer:
             log.error("cannot set the forces to zero: %s: %s", type(exc).__name__, exc)
 
     def _fault(self, s: Session, exc: Exception) -> None:
-        s.fault = f"{type(exc).__name__}: {exc}" if not str(exc).startswith(("emulated", "end stop")) else str(exc)
+        """Latch a fault: a DriverFault's text is for the peer; any other exception is a driver defect."""
+        if isinstance(exc, DriverFault):
+            s.fault = str(exc) or f"backend {self.driver.name} reported a fault"
+            log.error("session %08x: backend fault: %s", s.id, s.fault)
+        else:
+            s.fault = (f"internal error of backend {self.driver.name} ({type(exc).__name__}; the robot server's "
+                       f"log has the details)")
+            log.error("session %08x: backend %s failed: %s: %s", s.id, self.driver.name, type(exc).__name__, exc,
+                      exc_info=exc)
         self.counters["faults"] += 1
-        log.error("session %08x: backend fault: %s", s.id, s.fault)
         self._zero()
+
+    def _first_step(self, s: Session, h: float) -> None:
+        """The first COMMAND's h is the session's communication step: logged, and checked if it is not the HELLO's."""
+        if h == s.step:
+            return
+        log.info("session %08x: communication step %g s (the HELLO announced %g s)", s.id, h, s.step)
+        s.step = h
+        self._check_step(s, h, "first COMMAND's")
+
+    def _check_step(self, s: Session, step: float, which: str) -> None:
+        for note in P.step_notes(s.mode, step, float(self.driver.sample_rate), s.watchdog):
+            log.warning("session %08x: %s %s", s.id, which, note)
 
     def _watchdog(self) -> None:
         """Trip a session silent for longer than its watchdog time (started or not); forget stale handshakes."""
