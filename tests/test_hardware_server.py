@@ -11,8 +11,9 @@ from scipy.integrate import solve_ivp
 from conftest import free_port
 from ckc_fmu.core.dynamics import derivative, gravity
 from ckc_fmu.hardware import auth, protocol as P
+from ckc_fmu.hardware.driver import DriverFault
 from ckc_fmu.hardware.client import LinkRefused, LinkTimeout, RobotClient, ServerFault, auto_retries
-from ckc_fmu.hardware.emulator import make_emulator
+from ckc_fmu.hardware.emulator import Emulator, make_emulator
 from ckc_fmu.hardware.server import RobotServer, ServerConfig
 from ckc_fmu.core.params import REPORT
 
@@ -513,3 +514,171 @@ def test_robot_server_rt_priority_is_applied_or_warned(cli, tmp_path):
     assert sched == "fifo 10" or r.stderr.count("real-time scheduling refused") == 1
     r = cli("robot-server", "--port", "0", "--duration", "0.1", "--rt-priority", "150", timeout=30)
     assert r.returncode == 2 and "--rt-priority" in r.stderr
+
+
+# ------------------------------------------------------------------------------------------
+# the declared contracts: ServerConfig and open(), DriverFault, the step, the refusal log
+
+class RecordingDriver(Emulator):
+    """The ideal emulator, recording open/close, raising ``fail`` when step ``fail_at`` is to be computed."""
+
+    def __init__(self, fail_at=None, fail=None):
+        ideal = make_emulator("ideal")
+        super().__init__(ideal.model, ideal.name)
+        self.calls, self.fail_at, self.fail = [], fail_at, fail
+
+    def open(self):
+        self.calls.append("open")
+
+    def close(self):
+        self.calls.append("close")
+        super().close()
+
+    def step(self, h):
+        if self.model.n == self.fail_at:
+            raise self.fail
+        super().step(h)
+
+
+def test_constructing_binds_and_opens_nothing_open_does_and_the_with_block_closes():
+    port = free_port()
+    driver = RecordingDriver()
+    srv = RobotServer(driver, ServerConfig(port=port))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", port))                                 # the port is still free
+    assert driver.calls == []
+    with pytest.raises(RuntimeError, match="before open"):
+        srv.address
+    with pytest.raises(RuntimeError, match="before open"):
+        srv.serve(0.01)
+    with srv:
+        assert srv.address == ("127.0.0.1", port) and driver.calls == ["open"]
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe, pytest.raises(OSError):
+            probe.bind(("127.0.0.1", port))                             # now the server holds it
+    assert driver.calls == ["open", "close"] and srv.sock.fileno() == -1
+    srv.close()                                                         # once only
+    assert driver.calls == ["open", "close"]
+    with pytest.raises(RuntimeError, match="closed"):
+        srv.open()
+
+
+def test_server_config_refuses_bad_values_naming_them():
+    for kw, what in (({"watchdog": 0.0}, "watchdog"), ({"drop_rate": 1.0}, "drop rate"), ({"port": 70000}, "port"),
+                     ({"modes": ("warp",)}, "warp"), ({"modes": ()}, "modes"), ({"key": b"short"}, "key"),
+                     ({"poll": float("nan")}, "poll"), ({"host": "0.0.0.0"}, "only loopback")):
+        with pytest.raises(ValueError, match=what):
+            ServerConfig(**kw)
+    assert "secret" not in repr(ServerConfig(key=b"a-secret-key-0123456789abcdef"))   # never shown
+
+
+def test_a_driver_fault_reaches_the_peer_as_written_and_a_defect_only_by_its_type():
+    text = "amplifier 2 tripped: over-current 12.5 A"
+    with serving(RecordingDriver(fail_at=3, fail=DriverFault(text))) as srv, client(srv) as c:
+        with pytest.raises(ServerFault, match=rf"\(fault\): {text}$"):
+            run_steps(c, 5)
+        assert srv.forces == (0.0, 0.0) and srv.counters["faults"] == 1
+    defect = ZeroDivisionError("float division by zero in /home/lab/secret/driver.py")
+    with serving(RecordingDriver(fail_at=2, fail=defect)) as srv, client(srv) as c:
+        with pytest.raises(ServerFault) as info:
+            run_steps(c, 5)
+        assert "internal error of backend emulator/ideal (ZeroDivisionError" in str(info.value)
+        assert "secret" not in str(info.value) and srv.forces == (0.0, 0.0)
+
+
+def test_step_notes_in_real_time_only():
+    assert P.step_notes(P.LOCKSTEP, 1e-5, 1000.0, 0.1) == []
+    assert P.step_notes(P.REALTIME, 1e-3, 1000.0, 1.0) == []            # one DAQ period, far below the watchdog
+    short, = P.step_notes(P.REALTIME, 5e-4, 1000.0, 1.0)
+    assert "shorter than the backend's data-acquisition period 0.001 s" in short
+    long_, = P.step_notes(P.REALTIME, 0.5, 1000.0, 1.0)                 # 0.5 s = half of 1 s: not shorter
+    assert "not shorter than half the watchdog time 1 s" in long_
+    assert P.step_notes(P.REALTIME, 0.499, 1000.0, 1.0) == []
+
+
+def test_the_first_commands_step_is_the_sessions_and_is_logged(caplog):
+    with caplog.at_level("INFO", logger="ckc_fmu.hardware.server"):
+        with serving() as srv, client(srv, step=1e-3) as c:
+            run_steps(c, 3, h=2e-3)
+            assert srv.session.step == 2e-3
+        with serving() as srv, client(srv, step=2e-3) as c:
+            run_steps(c, 3, h=2e-3)
+    lines = [r.getMessage() for r in caplog.records if "communication step" in r.getMessage()]
+    assert len(lines) == 1 and lines[0].endswith("communication step 0.002 s (the HELLO announced 0.001 s)")
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="ckc_fmu.hardware.server"):
+        with serving(watchdog=1.0) as srv, client(srv, step=1e-3, mode="realtime") as c:
+            c.exchange(0, 0.6, 0.0, 0.0)
+    warned = [r.getMessage() for r in caplog.records if "communication step" in r.getMessage()]
+    assert len(warned) == 1 and "first COMMAND's communication step 0.6 s is not shorter than half" in warned[0]
+
+
+class ListLog:
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, fmt, *args):
+        self.lines.append(fmt % args)
+
+
+def test_refusal_log_writes_one_line_per_reason_and_source_then_the_count():
+    from ckc_fmu.hardware.server import REFUSAL_LINES, RefusalLog
+    now = [0.0]
+    out = ListLog()
+    refusals = RefusalLog(out, 10.0, lambda: now[0])
+    for i in range(1000):                                   # a flood from two sources, two reasons
+        now[0] = i * 1e-3
+        refusals.note("malformed", ("10.0.0.1", 4000 + i))
+        refusals.note("unauthenticated", ("10.0.0.2", 5000))
+    refusals.flush()
+    assert out.lines == ["refused a malformed datagram from 10.0.0.1:4000 (logged once per 10 s per reason and source)",
+                         "refused a unauthenticated datagram from 10.0.0.2:5000 (logged once per 10 s per reason and "
+                         "source)"]
+    now[0] = 10.0                                           # the period is over: the counts
+    refusals.flush()
+    assert out.lines[2:] == ["refused 999 more malformed datagram(s) from 10.0.0.1 in the 10 s after the line above",
+                             "refused 999 more unauthenticated datagram(s) from 10.0.0.2 in the 10 s after the line "
+                             "above"]
+    refusals.note("malformed", ("10.0.0.1", 4000))          # a new period: a new line
+    assert len(out.lines) == 5 and out.lines[4].startswith("refused a malformed datagram from 10.0.0.1:4000")
+    # many sources (spoofed): at most REFUSAL_LINES lines per period, the rest summed up in one line
+    out.lines.clear()
+    now[0] = 100.0
+    for i in range(500):
+        refusals.note("foreign", (f"10.1.{i // 256}.{i % 256}", 9))
+    assert len(out.lines) == REFUSAL_LINES
+    now[0] = 110.0
+    refusals.flush()
+    assert len(out.lines) == REFUSAL_LINES + 1
+    assert out.lines[-1] == (f"refused {500 - REFUSAL_LINES} more datagram(s) of other kinds or sources in the "
+                             f"last 10 s (more than {REFUSAL_LINES} refusal lines)")
+    assert refusals._kinds == {}                            # nothing kept after the period
+
+
+def test_bad_clients_get_a_bounded_number_of_log_lines_naming_reason_and_source(caplog):
+    sources = ("127.0.0.2", "127.0.0.3", "127.0.0.4")
+    n = 40
+    with caplog.at_level("WARNING", logger="ckc_fmu.hardware.server"):
+        with serving(key=b"a-refusal-test-key-0123456789ab", refusal_period=600.0) as srv:
+            socks = []
+            try:
+                for host in sources:
+                    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                    socks.append(s)
+                    s.bind((host, 0))
+                    for i in range(n):
+                        s.sendto(b"garbage %d" % i, ("127.0.0.1", srv.address[1]))                 # malformed
+                        s.sendto(P.encode_hello(i + 1, 0.0, P.LOCKSTEP, 1e-3, nonce=bytes([i]) * 16,
+                                                key=b"the-wrong-key-0123456789abcdef!!"),
+                                 ("127.0.0.1", srv.address[1]))                                     # wrong key
+                wait_for(lambda: srv.counters["received"] == 2 * n * len(sources), what="the datagrams' arrival")
+                assert srv.counters["malformed"] == srv.counters["unauthenticated"] == n * len(sources)
+            finally:
+                for s in socks:
+                    s.close()
+    lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("refused")]
+    assert len(lines) == 4 * len(sources)                   # per reason and source: the first, then the count
+    for host in sources:
+        for reason in ("malformed", "unauthenticated"):
+            first = [x for x in lines if x.startswith(f"refused a {reason} datagram from {host}:")]
+            count = [x for x in lines if x.startswith(f"refused {n - 1} more {reason} datagram(s) from {host} ")]
+            assert len(first) == len(count) == 1, lines
