@@ -6,6 +6,12 @@ publishes the robot's initial sample. Each fmi2DoStep(t, h) sends the held force
 for step k (an integer counter) and publishes the sample the server returns: in
 ``lockstep`` the state at t + h, in ``realtime`` the latest data-acquisition sample.
 
+The communication step: FMI tells an FMU its step only with the first fmi2DoStep, after the
+handshake, so the HELLO announces the step of the FMU's default experiment (its model
+description's) as the nominal one; every COMMAND carries its real h, and the server takes
+the first one's as the session's. The first step also checks h against the granted
+watchdog and the sample rate (a warning in real time, :func:`~ckc_fmu.hardware.protocol.step_notes`).
+
 It never invents values: a time-out after the retry policy (``timeout`` per attempt,
 ``retries`` extra attempts), a refused or malformed exchange, a server-side fault or a
 watchdog trip makes the step fail with an FMI error whose logged message names the
@@ -19,7 +25,7 @@ from fmu_glue import TableSlave
 
 from ckc_fmu.hardware.auth import load_key
 from ckc_fmu.hardware.client import RobotClient
-from ckc_fmu.hardware.protocol import ENVELOPE_FIELDS, ROBOT_FIELDS
+from ckc_fmu.hardware.protocol import ENVELOPE_FIELDS, ROBOT_FIELDS, step_notes
 from ckc_fmu.core.interfaces import HARDWARE_PLANT
 
 
@@ -33,8 +39,9 @@ class HardwarePlant(TableSlave):
         key_file = v["key_file"].strip()
         key = load_key(key_file, warn=lambda text: self.log(f"{self.instance_name}: {text}", self.STATUS_WARNING)) \
             if key_file else None
+        nominal_step = type(self).interface.default_experiment[2]
         client = RobotClient(v["host"], v["port"], timeout=v["timeout"], retries=v["retries"], mode=v["timing"],
-                             step=1e-3, watchdog=v["watchdog"], reset=v["reset"], key=key,
+                             step=nominal_step, watchdog=v["watchdog"], reset=v["reset"], key=key,
                              key_name=f"key file {key_file}", spin=v["spin"])
         w = client.connect()
         self.client = client
@@ -51,6 +58,10 @@ class HardwarePlant(TableSlave):
         self.out.update(l1=l1, l2=l2, l1_dot=v1, l2_dot=v2, x=x, y=y)
 
     def step(self, t, h):
+        if self.k == 0:
+            w = self.client.welcome
+            for note in step_notes(w.mode, h, w.sample_rate, w.watchdog):
+                self.warn(note)
         s = self.client.exchange(self.k, h, self.values["F1"], self.values["F2"])
         self.k += 1
         self.out.update(l1=s.l1, l2=s.l2, l1_dot=s.l1_dot, l2_dot=s.l2_dot, x=s.x, y=s.y)

@@ -98,6 +98,23 @@ def test_fmu_reproduces_the_server_and_fails_on_a_watchdog_trip(built_fmus):
     assert server.srv.counters["watchdog_trips"] == 1
 
 
+def test_fmu_announces_its_default_step_and_the_server_takes_the_first_commands(built_fmus):
+    from ckc_fmu.core.interfaces import HARDWARE_PLANT
+    server = ThreadServer()
+    try:
+        with Instance(built_fmus["HardwarePlant"], "plant", port=server.port, timing="realtime") as fmu:
+            hello_step = server.srv.session.step
+            for _ in range(3):
+                fmu.step(5e-4)                      # half the emulator's 1 kHz data-acquisition period
+            assert server.srv.session.step == 5e-4
+            warned = [m for _, m in fmu.log if "data-acquisition period" in m]
+    finally:
+        server.stop()
+    assert hello_step == HARDWARE_PLANT.default_experiment[2] == 1e-3   # what FMI lets the FMU know at the handshake
+    assert len(warned) == 1 and "communication step 0.0005 s is shorter than the backend's data-acquisition " \
+        "period 0.001 s" in warned[0]
+
+
 FRESH = """
 import json, sys
 from fmpy import simulate_fmu
