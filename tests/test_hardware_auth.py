@@ -3,6 +3,7 @@
 Loopback only; every wait is bounded by the client's retry policy or a socket time-out."""
 import hashlib
 import hmac
+import json
 import os
 import socket
 import struct
@@ -65,13 +66,48 @@ def test_authenticated_run_of_line_hardware_reproduces_line_bit_for_bit(tmp_path
     key.write_text(KEY.hex() + "\n")
     common = ("--stop", "0.5", "--no-plots", "--quiet")
     sim = run_cli("run", str(ROOT / "scenarios" / "line.toml"), "--out", str(tmp_path / "sim"), *common, timeout=120)
+    key.chmod(0o600)
+    # the key is named once: the server --with-server starts takes the one the HardwarePlant names
     hw = run_cli("run", str(ROOT / "scenarios" / "line_hardware.toml"), "--with-server",
-                 f"--server-arg=--key-file={key}", "--set", f"plant.key_file={key}", "--out", str(tmp_path / "hw"),
-                 *common, timeout=120)
+                 "--set", f"plant.key_file={key}", "--out", str(tmp_path / "hw"), *common, timeout=120)
     assert sim.returncode == 0 and hw.returncode == 0, hw.stderr
     a = np.loadtxt(tmp_path / "sim" / "results.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "hw" / "results.csv", delimiter=",", skiprows=1)
     assert a.shape == b.shape == (501, 15) and np.array_equal(a, b)
+    server = json.loads((tmp_path / "hw" / "metrics.json").read_text())["robot_server"]
+    assert server["authenticated"] is True and server["unauthenticated"] == 0 and server["sessions"] == 1
+
+
+class Plant:
+    def __init__(self, name, key_file=""):
+        self.name, self.key_file = name, key_file
+
+    def parameter(self, name, default=None):
+        return self.key_file if name == "key_file" else default
+
+
+def test_one_key_setting_serves_the_with_server_server_and_the_hardware_plants(tmp_path):
+    from ckc_fmu.core.errors import InputError
+    from ckc_fmu.hardware.launch import key_settings
+    k, other = tmp_path / "k.key", tmp_path / "other.key"
+    k.write_bytes(KEY)
+    other.write_bytes(OTHER)
+    assert key_settings([Plant("plant")], ()) == ((), ())                                   # no key anywhere
+    assert key_settings([Plant("plant", str(k))], ("--drop-rate=0.1",)) == ((), ("--key-file", str(k)))
+    for args in ((f"--key-file={k}",), ("--key-file", str(k)), (f"--key={k}",)):         # argparse's forms
+        assert key_settings([Plant("a"), Plant("b")], args) == ((("a", "key_file", str(k)),
+                                                                 ("b", "key_file", str(k))), ())
+    # one plant names it: the server and the other plant take it
+    assert key_settings([Plant("a", str(k)), Plant("b")], ()) == ((("b", "key_file", str(k)),), ("--key-file", str(k)))
+    # both sides name one: each keeps its own (a wrong key is a test of the link)
+    assert key_settings([Plant("a", str(other))], (f"--key-file={k}",)) == ((), ())
+    with pytest.raises(InputError, match=r"different key files \(a.key_file = .*, b.key_file = .*\)"):
+        key_settings([Plant("a", str(k)), Plant("b", str(other))], ())
+    (tmp_path / "short.key").write_text("tooshort\n")
+    with pytest.raises(InputError, match=r"--with-server: a.key_file: key file .*short.key: a key needs at least 16"):
+        key_settings([Plant("a", str(tmp_path / "short.key"))], ())
+    with pytest.raises(InputError, match=r"--server-arg=--key-file: key file .*missing.key: cannot read it"):
+        key_settings([Plant("a")], (f"--key-file={tmp_path / 'missing.key'}",))
 
 
 def test_wrong_key_fails_the_handshake_saying_authentication_failed():

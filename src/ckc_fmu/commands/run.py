@@ -59,7 +59,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                          "files written: no header, no progress, no metrics block (they are in metrics.json)")
     ap.add_argument("--with-server", nargs="?", const="ideal", choices=("ideal", "lab"), metavar="PROFILE",
                     help="start a local emulator robot server (profile ideal or lab, default ideal) for the run "
-                         "and point the scenario's HardwarePlant components at it")
+                         "and point the scenario's HardwarePlant components at it; a key is named once: the "
+                         "server takes the key_file the HardwarePlant names (--set plant.key_file=K), or the "
+                         "HardwarePlant the server's --server-arg=--key-file=K")
     ap.add_argument("--server-arg", action="append", default=[], metavar="ARG",
                     help="extra 'ckc-fmu robot-server' argument for --with-server, e.g. "
                          "--server-arg=--drop-rate=0.2 (repeatable)")

@@ -25,6 +25,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Optional, Sequence
 
+from .auth import KeyFileError, load_key
+
 _READY = re.compile(r"listening on ([0-9.]+):(\d+)")
 
 
@@ -161,12 +163,61 @@ class ServerRun:
     server_args: tuple[str, ...] = ()
 
 
+def _key_file_option(args: Sequence[str]) -> Optional[str]:
+    """The file of a ``--key-file`` among ``robot-server`` arguments (argparse's forms: ``--key-file K``,
+    ``--key-file=K`` and the unambiguous abbreviations ``--key``, ``--k``, ...; the last one wins), or None."""
+    found = None
+    for i, arg in enumerate(args):
+        name, eq, value = arg.partition("=")
+        if len(name) >= 3 and "--key-file".startswith(name):
+            if eq:
+                found = value
+            elif i + 1 < len(args):
+                found = args[i + 1]
+    return found
+
+
+def key_settings(components: Sequence[Any], server_args: Sequence[str]) -> tuple[tuple, tuple[str, ...]]:
+    """The one key of a ``--with-server`` run: (``--set`` values for the HardwarePlants, extra server arguments).
+
+    A key is named once, in either place: a HardwarePlant's ``key_file`` (in the scenario or
+    ``--set plant.key_file=K``) is given to the server as ``--key-file``, and a
+    ``--server-arg=--key-file=K`` is given to every HardwarePlant that names none. Where both
+    name one, each keeps its own (a deliberately wrong key is a test of the link). HardwarePlants
+    that name different files are bad input: one server has one key. components: the scenario's
+    HardwarePlant components (``name``, ``parameter(name, default)``). The key file is read by
+    the server and by each FMU, each with :func:`~.auth.load_key`'s checks (a regular file,
+    16..4096 bytes, a warning when group or others may read it).
+    """
+    from ..core.errors import InputError
+
+    named = {c.name: str(c.parameter("key_file", "") or "").strip() for c in components}
+    files = sorted({f for f in named.values() if f})
+    if len(files) > 1:
+        listed = ", ".join(f"{n}.key_file = {f!r}" for n, f in named.items() if f)
+        raise InputError(f"--with-server: the HardwarePlant components name different key files ({listed}); "
+                         f"the local robot server has one key: name the same file in each (or one)")
+    server_key = _key_file_option(server_args)
+    key = files[0] if files else server_key
+    if key is None:
+        return (), ()
+    where = (", ".join(f"{n}.key_file" for n, f in named.items() if f == key) if files
+             else "--server-arg=--key-file")
+    try:
+        load_key(key)
+    except KeyFileError as exc:
+        raise InputError(f"--with-server: {where}: {exc}") from None
+    sets = tuple((n, "key_file", key) for n, f in named.items() if not f)
+    return sets, (() if server_key is not None else ("--key-file", key))
+
+
 def run_with_server(run: ServerRun) -> int:
     """``ckc-fmu run SCENARIO --with-server [PROFILE]``: the run inside :func:`local_server`.
 
-    The scenario is loaded once to find its HardwarePlant components (none: InputError),
-    then again, after the server started, with every HardwarePlant's ``host`` and ``port``
-    set to the local server's. The server is stopped as soon as the stepping ends, and its
+    The scenario is loaded once to find its HardwarePlant components (none: InputError) and
+    the key they name (:func:`key_settings`: one key serves the server and the FMUs), then
+    again, after the server started, with every HardwarePlant's ``host`` and ``port`` set to
+    the local server's. The server is stopped as soon as the stepping ends, and its
     counters (datagrams dropped, duplicates, watchdog trips, ...) go into ``metrics.json``
     under ``robot_server``, also when the run fails or is interrupted; it is stopped on
     every other path out too (an error before the run, an interrupt, SIGTERM).
@@ -174,12 +225,14 @@ def run_with_server(run: ServerRun) -> int:
     from ..core.errors import InputError, RunError
 
     scenario = run.load(())
-    targets = [c.name for c in scenario.components if c.model == "HardwarePlant"]
+    plants = [c for c in scenario.components if c.model == "HardwarePlant"]
+    targets = [c.name for c in plants]
     if not targets:
         raise InputError(f"--with-server: scenario {scenario.file or scenario.name} has no HardwarePlant "
                          f"component to connect to a local robot server")
+    key_sets, key_args = key_settings(plants, run.server_args)
     try:
-        cm = local_server(run.profile, list(run.server_args))
+        cm = local_server(run.profile, [*run.server_args, *key_args])
         srv = cm.__enter__()
     except LaunchError as exc:
         if getattr(exc, "returncode", None) == 2:  # the server refused its arguments: bad input
@@ -195,7 +248,8 @@ def run_with_server(run: ServerRun) -> int:
         return {"robot_server": srv.stats}
 
     try:
-        sets = tuple((n, "host", srv.host) for n in targets) + tuple((n, "port", srv.port) for n in targets)
+        sets = (tuple((n, "host", srv.host) for n in targets) + tuple((n, "port", srv.port) for n in targets)
+                + key_sets)
         print(f"ckc-fmu run: local robot server ({run.profile}) on {srv.address}", flush=True)
         return run.execute(run.load(sets), stop_server)
     finally:
