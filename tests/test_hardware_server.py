@@ -630,16 +630,16 @@ def test_refusal_log_writes_one_line_per_reason_and_source_then_the_count():
         refusals.note("malformed", ("10.0.0.1", 4000 + i))
         refusals.note("unauthenticated", ("10.0.0.2", 5000))
     refusals.flush()
-    assert out.lines == ["refused a malformed datagram from 10.0.0.1:4000 (logged once per 10 s per reason and source)",
-                         "refused a unauthenticated datagram from 10.0.0.2:5000 (logged once per 10 s per reason and "
-                         "source)"]
+    assert out.lines == ["refused a datagram from 10.0.0.1:4000: malformed (one line per reason and source per 10 s, "
+                         "the rest counted)",
+                         "refused a datagram from 10.0.0.2:5000: unauthenticated (one line per reason and source per "
+                         "10 s, the rest counted)"]
     now[0] = 10.0                                           # the period is over: the counts
     refusals.flush()
-    assert out.lines[2:] == ["refused 999 more malformed datagram(s) from 10.0.0.1 in the 10 s after the line above",
-                             "refused 999 more unauthenticated datagram(s) from 10.0.0.2 in the 10 s after the line "
-                             "above"]
+    assert out.lines[2:] == ["refused 999 more datagram(s) from 10.0.0.1: malformed (within 10 s of the first)",
+                             "refused 999 more datagram(s) from 10.0.0.2: unauthenticated (within 10 s of the first)"]
     refusals.note("malformed", ("10.0.0.1", 4000))          # a new period: a new line
-    assert len(out.lines) == 5 and out.lines[4].startswith("refused a malformed datagram from 10.0.0.1:4000")
+    assert len(out.lines) == 5 and out.lines[4].startswith("refused a datagram from 10.0.0.1:4000: malformed")
     # many sources (spoofed): at most REFUSAL_LINES lines per period, the rest summed up in one line
     out.lines.clear()
     now[0] = 100.0
@@ -656,9 +656,10 @@ def test_refusal_log_writes_one_line_per_reason_and_source_then_the_count():
 
 def test_bad_clients_get_a_bounded_number_of_log_lines_naming_reason_and_source(caplog):
     sources = ("127.0.0.2", "127.0.0.3", "127.0.0.4")
-    n = 40
+    n, key = 40, b"a-refusal-test-key-0123456789ab"
     with caplog.at_level("WARNING", logger="ckc_fmu.hardware.server"):
-        with serving(key=b"a-refusal-test-key-0123456789ab", refusal_period=600.0) as srv:
+        with serving(key=key, refusal_period=600.0) as srv, client(srv, key=key) as holder:
+            run_steps(holder, 2)                            # a live session: a right HELLO is refused busy
             socks = []
             try:
                 for host in sources:
@@ -670,15 +671,19 @@ def test_bad_clients_get_a_bounded_number_of_log_lines_naming_reason_and_source(
                         s.sendto(P.encode_hello(i + 1, 0.0, P.LOCKSTEP, 1e-3, nonce=bytes([i]) * 16,
                                                 key=b"the-wrong-key-0123456789abcdef!!"),
                                  ("127.0.0.1", srv.address[1]))                                     # wrong key
-                wait_for(lambda: srv.counters["received"] == 2 * n * len(sources), what="the datagrams' arrival")
+                        s.sendto(P.encode_hello(i + 1, 0.0, P.LOCKSTEP, 1e-3, nonce=host.encode() + bytes([i]) * 7,
+                                                key=key), ("127.0.0.1", srv.address[1]))           # busy
+                        sent = 3 * (n * len(socks[:-1]) + i + 1)
+                        if i % 10 == 9:                     # paced: a socket buffer never overflows
+                            wait_for(lambda: srv.counters["received"] >= sent + 4, what="the datagrams' arrival")
                 assert srv.counters["malformed"] == srv.counters["unauthenticated"] == n * len(sources)
             finally:
                 for s in socks:
                     s.close()
     lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("refused")]
-    assert len(lines) == 4 * len(sources)                   # per reason and source: the first, then the count
+    assert len(lines) == 6 * len(sources), lines            # per reason and source: the first, then the count
     for host in sources:
-        for reason in ("malformed", "unauthenticated"):
-            first = [x for x in lines if x.startswith(f"refused a {reason} datagram from {host}:")]
-            count = [x for x in lines if x.startswith(f"refused {n - 1} more {reason} datagram(s) from {host} ")]
+        for reason in ("malformed", "unauthenticated", "busy HELLO"):
+            first = [x for x in lines if x.startswith(f"refused a datagram from {host}:") and f": {reason} (" in x]
+            count = [x for x in lines if x.startswith(f"refused {n - 1} more datagram(s) from {host}: {reason} (")]
             assert len(first) == len(count) == 1, lines

@@ -175,8 +175,8 @@ class RefusalLog:
         self._written += 1
         self._kinds[(reason, host)] = [now + self.period, 0]
         self._due = min(self._due, now + self.period)
-        self.log.warning("refused a %s datagram from %s:%s (logged once per %g s per reason and source)",
-                         reason, host, addr[1], self.period)
+        self.log.warning("refused a datagram from %s:%s: %s (one line per reason and source per %g s, the rest "
+                         "counted)", host, addr[1], reason, self.period)
 
     def flush(self) -> None:
         """Report the counts whose period is over (cheap when none is)."""
@@ -192,8 +192,8 @@ class RefusalLog:
         for key in [k for k, (until, _) in self._kinds.items() if now >= until]:
             more = self._kinds.pop(key)[1]
             if more:
-                self.log.warning("refused %d more %s datagram(s) from %s in the %g s after the line above",
-                                 more, key[0], key[1], self.period)
+                self.log.warning("refused %d more datagram(s) from %s: %s (within %g s of the first)",
+                                 more, key[1], key[0], self.period)
         if now >= self._window_end:
             if self._unlogged:
                 self.log.warning("refused %d more datagram(s) of other kinds or sources in the last %g s "
@@ -509,7 +509,7 @@ class RobotServer:
                                          version=exc.version, key=self.key if tagged else None), addr)
 
     def _refuse_hello(self, head: P.Header, addr, code: int, text: str) -> str:
-        self.refusals.note(f"HELLO ({P.ERROR_NAMES[code]})", addr)
+        self.refusals.note(f"{P.ERROR_NAMES[code]} HELLO", addr)
         self._send(P.encode_error(0, head.seq, self._robot_time(), 0, code, text, self.key), addr)
         return "accepted"
 
@@ -579,7 +579,7 @@ class RobotServer:
         del self._pending[p.id]
         s = self.session
         if s is not None and s.live and s.peer != addr:
-            self.refusals.note("CONFIRM (busy)", addr)
+            self.refusals.note("busy CONFIRM", addr)
             self._send(P.encode_error(p.id, head.seq, self._robot_time(), 0, P.ErrorCode.BUSY,
                                       f"robot server busy: a session with {s.peer[0]}:{s.peer[1]} is active",
                                       p.key), addr)
