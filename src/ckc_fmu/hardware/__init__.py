@@ -3,13 +3,18 @@
 Modules (``docs/protocol.md`` documents the wire format and the policies):
 
 * :mod:`.protocol` -- the versioned binary UDP datagrams (stdlib ``struct`` only);
+* :mod:`.auth` -- the pre-shared key file, nonces, session keys and datagram tags;
 * :mod:`.client` -- the FMU side: handshake, request/response, time-out and retry policy;
-* :mod:`.driver` -- the interface a data-acquisition driver implements;
+* :mod:`.driver` -- the interface a data-acquisition driver implements (``DriverFault``);
 * :mod:`.emulator` -- the emulator backend (profiles ``ideal`` and ``lab``);
-* :mod:`.server` -- the robot I/O server (lock-step and real-time modes, watchdog);
-* :mod:`.launch` -- start and stop a local emulator server for one run.
+* :mod:`.envelope` -- the server's safety envelope (force saturation, stroke and speed limits);
+* :mod:`.server` -- the robot I/O server (``ServerConfig``; lock-step and real-time modes,
+  watchdog, the rate-limited log of refused datagrams);
+* :mod:`.realtime` -- SCHED_FIFO priority, locked memory and CPU pinning;
+* :mod:`.launch` -- start and stop a local emulator server for one run (``run --with-server``,
+  one key for both ends).
 
-:mod:`.protocol` and :mod:`.client` import only the standard library and each other
-(relative imports), so the HardwarePlant FMU can vendor them. This ``__init__`` imports
+:mod:`.protocol`, :mod:`.auth` and :mod:`.client` import only the standard library and each
+other (relative imports), so the HardwarePlant FMU can vendor them. This ``__init__`` imports
 nothing for the same reason.
 """
