@@ -34,7 +34,7 @@ from .dynamics import _gravity
 from .errors import NonFiniteError, ParameterError
 from .gain_schedule import schedule_from_parameters
 from .kinematics import check_lengths, forward_checked, jacobian_checked
-from .params import NAMES, REPORT_GAINS, RobotParams
+from .params import REPORT_GAINS, RobotParams
 
 #: gains(l1, l2) -> (kp1, kp2, kd1, kd2): a gain schedule over the measured configuration.
 GainSchedule = Callable[[float, float], tuple[float, float, float, float]]
@@ -129,7 +129,7 @@ class CartesianPD:
         the poles of the fixed gains at home). The FMU and the reference simulation both build
         their law here, so the two honour the same parameters.
         """
-        robot = RobotParams(**{n: v[n] for n in NAMES})
+        robot = RobotParams.from_parameters(v)
         gains = PDGains(v["kp1"], v["kp2"], v["kd1"], v["kd2"])
         poles = tuple(v[n] for n in SCHEDULE_POLES)   # read even when unused: a bad key fails here
         schedule = schedule_from_parameters(robot, gains.astuple(), *poles) if v["gain_schedule"] else None

@@ -22,7 +22,7 @@ from typing import Callable, Mapping
 
 from .errors import ConfigurationError, ParameterError
 from .kinematics import check_lengths
-from .params import NAMES, RobotParams
+from .params import RobotParams
 
 Rhs = Callable[[float, float, float, float, float, float], tuple[float, float, float, float]]
 
@@ -158,7 +158,7 @@ def plant_from_parameters(values: Mapping) -> tuple[RobotParams, Rhs, tuple[floa
     parameter values by their table names (the robot constants, coriolis, l1_0 .. l2_dot_0),
     as the co-simulation and model-exchange plants both start; ParameterError (the FMUs'
     "invalid parameter") for a start outside the stroke or a non-finite start."""
-    robot = RobotParams(**{n: values[n] for n in NAMES})
+    robot = RobotParams.from_parameters(values)
     try:
         check_lengths(values["l1_0"], values["l2_0"], robot)  # the start must lie inside the stroke
     except ConfigurationError as exc:

@@ -34,6 +34,7 @@ Assumptions:
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from typing import Mapping, Optional
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,21 @@ class RobotParams:
     def home(self) -> tuple[float, float]:
         """Home configuration (l1, l2) [m], the report's linearization point."""
         return (self.home_l1, self.home_l2)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, object],
+                        defaults: Optional["RobotParams"] = None) -> "RobotParams":
+        """The constants of an FMU's parameter values by their names (:data:`NAMES`), as the
+        FMUs, the analyses and the run folders all build them: integers become floats; a name
+        missing (or None) takes the value of ``defaults``; without defaults a missing name is
+        a KeyError (validated like any RobotParams: ValueError naming a bad value)."""
+        out = {}
+        for f in fields(cls):
+            v = values[f.name] if defaults is None else values.get(f.name)
+            if v is None and defaults is not None:
+                v = getattr(defaults, f.name)
+            out[f.name] = float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+        return cls(**out)
 
     def with_(self, **changes: float) -> "RobotParams":
         """A copy with some constants changed (validated like the original)."""
