@@ -1,17 +1,14 @@
 """PathGenerator FMU: desired position and velocity (thin adapter over ckc_fmu.core.paths.Trajectory).
 
 The outputs at communication point t are Trajectory.evaluate(t - t_start); they depend on
-no input. Optional parameters (start point, path start) use NaN for "default".
+no input. Optional parameters (start point, path start) use NaN for "default"; ``kind``
+picks the curve, which reads only its own parameters.
 """
 from fmu_glue import TableSlave
 
 from ckc_fmu.core.interfaces import PATH_GENERATOR
-from ckc_fmu.core.params import NAMES, RobotParams
+from ckc_fmu.core.params import RobotParams
 from ckc_fmu.core.paths import PathSpec, Trajectory
-
-_SPEC_FIELDS = ("kind", "speed", "direction", "length", "laps", "line_unit", "sinusoid_unit",
-                "sinusoid_angle_unit", "circle_unit", "start_x", "start_y", "approach_time",
-                "path_start_x", "circle_start_angle")
 
 
 class PathGenerator(TableSlave):
@@ -19,9 +16,8 @@ class PathGenerator(TableSlave):
     preview_outputs = True  # initialize() is pure: outputs readable in Initialization Mode
 
     def initialize(self):
-        v = self.values
-        robot = RobotParams(**{n: v[n] for n in NAMES})
-        self.trajectory = Trajectory(PathSpec(**{f: v[f] for f in _SPEC_FIELDS}), robot)
+        robot = RobotParams.from_parameters(self.values)
+        self.trajectory = Trajectory(PathSpec.from_parameters(self.values), robot)
         self.publish()
 
     def step(self, t, h):

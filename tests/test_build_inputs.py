@@ -50,7 +50,7 @@ def test_the_glue_the_shim_loader_and_a_core_module_rebuild_the_fmus_made_from_t
     fmus2, fmus3, contents = fmu_copies
     tree = copy_tree(tmp_path / "tree", libraries=True)
     files = [tree / p for p in ("fmus/fmu_table.py", "src/ckc_fmu/export/native/python_shim_loader.h",
-                                "src/ckc_fmu/core/paths.py", "fmus/fmu_glue3.py", "fmus/ckc_plant.py",
+                                "src/ckc_fmu/core/paths/trajectory.py", "fmus/fmu_glue3.py", "fmus/ckc_plant.py",
                                 "src/ckc_fmu/export/ssp.py", "lib/pythonfmu/_version.py")]
     expected = {f: made_from(tree, f, contents) for f in files}
     # the independent reading agrees with what the archives plainly show
@@ -79,7 +79,7 @@ def test_two_source_trees_sharing_a_build_folder(fmu_copies, tmp_path):
     fmus2, _fmus3, contents = fmu_copies
     a, b = copy_tree(tmp_path / "a"), copy_tree(tmp_path / "b")
     build = _build_folder(tmp_path / "build", fmus2)
-    edited = b / "src" / "ckc_fmu" / "core" / "paths.py"
+    edited = b / "src" / "ckc_fmu" / "core" / "paths" / "trajectory.py"
     users = [label for label in made_from(b, edited, contents) if label.startswith("2/")]
     assert "2/PathGenerator" in users and len(users) < len(fmus2)
     assert stale_while_edited(a, build)["before"] == []  # stamped from tree a

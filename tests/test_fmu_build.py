@@ -270,14 +270,14 @@ def test_build_refuses_vendored_imports_outside_stdlib_and_numpy(tmp_path):
 
 
 def test_interface_tables_are_consistent():
-    from ckc_fmu.core.paths import PathSpec
+    from ckc_fmu.core.paths import KINDS, PathSpec
 
-    spec = PathSpec()
     pg = interfaces.PATH_GENERATOR
-    for f in dataclasses.fields(PathSpec):
-        start = pg[f.name].start
-        default = getattr(spec, f.name)
-        assert start == default or (default is None and start != start), f.name
+    for kind in KINDS:  # every curve's fields and the shared ones: the table's starts are their defaults
+        for name, default in PathSpec.of(kind).parameters().items():
+            start = pg[name].start if name != "kind" else kind
+            assert start == default or (default is None and start != start), name
+    assert pg["kind"].start == PathSpec().kind
     plant, pd = interfaces.CKC_PLANT, interfaces.CARTESIAN_PD
     assert [v.name for v in plant.of("input")] == ["F1", "F2"]
     assert [v.name for v in plant.of("output")] == ["l1", "l2", "l1_dot", "l2_dot", "x", "y"]

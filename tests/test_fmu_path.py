@@ -50,7 +50,7 @@ def run_path(fmu, h, n, **params):
 def test_outputs_equal_core_trajectory(built_fmus, params):
     h, n = 0.05, 200
     out = run_path(built_fmus["PathGenerator"], h, n, **params)
-    traj = Trajectory(PathSpec(**params), P)
+    traj = Trajectory(PathSpec.of(**params), P)
     # the FMU's time after doStep(t, h) is t + h (the master's t = k h)
     want = np.array([traj.evaluate(0.0)] + [traj.evaluate(k * h + h) for k in range(n)])
     assert np.array_equal(out, want)
@@ -60,7 +60,7 @@ def test_outputs_equal_core_trajectory(built_fmus, params):
 def test_speed_on_curve_and_hand_over(built_fmus, kind, extra):
     T = 2.0
     h = 0.01
-    traj = Trajectory(PathSpec(kind=kind, **extra), P)
+    traj = Trajectory(PathSpec.of(kind, **extra), P)
     n = int(traj.t_end / h) - 1
     out = run_path(built_fmus["PathGenerator"], h, n, kind=kind, approach_time=T, **extra)
     t = h * np.arange(n + 1)
@@ -88,7 +88,7 @@ def test_line_starts_at_home(built_fmus):
 
 
 def test_start_time_offsets_the_trajectory(built_fmus):
-    traj = Trajectory(PathSpec(kind="circle"), P)
+    traj = Trajectory(PathSpec.of("circle"), P)
     with Instance(built_fmus["PathGenerator"], start_time=10.0, kind="circle") as g:
         g.step(1.5, t=10.0)
         assert g.get("x_d", "y_d", "vx_d", "vy_d") == list(traj.evaluate(1.5))

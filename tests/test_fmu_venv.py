@@ -60,7 +60,7 @@ def test_fmus_simulate_in_a_fresh_environment(built_fmus, fresh_python, tmp_path
     assert abs(l1 - z[0]) < 1e-12 and abs(l2 - z[1]) < 1e-12
     # path: the sinusoid at t = 3 s
     t_end, *xv = out["path"][0]
-    want = Trajectory(PathSpec(kind="sinusoid"), P).evaluate(t_end)
+    want = Trajectory(PathSpec.of("sinusoid"), P).evaluate(t_end)
     assert max(abs(a - b) for a, b in zip(xv, want)) < 1e-12
     # controller: a 6 mm x error at home, first sample (zero velocity estimate): the core law's force
     t0, f1, f2 = out["ctrl"][0]

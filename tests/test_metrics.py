@@ -19,7 +19,7 @@ def _desired(traj, t):
 
 
 def test_line_offset_by_exactly_3_mm():
-    traj = Trajectory(PathSpec(kind="line"), REPORT)
+    traj = Trajectory(PathSpec.of("line"), REPORT)
     t = np.arange(0.0, 7.0, 1e-3)
     xd, yd, vxd, vyd = _desired(traj, t)
     # the line y = -x - 0.42 has unit normal (1, 1)/sqrt(2): move every point 3 mm along it,
@@ -41,7 +41,7 @@ def test_line_offset_by_exactly_3_mm():
 
 
 def test_circle_shifted_left_5_mm_and_compressed_3_mm_vertically():
-    traj = Trajectory(PathSpec(kind="circle", laps=1.25), REPORT)
+    traj = Trajectory(PathSpec.of("circle", laps=1.25), REPORT)
     cx, cy, r = 13.5 * 0.0254, -33.0 * 0.0254, math.sqrt(14.0) * 0.0254
     t = np.arange(0.0, traj.t_end, 1e-2)
     xd, yd, vxd, vyd = _desired(traj, t)
@@ -70,7 +70,7 @@ def test_ellipse_fit_recovers_an_exact_ellipse_from_an_arc():
 
 
 def test_window_before_the_run_ends_falls_back_to_the_whole_run_with_a_note():
-    traj = Trajectory(PathSpec(kind="line"), REPORT)
+    traj = Trajectory(PathSpec.of("line"), REPORT)
     t = np.arange(0.0, 1.0, 1e-3)
     xd, yd, vxd, vyd = _desired(traj, t)
     m = compute(t, xd, yd, xd, yd, vxd, vyd, vxd, vyd, t, t, traj, settling_time=1.0)
@@ -85,7 +85,7 @@ def test_a_run_that_ends_before_the_tracking_window_has_no_velocity_ratio_and_no
     from ckc_fmu.analysis.metrics import table
 
     for kind in ("line", "circle"):
-        traj = Trajectory(PathSpec(kind=kind), REPORT)
+        traj = Trajectory(PathSpec.of(kind), REPORT)
         t = np.arange(0.0, 1.0, 1e-3)
         xd, yd, vxd, vyd = _desired(traj, t)
         m = compute(t, xd + 1 * MM, yd, xd, yd, vxd + 1e-4, vyd, vxd, vyd, 0 * t, 0 * t, traj, settling_time=1.0)

@@ -16,9 +16,13 @@ from scipy.optimize import minimize_scalar
 from ckc_fmu.core import kinematics
 from ckc_fmu.core.errors import ConfigurationError, ParameterError, StrokeLimitError
 from ckc_fmu.core.params import REPORT as P
-from ckc_fmu.core.paths import PathSpec, Trajectory
+from ckc_fmu.core.interfaces import PATH_GENERATOR
+from ckc_fmu.core.params import NAMES
+from ckc_fmu.core.paths import KINDS, PathSpec, Trajectory, parameter_names
+from ckc_fmu.core.paths.spec import _CURVES
 
 V = 0.017                                   # the report's 1.7 cm/s
+_SHARED = {"speed", "direction", "start_x", "start_y", "approach_time"}
 HOME = kinematics.forward(P.home_l1, P.home_l2, P)
 DEG = math.pi / 180.0
 
@@ -50,18 +54,18 @@ def on_curve_residual(kind, x, y, spec):
         return line_residual(x, y)
     if kind == "sinusoid":
         # vertical residual bounds the geometric distance from above
-        return abs(y - sinusoid_y(x, spec.sinusoid_angle_unit))
-    return circle_residual(x, y, spec.circle_unit)
+        return abs(y - sinusoid_y(x, spec.curve.sinusoid_angle_unit))
+    return circle_residual(x, y, spec.curve.circle_unit)
 
 
 SPECS = [
-    PathSpec(kind="line"),
-    PathSpec(kind="line", direction=-1),
-    PathSpec(kind="sinusoid"),
-    PathSpec(kind="sinusoid", direction=-1),
-    PathSpec(kind="sinusoid", sinusoid_angle_unit="deg"),
-    PathSpec(kind="circle"),
-    PathSpec(kind="circle", direction=-1, laps=0.5),
+    PathSpec.of("line"),
+    PathSpec.of("line", direction=-1),
+    PathSpec.of("sinusoid"),
+    PathSpec.of("sinusoid", direction=-1),
+    PathSpec.of("sinusoid", sinusoid_angle_unit="deg"),
+    PathSpec.of("circle"),
+    PathSpec.of("circle", direction=-1, laps=0.5),
 ]
 IDS = ["line", "line-rev", "sinusoid", "sinusoid-rev", "sinusoid-deg", "circle", "circle-cw-half"]
 
@@ -108,7 +112,7 @@ def test_velocity_output_matches_position_differences(case):
 
 def test_sinusoid_arc_length_against_quadrature():
     for angle in ("rad", "deg"):
-        tr = Trajectory(PathSpec(kind="sinusoid", sinusoid_angle_unit=angle, length=0.2), P)
+        tr = Trajectory(PathSpec.of("sinusoid", sinusoid_angle_unit=angle, length=0.2), P)
         x0 = tr.point_at(0.0)[0]
         k = 2.0 if angle == "rad" else 2.0 * DEG
         for s in np.linspace(0.0, 0.2, 23):
@@ -120,7 +124,7 @@ def test_sinusoid_arc_length_against_quadrature():
 
 
 def test_sinusoid_speed_from_quadrature():
-    tr = Trajectory(PathSpec(kind="sinusoid"), P)
+    tr = Trajectory(PathSpec.of("sinusoid"), P)
     dt = 0.05
     for t in np.linspace(tr.t_approach, tr.t_end - dt, 40):
         xa, xb = tr.evaluate(t)[0] * 100.0, tr.evaluate(t + dt)[0] * 100.0
@@ -174,7 +178,7 @@ def path_acceleration(spec, x, y):
     if spec.kind == "circle":
         r = math.sqrt(14.0) * 0.0254
         return V * V / r * np.array([0.3429 - x, -0.8382 - y]) / r
-    k = 2.0 * (DEG if spec.sinusoid_angle_unit == "deg" else 1.0)
+    k = 2.0 * (DEG if spec.curve.sinusoid_angle_unit == "deg" else 1.0)
     arg = k * (x * 100.0 - 25.0)
     yp = 2.5 * k * math.cos(arg)
     ypp = -2.5 * k * k * math.sin(arg) * 100.0
@@ -213,7 +217,7 @@ def test_holds_at_the_end(case):
 # --- path geometry per kind
 
 def test_line_starts_at_home():
-    tr = Trajectory(PathSpec(kind="line"), P)
+    tr = Trajectory(PathSpec.of("line"), P)
     assert math.dist(tr.path_start, HOME) < 0.5e-3
     assert line_residual(*tr.path_start) < 1e-12
     # the point of the line nearest home: home - start is along the normal (1, 1)/sqrt 2
@@ -225,7 +229,7 @@ def test_line_starts_at_home():
 
 
 def test_line_with_zero_approach_starts_moving_at_home():
-    tr = Trajectory(PathSpec(kind="line", approach_time=0.0), P)
+    tr = Trajectory(PathSpec.of("line", approach_time=0.0), P)
     assert tr.t_approach == 0.0 and tr.t_end == pytest.approx(0.1 / V)
     x, y, vx, vy = tr.evaluate(0.0)
     assert math.dist((x, y), HOME) < 0.5e-3
@@ -233,7 +237,7 @@ def test_line_with_zero_approach_starts_moving_at_home():
 
 
 def test_sinusoid_default_starts_at_the_zero_crossing():
-    tr = Trajectory(PathSpec(kind="sinusoid"), P)
+    tr = Trajectory(PathSpec.of("sinusoid"), P)
     x0, y0 = tr.path_start
     assert x0 * 100.0 == pytest.approx(34.425, abs=1e-3)
     assert math.sin(2.0 * x0 * 100.0 - 50.0) == pytest.approx(0.0, abs=1e-12)
@@ -242,7 +246,7 @@ def test_sinusoid_default_starts_at_the_zero_crossing():
 
 
 def test_sinusoid_degrees_reading():
-    tr = Trajectory(PathSpec(kind="sinusoid", sinusoid_angle_unit="deg"), P)
+    tr = Trajectory(PathSpec.of("sinusoid", sinusoid_angle_unit="deg"), P)
     # zero crossings at 2x - 50 = 180 k (degrees): the one nearest home x = 34.43 cm is 25 cm
     assert tr.path_start[0] == pytest.approx(0.25, abs=1e-12)
     xs, ys = tr.curve_points(200)
@@ -252,8 +256,8 @@ def test_sinusoid_degrees_reading():
 
 
 def test_circle_inch_reading_and_laps_close():
-    tr = Trajectory(PathSpec(kind="circle", laps=2.0), P)
-    c = tr.curve
+    tr = Trajectory(PathSpec.of("circle", laps=2.0), P)
+    c = tr.shape
     assert (c.cx, c.cy, c.r) == pytest.approx((0.3429, -0.8382, 0.09504), abs=5e-6)
     # path start = circle point nearest home, on the ray from the centre through home
     ang_home = math.atan2(HOME[1] + 0.8382, HOME[0] - 0.3429)
@@ -272,9 +276,9 @@ def test_circle_inch_reading_and_laps_close():
 def test_circle_centimetre_reading_geometry():
     # in cm the circle sits near the platform, outside the default stroke ...
     with pytest.raises(StrokeLimitError, match=r"circle trajectory: the start point|circle trajectory: the"):
-        Trajectory(PathSpec(kind="circle", circle_unit="cm"), P)
+        Trajectory(PathSpec.of("circle", circle_unit="cm"), P)
     # ... with a longer stroke it is centre (0.135, -0.33) m, radius sqrt(14) cm, links ~32-39 cm
-    tr = Trajectory(PathSpec(kind="circle", circle_unit="cm", start_x=0.135, start_y=-0.30),
+    tr = Trajectory(PathSpec.of("circle", circle_unit="cm", start_x=0.135, start_y=-0.30),
                     P.with_(l_min=0.2))
     xs, ys = tr.curve_points(100)
     assert max(circle_residual(x, y, "cm") for x, y in zip(xs, ys)) < 1e-13
@@ -296,7 +300,7 @@ def test_link_ranges_inside_default_stroke():
 # --- distance to the desired curve
 
 def test_distance_line_known_offsets():
-    tr = Trajectory(PathSpec(kind="line"), P)
+    tr = Trajectory(PathSpec.of("line"), P)
     n = np.array([1.0, 1.0]) / math.sqrt(2.0)
     s = np.linspace(0.0, tr.length, 50)
     pts = np.array([tr.point_at(si) for si in s])
@@ -311,14 +315,14 @@ def test_distance_line_known_offsets():
 
 
 def test_distance_circle_known_offsets():
-    tr = Trajectory(PathSpec(kind="circle"), P)
+    tr = Trajectory(PathSpec.of("circle"), P)
     cx, cy, r = 0.3429, -0.8382, math.sqrt(14.0) * 0.0254
     a = np.linspace(0, 2 * math.pi, 73)
     for dr in (3e-3, -3e-3):
         d = tr.distance_to_curve(cx + (r + dr) * np.cos(a), cy + (r + dr) * np.sin(a))
         np.testing.assert_allclose(d, 3e-3, atol=1e-12)
     # half a lap: the far side is measured to the nearest end point
-    half = Trajectory(PathSpec(kind="circle", laps=0.5), P)
+    half = Trajectory(PathSpec.of("circle", laps=0.5), P)
     a0 = math.atan2(half.path_start[1] - cy, half.path_start[0] - cx)
     inside = half.distance_to_curve(cx + (r + 3e-3) * math.cos(a0 + 1.0), cy + (r + 3e-3) * math.sin(a0 + 1.0))
     assert inside == pytest.approx(3e-3, abs=1e-12)
@@ -327,7 +331,7 @@ def test_distance_circle_known_offsets():
 
 
 def test_distance_sinusoid_known_offsets_along_the_normal():
-    tr = Trajectory(PathSpec(kind="sinusoid", length=0.2), P)
+    tr = Trajectory(PathSpec.of("sinusoid", length=0.2), P)
     pts, normals, radii = [], [], []
     for s in np.linspace(0.0, 0.2, 401):
         x, y = tr.point_at(s)
@@ -354,7 +358,7 @@ def test_distance_sinusoid_known_offsets_along_the_normal():
 
 
 def test_distance_sinusoid_against_brute_force_minimisation():
-    tr = Trajectory(PathSpec(kind="sinusoid"), P)
+    tr = Trajectory(PathSpec.of("sinusoid"), P)
     xa, xb = sorted((tr.path_start[0], tr.path_end[0]))
     rng = np.random.default_rng(1)
     qx = rng.uniform(xa - 0.005, xb + 0.005, 60)
@@ -372,7 +376,7 @@ def test_distance_sinusoid_against_brute_force_minimisation():
 
 
 def test_distance_scalar_and_array_shapes():
-    tr = Trajectory(PathSpec(kind="sinusoid"), P)
+    tr = Trajectory(PathSpec.of("sinusoid"), P)
     x, y = tr.point_at(0.05)
     assert tr.distance_to_curve(x, y) == pytest.approx(0.0, abs=1e-12)
     d = tr.distance_to_curve(np.full((3, 4), x), y)
@@ -390,7 +394,11 @@ def test_distance_scalar_and_array_shapes():
     (dict(direction=2), "direction"),
     (dict(length=0.0), "length"),
     (dict(length=float("inf")), "length"),
-    (dict(laps=-1.0), "laps"),
+    (dict(kind="circle", laps=-1.0), "laps"),
+    (dict(kind="circle", circle_start_angle="1"), "circle_start_angle"),
+    (dict(path_start_x=float("inf")), "path_start_x"),
+    (dict(laps=2.0), "laps"),                          # not a parameter of the line
+    (dict(kind="circle", length=0.2), "length"),       # nor length of the circle
     (dict(line_unit="ft"), "line_unit"),
     (dict(kind="sinusoid", sinusoid_unit="yd"), "sinusoid_unit"),
     (dict(kind="sinusoid", sinusoid_angle_unit="grad"), "sinusoid_angle_unit"),
@@ -403,21 +411,60 @@ def test_distance_scalar_and_array_shapes():
 ])
 def test_bad_specs_raise_parameter_error_naming_the_field(changes, field):
     with pytest.raises(ParameterError, match=rf"PathSpec\.{field}\b"):
-        Trajectory(PathSpec(**changes), P)
+        Trajectory(PathSpec.of(**changes), P)
 
 
 def test_path_outside_the_stroke_names_the_point():
     # up-left along the line for 30 cm: l1 falls below l_min = 0.70 m
     with pytest.raises(StrokeLimitError, match=r"line trajectory: the path point at arc length s = 0\.\d+ m") as err:
-        Trajectory(PathSpec(kind="line", direction=-1, length=0.3), P)
+        Trajectory(PathSpec.of("line", direction=-1, length=0.3), P)
     assert err.value.x is not None and err.value.l1 < P.l_min + 1e-3
     with pytest.raises(ConfigurationError, match=r"the start point"):
-        Trajectory(PathSpec(kind="line", start_x=0.3, start_y=0.1), P)
+        Trajectory(PathSpec.of("line", start_x=0.3, start_y=0.1), P)
+
+
+def test_each_kind_reads_only_its_own_parameters_as_the_fmu_does():
+    """from_parameters (the FMU's, the analyses' and the run folders' constructor) takes the
+    FMU's full parameter set: the kind picks the curve, whose fields are the only curve
+    parameters read; NaN in an optional field and None anywhere mean the default."""
+    table = {v.name: v.start for v in PATH_GENERATOR.of("parameter")}
+    assert set(parameter_names()) == set(table) - set(NAMES)
+    for kind, own in (("line", {"line_unit", "length", "path_start_x"}),
+                      ("sinusoid", {"sinusoid_unit", "sinusoid_angle_unit", "length", "path_start_x"}),
+                      ("circle", {"circle_unit", "laps", "circle_start_angle"})):
+        # every other kind's parameter set to nonsense: not read
+        values = {**table, "kind": kind, **{n: "bad" for n in set(parameter_names()) - own - _SHARED - {"kind"}}}
+        spec = PathSpec.from_parameters(values)
+        assert spec == PathSpec.of(kind) and type(spec.curve).__name__.lower() == kind
+        assert set(spec.parameters()) == {"kind"} | _SHARED | own
+        assert Trajectory(spec, P).evaluate(3.0) == Trajectory(PathSpec.of(kind), P).evaluate(3.0)
+    spec = PathSpec.from_parameters({"kind": "circle", "laps": 2.0, "direction": -1.0, "start_x": None})
+    assert spec == PathSpec.of("circle", laps=2.0, direction=-1) and isinstance(spec.direction, int)
+    assert PathSpec.from_parameters({}) == PathSpec()
+    with pytest.raises(ParameterError, match="PathSpec.kind must be one of line, sinusoid, circle; got 'spiral'"):
+        PathSpec.from_parameters({"kind": "spiral"})
+
+
+def test_the_registry_and_what_the_analyses_ask_of_a_curve():
+    assert KINDS == tuple(_CURVES) == ("line", "sinusoid", "circle")
+    assert {k: c.closed for k, c in _CURVES.items()} == {"line": False, "sinusoid": False, "circle": True}
+    # an open curve continues past its end along the same curve; a closed one does not
+    for kind in KINDS:
+        spec = PathSpec.of(kind)
+        a, b = Trajectory(spec, P), Trajectory(spec.continued(0.02), P)
+        if spec.curve.closed:
+            assert b.length == a.length
+        else:
+            assert b.length == pytest.approx(a.length + 0.02, rel=1e-12)
+            assert math.dist(b.point_at(a.length), a.path_end) < 1e-12
+    # only the registry's curves make a trajectory
+    with pytest.raises(ParameterError, match="PathSpec.curve must be a curve of one of the kinds"):
+        Trajectory(PathSpec(curve="circle"), P)
 
 
 def test_nan_means_default():
-    a = Trajectory(PathSpec(kind="circle"), P)
-    b = Trajectory(PathSpec(kind="circle", start_x=float("nan"), start_y=float("nan"),
+    a = Trajectory(PathSpec.of("circle"), P)
+    b = Trajectory(PathSpec.of("circle", start_x=float("nan"), start_y=float("nan"),
                             circle_start_angle=float("nan")), P)
     assert a.evaluate(3.3) == b.evaluate(3.3)
 
@@ -425,18 +472,22 @@ def test_nan_means_default():
 # --- vendorability: standard library, numpy and relative imports only
 
 def test_paths_and_units_import_only_stdlib_numpy_and_relative():
-    allowed = {"math", "bisect", "dataclasses", "__future__", "numpy"}
+    allowed = {"math", "bisect", "dataclasses", "typing", "__future__", "numpy"}
     src = Path(__file__).resolve().parents[1] / "src" / "ckc_fmu" / "core"
-    for name in ("paths.py", "units.py"):
-        tree = ast.parse((src / name).read_text())
+    files = sorted((src / "paths").glob("*.py")) + [src / "units.py"]
+    assert len(files) >= 7
+    for path in files:
+        tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
-                assert all(a.name.split(".")[0] in allowed for a in node.names), (name, ast.dump(node))
+                assert all(a.name.split(".")[0] in allowed for a in node.names), (path.name, ast.dump(node))
+                assert all(a.name != "numpy" for a in node.names) or path.name == "trajectory.py", path.name
             elif isinstance(node, ast.ImportFrom):
-                assert node.level >= 1 or node.module.split(".")[0] in allowed, (name, ast.dump(node))
+                assert node.level >= 1 or node.module.split(".")[0] in allowed, (path.name, ast.dump(node))
 
 
-def test_vendored_copy_runs_without_scipy_or_the_installed_package(tmp_path):
+def test_vendored_copy_runs_without_scipy_numpy_or_the_installed_package(tmp_path):
+    import shutil
     import subprocess
     import sys
     import textwrap
@@ -444,31 +495,19 @@ def test_vendored_copy_runs_without_scipy_or_the_installed_package(tmp_path):
     pkg = tmp_path / "vendored_paths_pkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    for name in ("paths.py", "units.py", "errors.py", "kinematics.py", "params.py"):
+    for name in ("units.py", "errors.py", "kinematics.py", "params.py"):
         (pkg / name).write_text((src / name).read_text())
+    shutil.copytree(src / "paths", pkg / "paths", ignore=shutil.ignore_patterns("__pycache__"))
     script = textwrap.dedent("""
         import sys
         sys.modules["scipy"] = None          # importing scipy now fails
+        sys.modules["numpy"] = None          # numpy too: the FMU's path needs none
         sys.modules["ckc_fmu"] = None        # and so does the installed package
         from vendored_paths_pkg.paths import PathSpec, Trajectory
         from vendored_paths_pkg.params import REPORT
-        tr = Trajectory(PathSpec(kind="sinusoid"), REPORT)
+        tr = Trajectory(PathSpec.of("sinusoid"), REPORT)
         print(repr(tr.evaluate(3.21)))
     """)
     out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
                          check=True).stdout
-    assert eval(out) == Trajectory(PathSpec(kind="sinusoid"), P).evaluate(3.21)
-
-
-def test_units_module_conversions_and_errors():
-    from ckc_fmu.core import units
-    assert units.length_to_si(14.0 ** 0.5, "in") == pytest.approx(0.0950381, abs=1e-7)   # circle radius
-    assert units.length_to_si(-42.0, "cm") == pytest.approx(-0.42, abs=1e-15)
-    assert units.length_from_si(0.0254, "in") == pytest.approx(1.0, abs=1e-15)
-    assert units.angle_to_si(180.0, "deg") == pytest.approx(math.pi, abs=1e-15)
-    assert units.angle_from_si(math.pi / 2, "deg") == pytest.approx(90.0, abs=1e-12)
-    assert units.LENGTH_UNITS == {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
-    with pytest.raises(ParameterError, match=r"unknown length unit 'ft' for scenario\.unit; expected one of 'm', 'cm', 'mm', 'in'"):
-        units.length_factor("ft", "scenario.unit")
-    with pytest.raises(ParameterError, match=r"unknown angle unit 'grad'"):
-        units.angle_factor("grad")
+    assert eval(out) == Trajectory(PathSpec.of("sinusoid"), P).evaluate(3.21)

@@ -3,7 +3,6 @@ stands in for is honoured or refused, and a gain-scheduled run agrees with the F
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from ckc_fmu.core.control import SCHEDULE_POLES, CartesianPD
 from ckc_fmu.core.errors import ConfigurationError, InputError
 from ckc_fmu.core.interfaces import CARTESIAN_PD, CKC_PLANT, PATH_GENERATOR
 from ckc_fmu.core.params import NAMES
-from ckc_fmu.core.paths import PathSpec
+from ckc_fmu.core.paths import parameter_names
 from ckc_fmu.core.roles import GRIPPER, PLANT
 from ckc_fmu.cosim import master, scenario
 from ckc_fmu.cosim.scenario import Component, Overrides
@@ -107,9 +106,9 @@ def test_a_component_of_another_model_or_an_unknown_parameter_is_bad_input():
 
 
 def test_the_path_and_plant_parameters_are_all_read():
-    """The trajectory reads every PathGenerator parameter (PathSpec's fields and the robot's);
+    """The trajectory reads every PathGenerator parameter (PathSpec's and its curves' and the robot's);
     the reference plant every CkcPlant parameter but max_step (its tolerances replace it)."""
-    assert {f.name for f in fields(PathSpec)} | set(NAMES) == names(PATH_GENERATOR)
+    assert set(parameter_names()) | set(NAMES) == names(PATH_GENERATOR)
     plant = set(NAMES) | {"coriolis", "max_step"} | {f"{n}_0" for n in reference.STATE}
     assert plant == names(CKC_PLANT)
     assert set(reference.STATE) | set(GRIPPER) == set(PLANT.outputs)

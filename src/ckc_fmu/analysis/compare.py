@@ -1,7 +1,7 @@
 """Several runs side by side: their paths and deviations overlaid, and a metrics table.
 
-Runs compare when they follow the same desired path (every :class:`~ckc_fmu.core.paths.PathSpec`
-field and the start point equal); they may differ in anything else (gains, gravity
+Runs compare when they follow the same desired path (every parameter of their
+:class:`~ckc_fmu.core.paths.PathSpec`, its curve's included, and the start point equal); they may differ in anything else (gains, gravity
 feed-forward, plant, algorithm, step, the tool that ran them). Runs whose paths differ are
 refused with an :class:`InputError` naming the parameters that differ.
 
@@ -16,14 +16,12 @@ metrics' own measure) over time.
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.paths import PathSpec
 from ..core.roles import GRIPPER, PLANT
 from ..core.units import MM
 
@@ -37,9 +35,8 @@ MISSING = "—"
 
 
 def path_of(run) -> dict:
-    """The values that define a run's desired path: PathSpec fields and the start point [m]."""
-    spec = run.trajectory.spec
-    out = {f.name: getattr(spec, f.name) for f in fields(PathSpec)}
+    """The values that define a run's desired path: its PathSpec's parameters and the start point [m]."""
+    out = run.trajectory.spec.parameters()
     out["start point"] = tuple(round(v, 12) for v in run.trajectory.start_point)
     return out
 
@@ -47,9 +44,11 @@ def path_of(run) -> dict:
 def check_same_path(runs: Sequence, labels: Sequence[str]) -> None:
     """InputError naming each path parameter that differs between the runs (with its values)."""
     paths = [path_of(r) for r in runs]
-    diff = [k for k in paths[0] if any(p[k] != paths[0][k] for p in paths[1:])]
+    keys = list(dict.fromkeys(k for p in paths for k in p))  # runs of other kinds have other curve fields
+    diff = [k for k in keys if any(p.get(k, MISSING) != paths[0].get(k, MISSING) for p in paths[1:])]
     if diff:
-        what = "; ".join(f"{k}: " + ", ".join(f"{p[k]!r} ({lab})" for p, lab in zip(paths, labels)) for k in diff)
+        what = "; ".join(f"{k}: " + ", ".join(f"{p.get(k, MISSING)!r} ({lab})" for p, lab in zip(paths, labels))
+                         for k in diff)
         raise InputError(f"the runs follow different paths, cannot compare them: {what}")
 
 

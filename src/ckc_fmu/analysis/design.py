@@ -140,13 +140,13 @@ def _least_squares(m1: float, k: tuple[float, float, float], c: Sequence[float],
 # ---------------------------------------------------------------------------------------
 
 def workspace_configurations(p: RobotParams, n: int = 60) -> dict[str, list[tuple[float, float]]]:
-    """Configurations (l1, l2) [m] along each of the three paths (default path parameters), n points each."""
+    """Configurations (l1, l2) [m] along each path kind (default path parameters), n points each."""
     from ..core.kinematics import inverse
-    from ..core.paths import PathSpec, Trajectory
+    from ..core.paths import KINDS, PathSpec, Trajectory
 
     out = {}
-    for kind in ("line", "sinusoid", "circle"):
-        xs, ys = Trajectory(PathSpec(kind=kind), p).curve_points(n)
+    for kind in KINDS:
+        xs, ys = Trajectory(PathSpec.of(kind), p).curve_points(n)
         out[kind] = [inverse(float(x), float(y), p) for x, y in zip(xs, ys)]
     return out
 

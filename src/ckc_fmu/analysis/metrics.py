@@ -72,17 +72,14 @@ def extended(trajectory):
     The report's paths are whole curves (y = -x - 42 cm is a line, not a segment). A gripper
     that runs slightly ahead of its set-point (the gravity sag has a component along a
     descending path) would otherwise be measured against the segment's end point in the
-    last moments before the set-point stops. The circle is closed already.
+    last moments before the set-point stops. A closed curve (the circle) is not continued.
     """
-    from dataclasses import replace
-
     from ..core.paths import Trajectory
 
-    if trajectory.kind == "circle":
+    if trajectory.curve.closed:
         return trajectory
-    spec = trajectory.spec
     try:
-        return Trajectory(replace(spec, length=spec.length + EXTENSION), trajectory.params)
+        return Trajectory(trajectory.spec.continued(EXTENSION), trajectory.params)
     except CkcError:  # the continuation leaves the robot's reach: keep the travelled stretch
         return trajectory
 
@@ -138,9 +135,9 @@ def compute(t: np.ndarray, x: np.ndarray, y: np.ndarray, x_d: np.ndarray, y_d: n
     # a ratio to a path speed the set-point has not reached (no window) says nothing
     ratio = float(speed.mean() / speed_d.mean()) if speed_d.mean() > 0 and not notes else math.nan
     fit = None
-    if trajectory.kind == "circle" and notes:
+    if trajectory.curve.closed and notes:
         notes.append("no circle fit: it is made over the tracking window")
-    elif trajectory.kind == "circle":
+    elif trajectory.curve.closed:
         try:
             fit = circle_fit(xs, ys, trajectory)
         except ValueError as exc:  # too short a stretch of the circle to fit an ellipse to

@@ -21,20 +21,14 @@ Columns are ``f"{instance}.{port}"`` (:func:`column`, :func:`outputs`).
 """
 from __future__ import annotations
 
-import math
-from dataclasses import fields
 from typing import Any, Optional
 
 from ..core.control import CartesianPD
 from ..core.errors import InputError
 from ..core.interfaces import CARTESIAN_PD, Interface
-from ..core.params import NAMES, REPORT, RobotParams
+from ..core.params import REPORT, RobotParams
 from ..core.paths import PathSpec, Trajectory
 from ..core.roles import ROLES, Role
-
-#: PathSpec fields whose NaN parameter value means None (the FMU's "default")
-_NAN_FIELDS = ("start_x", "start_y", "path_start_x", "circle_start_angle")
-
 
 # ---------------------------------------------------------------------------------------
 # roles: instance, component, recorded columns
@@ -72,20 +66,12 @@ def outputs(result, scenario, role: Role) -> dict:
 
 def robot_of(component) -> RobotParams:
     """The robot constants of a component (a plant without them, e.g. HardwarePlant: the report's)."""
-    return RobotParams(**{n: float(component.parameter(n, getattr(REPORT, n))) for n in NAMES})
+    return RobotParams.from_parameters(component.parameter_values(), REPORT)
 
 
 def path_spec_of(component) -> PathSpec:
-    """The PathSpec of a path component (its parameters named like PathSpec's fields; NaN = None)."""
-    kw = {}
-    for f in fields(PathSpec):
-        v = component.parameter(f.name, getattr(PathSpec(), f.name))
-        if f.name in _NAN_FIELDS and isinstance(v, float) and math.isnan(v):
-            v = None
-        if f.name == "direction" and v is not None:
-            v = int(v)
-        kw[f.name] = v
-    return PathSpec(**kw)
+    """The PathSpec of a path component, as the FMU builds it (:meth:`PathSpec.from_parameters`)."""
+    return PathSpec.from_parameters(component.parameter_values())
 
 
 def trajectory_of(component, robot: Optional[RobotParams] = None) -> Trajectory:

@@ -21,8 +21,7 @@ and what is missing (the command line exits 2).
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Optional
 
@@ -34,10 +33,6 @@ from ..core.params import NAMES, RobotParams
 from ..core.paths import PathSpec, Trajectory
 from ..core.roles import CONTROLLER, PATH, PLANT, ROLES
 from ..cosim.results import sha256_of
-
-#: PathSpec fields whose NaN parameter value means "None" (use the default)
-_OPTIONAL = ("start_x", "start_y", "path_start_x", "circle_start_angle")
-
 
 @dataclass(frozen=True)
 class Run:
@@ -193,20 +188,12 @@ def parameters(component: Mapping) -> dict:
 
 def robot_of(params: Mapping) -> RobotParams:
     """RobotParams from a parameter dict holding every robot constant (KeyError otherwise)."""
-    return RobotParams(**{n: float(params[n]) for n in NAMES})
+    return RobotParams.from_parameters(params)
 
 
 def path_spec_of(params: Mapping) -> PathSpec:
-    """The PathSpec of a path component's parameters (named like PathSpec's fields; NaN or None = default)."""
-    kw = {}
-    for f in fields(PathSpec):
-        if f.name not in params:
-            continue
-        v = params[f.name]
-        if f.name in _OPTIONAL and (v is None or (isinstance(v, float) and math.isnan(v))):
-            v = None
-        kw[f.name] = int(v) if f.name == "direction" else v
-    return PathSpec(**kw)
+    """The PathSpec of a path component's parameters, as the FMU builds it (NaN or None = default)."""
+    return PathSpec.from_parameters(params)
 
 
 def _robot_and_path(folder: Path, components: Mapping, roles: Mapping) -> tuple[RobotParams, Trajectory]:

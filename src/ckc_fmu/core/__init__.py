@@ -13,7 +13,8 @@ commands).
 * :mod:`.integrator`   RK4 with sub-steps no longer than ``max_step``
 * :mod:`.control`      cartesian error -> J^-1 -> PD -> forces, sampled (Fig. 2)
 * :mod:`.gain_schedule` gains scheduled over the workspace
-* :mod:`.paths`        desired position and velocity along line, sinusoid, circle
+* :mod:`.paths`        desired position and velocity along line, sinusoid, circle (a
+                       subpackage: one module per curve, the spec and its registry, the trajectory)
 * :mod:`.interfaces`   one port table per FMU
 * :mod:`.fmitypes`     the FMI type vocabulary: table types, FMI 3.0 elements
 * :mod:`.roles`        which ports the path, controller and plant roles need

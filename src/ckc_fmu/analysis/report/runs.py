@@ -49,7 +49,7 @@ class RunSpec:
 
 def centre_lengths() -> tuple[float, float]:
     """(l1, l2) [m] at the centre of the report's circle (default path parameters)."""
-    xs, ys = Trajectory(PathSpec(kind="circle"), REPORT).curve_points(400)
+    xs, ys = Trajectory(PathSpec.of("circle"), REPORT).curve_points(400)
     return inverse(float(np.mean(xs)), float(np.mean(ys)), REPORT)
 
 
