@@ -17,8 +17,8 @@ Conventions (FMI 2.0):
   output that depends on no input at the same instant (the plant, the path generator),
   the names of the inputs for direct feedthrough (the controller).
 
-To add an FMU (helper D's HardwarePlant, say): write its script under ``fmus/``, build
-its table (e.g. ``plant_ports() + robot_parameters() + (...server parameters...)``) with
+To add an FMU: write its script under ``fmus/``, build its table (e.g. ``plant_ports() +
+robot_parameters() + (...its own parameters...)``, as HardwarePlant's below) with
 :func:`make_interface`, and :func:`register` it; the build and the docs pick it up.
 """
 from __future__ import annotations
@@ -200,6 +200,19 @@ def plant_ports() -> tuple[Variable, ...]:
     )
 
 
+def _plant_model_parameters(*between: Variable) -> tuple[Variable, ...]:
+    """The parameters CkcPlant and CkcPlantME share (the Coriolis switch, then the initial
+    state), with a plant's own ones ``between`` the two (CkcPlant's ``max_step``)."""
+    return (
+        _p("coriolis", None, True, "include the centrifugal/Coriolis term H (tiny; MODEL.md reading)", "Boolean"),
+        *between,
+        _p("l1_0", "m", REPORT.home_l1, "initial length of link 1 [m] (default home)"),
+        _p("l2_0", "m", REPORT.home_l2, "initial length of link 2 [m] (default home)"),
+        _p("l1_dot_0", "m/s", 0.0, "initial rate of link 1 [m/s]"),
+        _p("l2_dot_0", "m/s", 0.0, "initial rate of link 2 [m/s]"),
+    )
+
+
 HOME_X, HOME_Y = forward(REPORT.home_l1, REPORT.home_l2, REPORT)
 
 # --------------------------------------------------------------------------------------------
@@ -211,14 +224,9 @@ CKC_PLANT = make_interface(
     "RK4 with internal sub-steps of at most max_step over each communication step",
     "ckc_plant.py",
     ("core.dynamics", "core.integrator", "core.kinematics", "core.params", "core.errors"),
-    plant_ports() + robot_parameters() + (
-        _p("coriolis", None, True, "include the centrifugal/Coriolis term H (tiny; MODEL.md reading)", "Boolean"),
+    plant_ports() + robot_parameters() + _plant_model_parameters(
         _p("max_step", "s", 1e-3, "longest internal RK4 sub-step [s]; a communication step h is cut "
                                   "into ceil(h/max_step) equal sub-steps"),
-        _p("l1_0", "m", REPORT.home_l1, "initial length of link 1 [m] (default home)"),
-        _p("l2_0", "m", REPORT.home_l2, "initial length of link 2 [m] (default home)"),
-        _p("l1_dot_0", "m/s", 0.0, "initial rate of link 1 [m/s]"),
-        _p("l2_dot_0", "m/s", 0.0, "initial rate of link 2 [m/s]"),
     ),
     default_experiment=(0.0, 5.0, 1e-3),
 )
@@ -351,7 +359,7 @@ def get(name: str) -> Interface:
         raise KeyError(f"unknown FMU {name!r}; known: {', '.join(REGISTRY)}") from None
 
 
-# HardwarePlant (helper D): CkcPlant's ports, backed by a robot I/O server (docs/protocol.md)
+# HardwarePlant: CkcPlant's ports, backed by a robot I/O server (docs/protocol.md)
 HARDWARE_PLANT = register(make_interface(
     "HardwarePlant",
     "The manipulator behind a robot I/O server (a lab's data-acquisition bridge or the bundled emulator): "
@@ -401,13 +409,7 @@ CKC_PLANT_ME = make_interface(
              "link 1, (F1 - H1 - G1)/m1 [m/s2]"),
         _der("der_l2_dot", "m/s2", ("F2",), "derivative of the state l2_dot: the acceleration of "
              "link 2, (F2 - H2 - G2)/m1 [m/s2]"),
-    ) + robot_parameters() + (
-        _p("coriolis", None, True, "include the centrifugal/Coriolis term H (tiny; MODEL.md reading)", "Boolean"),
-        _p("l1_0", "m", REPORT.home_l1, "initial length of link 1 [m] (default home)"),
-        _p("l2_0", "m", REPORT.home_l2, "initial length of link 2 [m] (default home)"),
-        _p("l1_dot_0", "m/s", 0.0, "initial rate of link 1 [m/s]"),
-        _p("l2_dot_0", "m/s", 0.0, "initial rate of link 2 [m/s]"),
-    ),
+    ) + robot_parameters() + _plant_model_parameters(),
     default_experiment=(0.0, 1.0, 1e-3),
 )
 
