@@ -51,7 +51,7 @@ def test_the_glue_the_shim_loader_and_a_core_module_rebuild_the_fmus_made_from_t
     tree = copy_tree(tmp_path / "tree", libraries=True)
     files = [tree / p for p in ("fmus/fmu_table.py", "src/ckc_fmu/export/native/python_shim_loader.h",
                                 "src/ckc_fmu/core/paths/trajectory.py", "fmus/fmu_glue3.py", "fmus/ckc_plant.py",
-                                "src/ckc_fmu/export/ssp.py", "lib/pythonfmu/_version.py")]
+                                "src/ckc_fmu/export/ssp/write.py", "lib/pythonfmu/_version.py")]
     expected = {f: made_from(tree, f, contents) for f in files}
     # the independent reading agrees with what the archives plainly show
     assert expected[files[0]] == sorted(contents) and expected[files[1]] == sorted(contents)

@@ -3,7 +3,7 @@ engine with its own SSP reader), through its Python API and through its ``ecos``
 
 Ecos gathers the parameter sets of all components by their ``ssv:ParameterSet`` name and
 applies ONE named set at initialization (none without a name). The export names every
-component's set ``scenario`` (``ssp.PARAMETER_SET``), so that one name applies every value.
+component's set ``scenario`` (``schema.PARAMETER_SET``), so that one name applies every value.
 The line runs with values away from the FMUs' defaults, so a set that Ecos ignored would
 show (4.4 mm). Ecos's fixed-step algorithm steps every component, then transfers every
 connection (Jacobi, like libcosim), so it is compared with ``--algorithm jacobi``.
@@ -28,7 +28,7 @@ import pytest
 
 from ckc_fmu.cosim import scenario as scen
 from ckc_fmu.cosim.master import simulate
-from ckc_fmu.export import ssp
+from ckc_fmu.export.ssp import schema, write
 
 SPEC = importlib.util.find_spec("ecospy")
 pytestmark = pytest.mark.skipif(SPEC is None, reason="ecospy (test extra) is not installed")
@@ -97,7 +97,7 @@ def line(built_fmus):
 
 @pytest.fixture(scope="module")
 def archive(line, tmp_path_factory):
-    return ssp.export_ssp(line[0], tmp_path_factory.mktemp("ecos") / "line.ssp")
+    return write.export_ssp(line[0], tmp_path_factory.mktemp("ecos") / "line.ssp")
 
 
 def _gripper_gap(theirs_xy: np.ndarray, ours) -> np.ndarray:
@@ -109,7 +109,7 @@ def _gripper_gap(theirs_xy: np.ndarray, ours) -> np.ndarray:
 def test_ecos_applies_the_one_named_set_and_runs_like_the_jacobi_master(line, archive, tmp_path):
     sc, ours = line
     n, h = sc.experiment.steps, sc.experiment.step
-    theirs = ecos_run(archive, ssp.PARAMETER_SET, n, h, tmp_path)
+    theirs = ecos_run(archive, schema.PARAMETER_SET, n, h, tmp_path)
     assert theirs.shape == (n, 4)
     gap = _gripper_gap(theirs[:, :2], ours)
     assert gap.max() < TOLERANCE, gap.max()
@@ -129,7 +129,7 @@ def test_ecos_applies_the_one_named_set_and_runs_like_the_jacobi_master(line, ar
 def test_the_documented_ecos_command_line(line, archive, tmp_path):
     sc, ours = line
     args = f"simulate --path line.ssp --stepSize {sc.experiment.step!r} --stopTime {sc.experiment.stop:g} " \
-           f"--parameterSet {ssp.PARAMETER_SET}"
+           f"--parameterSet {schema.PARAMETER_SET}"
     assert args == "simulate --path line.ssp --stepSize 0.001 --stopTime 8 --parameterSet scenario"
     assert f'"$ECOS" {args}' in (ROOT / "docs" / "export.md").read_text()   # the command the docs give
     # the wheel installs the executable without its execute bit: run a copy that has it

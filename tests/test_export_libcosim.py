@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from ckc_fmu.cosim import scenario as scen
-from ckc_fmu.export import ssp
+from ckc_fmu.export.ssp import write
 from ckc_fmu.cosim.master import simulate
 
 libcosim = pytest.importorskip("libcosimpy.CosimExecution", reason="libcosimpy (test extra) is not installed")
@@ -50,7 +50,7 @@ def _libcosim_run(archive: Path, steps: int) -> np.ndarray:
 def test_libcosim_runs_the_exported_line_ssp_like_the_jacobi_master(built_fmus, tmp_path):
     sc = scen.load(LINE, scen.Overrides(algorithm="jacobi", sets=scen.Overrides.parse_sets(SETS)),
                    resolve_model=lambda name, where: built_fmus[name])
-    archive = ssp.export_ssp(sc, tmp_path / "line.ssp")
+    archive = write.export_ssp(sc, tmp_path / "line.ssp")
     n = sc.experiment.steps
     theirs = _libcosim_run(archive, n)
 

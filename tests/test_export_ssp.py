@@ -10,14 +10,14 @@ import pytest
 from lxml import etree
 
 from ckc_fmu.cosim import scenario as scen
-from ckc_fmu.export import ssp
+from ckc_fmu.export.ssp import read, schema, write
 from ckc_fmu.core.errors import InputError
 from ckc_fmu.cosim.master import simulate
 from export_helpers import scenario_with_built_fmus
 
 ROOT = Path(__file__).resolve().parents[1]
 LINE = ROOT / "scenarios" / "line.toml"
-NS = ssp.NS
+NS = schema.NS
 
 
 def _load(built_fmus, path=LINE, **overrides):
@@ -31,7 +31,7 @@ def line(built_fmus):
 
 @pytest.fixture(scope="module")
 def exported(line, tmp_path_factory):
-    return ssp.export_ssp(line, tmp_path_factory.mktemp("ssp") / "line.ssp")
+    return write.export_ssp(line, tmp_path_factory.mktemp("ssp") / "line.ssp")
 
 
 def _rewrite(src: Path, dest: Path, edit) -> Path:
@@ -39,7 +39,7 @@ def _rewrite(src: Path, dest: Path, edit) -> Path:
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
-            if item.filename == ssp.SSD_NAME:
+            if item.filename == schema.SSD_NAME:
                 root = etree.fromstring(data)
                 edit(root)
                 data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
@@ -57,14 +57,14 @@ def _typed(p) -> object:
 # the archive
 
 def test_exported_ssp_validates_against_the_ssp_schema(exported, tmp_path):
-    assert ssp.validate_ssp(exported) == []
+    assert schema.validate_ssp(exported) == []
     from fmpy.ssp.ssd import read_ssd
 
     read_ssd(str(exported), validate=True)  # fmpy's own schema check of the SSD
     # the check can fail: a component without its required source
     broken = _rewrite(exported, tmp_path / "broken.ssp",
                       lambda r: r.find("ssd:System/ssd:Elements/ssd:Component", NS).attrib.pop("source"))
-    problems = ssp.validate_ssp(broken)
+    problems = schema.validate_ssp(broken)
     assert problems and any("source" in p for p in problems)
 
 
@@ -76,7 +76,7 @@ def test_fmpy_reads_back_every_parameter_connection_connector_and_unit(exported,
     elements = {e.name: e for e in ssd.system.elements}
     assert list(elements) == [c.name for c in line.components]
     with zipfile.ZipFile(exported) as z:
-        raw = etree.fromstring(z.read(ssp.SSD_NAME))
+        raw = etree.fromstring(z.read(schema.SSD_NAME))
         for c in line.components:
             e = elements[c.name]
             assert z.read(e.source) == Path(c.fmu).read_bytes()        # the built FMU itself
@@ -115,7 +115,7 @@ def test_one_parameter_set_name_selects_every_value_of_the_scenario(exported, li
     by_name: dict[str, set] = {}
     first: set = set()
     with zipfile.ZipFile(exported) as z:
-        root = etree.fromstring(z.read(ssp.SSD_NAME))
+        root = etree.fromstring(z.read(schema.SSD_NAME))
         for comp in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
             for i, b in enumerate(comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
                 pset = etree.fromstring(z.read(b.get("source")))
@@ -126,16 +126,16 @@ def test_one_parameter_set_name_selects_every_value_of_the_scenario(exported, li
     want = {(c.name, n) for c in line.components for n, _ in c.parameters}
     assert {c for c, _ in want} == {"path", "controller", "plant"} and len(want) >= 10
     assert len(by_name) == 1, sorted(by_name)                      # one name ...
-    assert list(by_name) == [ssp.PARAMETER_SET]
-    assert {(c, n) for c, n, _ in by_name[ssp.PARAMETER_SET]} == want
-    assert by_name[ssp.PARAMETER_SET] == first
+    assert list(by_name) == [schema.PARAMETER_SET]
+    assert {(c, n) for c, n, _ in by_name[schema.PARAMETER_SET]} == want
+    assert by_name[schema.PARAMETER_SET] == first
 
 
 # ---------------------------------------------------------------------------------------------
 # the round trip
 
 def test_round_trip_reproduces_the_scenario_and_its_run_exactly(exported, line):
-    back = ssp.load_ssp(exported)
+    back = read.load_ssp(exported)
     assert back.experiment == line.experiment
     assert (back.name, back.description, back.record, back.metrics, back.guard) == \
            (line.name, line.description, line.record, line.metrics, line.guard)
@@ -153,7 +153,7 @@ def test_round_trip_reproduces_the_scenario_and_its_run_exactly(exported, line):
 def test_ssp_import_goes_through_the_scenario_constructor(exported, built_fmus):
     """The archive reads as a typed ScenarioSpec; the one constructor (with the same overrides)
     makes of it the scenario the TOML file gives: experiment, components, parameters, connections."""
-    spec = ssp.read_scenario_data(exported)
+    spec = read.read_scenario_data(exported)
     assert isinstance(spec, scen.ScenarioSpec)
     assert all(isinstance(c.source, Path) for c in spec.components)
     sets = scen.Overrides.parse_sets(["controller.kp1=2000", "path.speed=0.02"])
@@ -214,9 +214,9 @@ def test_foreign_ssp_system_level_inline_bindings_and_defaults(exported, line, t
         system.insert(0, pbs)
 
     foreign = _rewrite(exported, tmp_path / "foreign.ssp", edit)
-    assert ssp.validate_ssp(foreign) == []
-    with pytest.warns(ssp.SspWarning, match="no_such_parameter"):
-        back = ssp.load_ssp(foreign)
+    assert schema.validate_ssp(foreign) == []
+    with pytest.warns(schema.SspWarning, match="no_such_parameter"):
+        back = read.load_ssp(foreign)
     assert back.component("controller").parameters == ctrl.parameters
     assert back.experiment.step == line.experiment.step          # from libcosim's annotation
     assert back.experiment.algorithm == "gauss-seidel"            # the scenario format's default
@@ -236,27 +236,27 @@ def test_foreign_ssp_system_level_inline_bindings_and_defaults(exported, line, t
 def test_unsupported_ssp_features_are_input_errors(exported, tmp_path, what, edit):
     bad = _rewrite(exported, tmp_path / "bad.ssp", edit)
     with pytest.raises(InputError, match=what):
-        ssp.load_ssp(bad)
+        read.load_ssp(bad)
 
 
 def test_a_malformed_annotation_number_is_an_input_error_naming_it(exported, tmp_path):
     bad = _rewrite(exported, tmp_path / "bad.ssp", lambda r: r.find(
         f"ssd:Annotations/ssc:Annotation/{{{NS['ckc']}}}Scenario", NS).set("step", "fast"))
     with pytest.raises(InputError, match=r"bad.ssp: ckc:Scenario step: 'fast' is not a number"):
-        ssp.load_ssp(bad)
+        read.load_ssp(bad)
 
 
 def test_extraction_cache_refuses_escaping_members_and_stays_bounded(tmp_path):
     evil = tmp_path / "evil.ssp"
     with zipfile.ZipFile(evil, "w") as z:
-        z.writestr(ssp.SSD_NAME, "<x/>")
+        z.writestr(schema.SSD_NAME, "<x/>")
         z.writestr("../outside.txt", "no")
     with pytest.raises(InputError, match="outside the archive"):
-        ssp.extract(evil, cache=tmp_path / "cache")
+        read.extract(evil, cache=tmp_path / "cache")
     assert not (tmp_path / "outside.txt").exists()
-    for i in range(ssp.KEEP_EXTRACTED + 3):
+    for i in range(read.KEEP_EXTRACTED + 3):
         a = tmp_path / f"a{i}.ssp"
         with zipfile.ZipFile(a, "w") as z:
-            z.writestr(ssp.SSD_NAME, f"<x n='{i}'/>")
-        assert (ssp.extract(a, cache=tmp_path / "cache") / ssp.SSD_NAME).is_file()
-    assert len([p for p in (tmp_path / "cache").iterdir() if p.is_dir()]) <= ssp.KEEP_EXTRACTED
+            z.writestr(schema.SSD_NAME, f"<x n='{i}'/>")
+        assert (read.extract(a, cache=tmp_path / "cache") / schema.SSD_NAME).is_file()
+    assert len([p for p in (tmp_path / "cache").iterdir() if p.is_dir()]) <= read.KEEP_EXTRACTED

@@ -84,8 +84,8 @@ def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, f
 
     from ..cosim.master import check_run
 
-    if str(text).lower().endswith(".ssp"):  # ssp.is_ssp, without importing the SSP module for TOML runs
-        from ..export.ssp import load_ssp
+    if str(text).lower().endswith(".ssp"):  # ssp.schema.is_ssp, without importing the SSP modules for TOML runs
+        from ..export.ssp.read import load_ssp
 
         scenario = load_ssp(text, overrides)
     else:

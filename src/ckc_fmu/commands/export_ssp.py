@@ -25,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..core.errors import InputError
-    from ..export.ssp import export_ssp, is_ssp
+    from ..export.ssp.schema import is_ssp
+    from ..export.ssp.write import export_ssp
 
     if not is_ssp(args.output):
         raise InputError(f"-o {args.output}: expected a file name ending in .ssp")

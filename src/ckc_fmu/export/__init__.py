@@ -3,6 +3,7 @@ archives and the closed-loop container FMU.
 
 * :mod:`.fmubuild`    builds and validates the FMUs from the interface tables
 * :mod:`.nativehost`  makes pythonfmu binaries loadable by non-Python FMI hosts
-* :mod:`.ssp`         SSP export and import of a scenario
+* :mod:`.ssp`         SSP archives of a scenario: ``write`` (export), ``read`` (import),
+                      ``schema`` (the names both share, the schema check)
 * :mod:`.container`   the closed loop as one FMU
 """

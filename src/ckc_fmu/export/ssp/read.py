@@ -1,35 +1,11 @@
-"""SSP 1.0 archives: a scenario exported as a System Structure Package, and an SSP read back
-into a :class:`~ckc_fmu.cosim.scenario.Scenario` that this project's master runs.
-
-Archive layout written by :func:`export_ssp`::
-
-    SystemStructure.ssd          the system: components, connectors (type, unit), connections,
-                                 units, default experiment
-    resources/<Model>.fmu        the built FMUs (one file per distinct FMU)
-    resources/<instance>.ssv     the component's values of the scenario, as an ssv:ParameterSet
-                                 named PARAMETER_SET ("scenario") in every file
-
-The default experiment carries two annotations: libcosim's (``com.opensimulationplatform``:
-a fixed-step algorithm with the communication step) and this project's
-(``org.ckc-fmu.scenario`` at the end of the SSD: step, algorithm, output interval, what is
-recorded, metrics roles, guard), so that ``ckc-fmu run FILE.ssp`` reproduces the scenario's
-run exactly. Tools that do not know the annotations ignore them (SSP 1.0, section 2.2.6).
-
-Every component's parameter set carries the one name :data:`PARAMETER_SET`, so one name
-selects every value of the scenario: tools that gather the sets of all components by name
-and apply one named set (Ecos: ``--parameterSet scenario``) apply all of them, and tools
-that apply each component's first set (libcosim's default configuration, this project's
-import) apply the same values.
+"""SSP import: an archive read back into a scenario that this project's master runs.
 
 :func:`load_ssp` reads archives from other SSP tools too, within what the master runs: one
 system of FMU components, connections between component connectors without
 transformations, parameter bindings given inline or as ``.ssv`` files (also at the system
 level with hierarchical ``instance.parameter`` names). Anything else is an
 :class:`~ckc_fmu.core.errors.InputError` naming the archive and the element. Parameter names an
-FMU does not have are ignored with an :class:`SspWarning`, as SSP 1.0 prescribes.
-
-Numbers are written with Python's shortest round-trip repr, so every value reads back bit
-for bit.
+FMU does not have are ignored with an :class:`~.schema.SspWarning`, as SSP 1.0 prescribes.
 """
 from __future__ import annotations
 
@@ -43,240 +19,11 @@ import zipfile
 from pathlib import Path
 from typing import Optional, Union
 
-from ..core.errors import InputError, RunError
-from ..core.roles import ROLES
-from .archive import member_path, validated_replace, xml_real
+from ...core.errors import InputError
+from ...core.roles import ROLES
+from ..archive import member_path
+from .schema import CKC_ANNOTATION, FMU_MIME, NS, OSP_ANNOTATION, SSD_NAME, SspWarning, qname, validate_ssp
 
-NS = {
-    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
-    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-    "ckc": "urn:ckc-fmu:ssp:scenario:1",
-}
-SSD_NAME = "SystemStructure.ssd"
-FMU_MIME = "application/x-fmu-sharedlibrary"
-OSP_ANNOTATION = "com.opensimulationplatform"
-CKC_ANNOTATION = "org.ckc-fmu.scenario"
-#: the name of every component's parameter set: one name selects all of the scenario's values
-PARAMETER_SET = "scenario"
-#: SSP connector kinds this exporter writes (the FMI causality of the same name)
-_CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
-
-
-class SspWarning(UserWarning):
-    """Something in an SSP archive that the master ignores (e.g. a parameter the FMU lacks)."""
-
-
-def _q(prefix: str, tag: str) -> str:
-    return f"{{{NS[prefix]}}}{tag}"
-
-
-def _bool(b: bool) -> str:
-    return "true" if b else "false"
-
-
-# ---------------------------------------------------------------------------------------------
-# schema validation
-
-def _schema(name: str):
-    from lxml import etree
-    import fmpy.ssp
-
-    path = Path(fmpy.ssp.__file__).parent / "schema" / name
-    return etree.XMLSchema(etree.parse(str(path)))
-
-
-def validate_ssp(path: Union[str, Path]) -> list[str]:
-    """Schema problems of an SSP archive: SystemStructure.ssd against SSP 1.0's
-    SystemStructureDescription.xsd and every .ssv it contains against
-    SystemStructureParameterValues.xsd (the schema files fmpy ships). Empty when valid."""
-    from lxml import etree
-
-    problems: list[str] = []
-    with zipfile.ZipFile(path) as z:
-        names = z.namelist()
-        if SSD_NAME not in names:
-            return [f"no {SSD_NAME} in the archive"]
-        checks = [(SSD_NAME, "SystemStructureDescription.xsd")]
-        checks += [(n, "SystemStructureParameterValues.xsd") for n in names if n.endswith(".ssv")]
-        for member, xsd in checks:
-            schema = _schema(xsd)
-            try:
-                doc = etree.fromstring(z.read(member))
-            except etree.XMLSyntaxError as exc:
-                problems.append(f"{member}: not well-formed XML: {exc}")
-                continue
-            if not schema.validate(doc):
-                problems += [f"{member} line {e.line}: {e.message}" for e in schema.error_log]
-    return problems
-
-
-# ---------------------------------------------------------------------------------------------
-# export
-
-def _connector_kind(causality: str) -> Optional[str]:
-    return causality if causality in _CONNECTOR_KINDS else None
-
-
-def _fmu_file_names(components) -> dict[Path, str]:
-    """resources/ file name per distinct FMU path (the FMU's file name, made unique)."""
-    out: dict[Path, str] = {}
-    used: set[str] = set()
-    for c in components:
-        p = Path(c.fmu).resolve()
-        if p in out:
-            continue
-        stem, name, i = p.stem, p.name, 1
-        while name in used:
-            i += 1
-            name = f"{stem}_{i}.fmu"
-        used.add(name)
-        out[p] = name
-    return out
-
-
-def _ssv(instance: str, parameters, variables) -> bytes:
-    """One component's parameter set (named PARAMETER_SET, like every component's)."""
-    from lxml import etree
-
-    root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
-                         version="1.0", name=PARAMETER_SET)
-    params = etree.SubElement(root, _q("ssv", "Parameters"))
-    for name, value in parameters:
-        typ = variables[name].type
-        p = etree.SubElement(params, _q("ssv", "Parameter"), name=name)
-        if typ == "Real":
-            etree.SubElement(p, _q("ssv", "Real"), value=xml_real(value))
-        elif typ == "Integer":
-            etree.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
-        elif typ == "Boolean":
-            etree.SubElement(p, _q("ssv", "Boolean"), value=_bool(bool(value)))
-        elif typ == "String":
-            etree.SubElement(p, _q("ssv", "String"), value=str(value))
-        elif typ == "Enumeration":
-            etree.SubElement(p, _q("ssv", "Integer"), value=str(int(value)))
-        else:
-            raise RunError(f"{instance}.{name}: cannot write a {typ} parameter to an SSP parameter set")
-    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-
-
-def system_structure(scenario, fmu_names: dict[Path, str]) -> bytes:
-    """SystemStructure.ssd of a validated scenario (FMUs under resources/ as fmu_names says)."""
-    from fmpy import read_model_description
-    from lxml import etree
-
-    root = etree.Element(_q("ssd", "SystemStructureDescription"),
-                         nsmap={k: NS[k] for k in ("ssd", "ssc", "ssv", "osp", "ckc")},
-                         version="1.0", name=scenario.name, generationTool="ckc-fmu export-ssp")
-    system = etree.SubElement(root, _q("ssd", "System"), name=scenario.name)
-    if scenario.description:
-        system.set("description", scenario.description)
-    elements = etree.SubElement(system, _q("ssd", "Elements"))
-    unit_defs: dict[str, object] = {}
-    for c in scenario.components:
-        md = read_model_description(str(c.fmu))
-        for u in md.unitDefinitions:
-            unit_defs.setdefault(u.name, u)
-        comp = etree.SubElement(elements, _q("ssd", "Component"), name=c.name, type=FMU_MIME,
-                                source=f"resources/{fmu_names[Path(c.fmu).resolve()]}",
-                                implementation="CoSimulation")
-        conns = etree.SubElement(comp, _q("ssd", "Connectors"))
-        for v in md.modelVariables:
-            kind = _connector_kind(v.causality)
-            if kind is None:
-                continue
-            el = etree.SubElement(conns, _q("ssd", "Connector"), name=v.name, kind=kind)
-            if v.description:
-                el.set("description", v.description)
-            if v.type == "Real":
-                t = etree.SubElement(el, _q("ssc", "Real"))
-                if v.unit:
-                    t.set("unit", v.unit)
-            elif v.type == "Enumeration":
-                etree.SubElement(el, _q("ssc", "Enumeration"), name=v.declaredType.name)
-            elif v.type in ("Integer", "Boolean", "String"):
-                etree.SubElement(el, _q("ssc", v.type))
-        if len(conns) == 0:
-            comp.remove(conns)
-        if c.parameters:
-            pb = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
-            etree.SubElement(pb, _q("ssd", "ParameterBinding"), type="application/x-ssp-parameter-set",
-                             source=f"resources/{c.name}.ssv")
-    connections = etree.SubElement(system, _q("ssd", "Connections"))
-    for conn in scenario.connections:
-        etree.SubElement(connections, _q("ssd", "Connection"), startElement=conn.source[0],
-                         startConnector=conn.source[1], endElement=conn.target[0], endConnector=conn.target[1])
-    if len(connections) == 0:
-        system.remove(connections)
-
-    used_units = sorted({el.get("unit") for el in root.iter(_q("ssc", "Real")) if el.get("unit")})
-    defined = [u for u in used_units if u in unit_defs and unit_defs[u].baseUnit is not None]
-    if defined:
-        units = etree.SubElement(root, _q("ssd", "Units"))
-        for name in defined:
-            bu = unit_defs[name].baseUnit
-            u = etree.SubElement(units, _q("ssc", "Unit"), name=name)
-            b = etree.SubElement(u, _q("ssc", "BaseUnit"))
-            for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
-                e = int(getattr(bu, k, 0) or 0)
-                if e:
-                    b.set(k, str(e))
-            if float(getattr(bu, "factor", 1.0) or 1.0) != 1.0:
-                b.set("factor", xml_real(bu.factor))
-            if float(getattr(bu, "offset", 0.0) or 0.0) != 0.0:
-                b.set("offset", xml_real(bu.offset))
-
-    ex = scenario.experiment
-    de = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=xml_real(ex.start), stopTime=xml_real(ex.stop))
-    ann = etree.SubElement(de, _q("ssd", "Annotations"))
-    a = etree.SubElement(ann, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
-    alg = etree.SubElement(a, _q("osp", "Algorithm"))
-    etree.SubElement(alg, _q("osp", "FixedStepAlgorithm"), baseStepSize=xml_real(ex.step))
-
-    top = etree.SubElement(root, _q("ssd", "Annotations"))
-    a = etree.SubElement(top, _q("ssc", "Annotation"), type=CKC_ANNOTATION)
-    sc = etree.SubElement(a, _q("ckc", "Scenario"), name=scenario.name, step=xml_real(ex.step),
-                          algorithm=ex.algorithm, outputInterval=xml_real(ex.output_interval),
-                          realtime=_bool(ex.realtime), logLevel=ex.log_level)
-    if scenario.description:
-        sc.set("description", scenario.description)
-    rec = etree.SubElement(sc, _q("ckc", "Record"))
-    for inst, var in scenario.record:
-        etree.SubElement(rec, _q("ckc", "Variable"), name=f"{inst}.{var}")
-    m = scenario.metrics
-    met = etree.SubElement(sc, _q("ckc", "Metrics"), settlingTime=xml_real(m.settling_time))
-    for role in ("path", "controller", "plant"):
-        if getattr(m, role) is not None:
-            met.set(role, getattr(m, role))
-    etree.SubElement(sc, _q("ckc", "Guard"), maxTrackingError=xml_real(scenario.guard.max_tracking_error))
-    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-
-
-def export_ssp(scenario, out: Union[str, Path]) -> Path:
-    """Write a validated scenario as an SSP 1.0 archive at out; returns the path.
-
-    The archive is validated against the SSP schema before it replaces out (RunError if not).
-    """
-    out = Path(out)
-    names = _fmu_file_names(scenario.components)
-    ssd = system_structure(scenario, names)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    invalid = "the exported SSP does not validate against the SSP 1.0 schema"
-    with validated_replace(out, validate_ssp, invalid) as partial:
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr(SSD_NAME, ssd)
-            for path, name in names.items():
-                z.write(path, f"resources/{name}")
-            for c in scenario.components:
-                if c.parameters:
-                    z.writestr(f"resources/{c.name}.ssv", _ssv(c.name, c.parameters, c.variables))
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# import
 
 def extract(path: Union[str, Path], cache: Optional[Path] = None) -> Path:
     """Unpack an SSP archive into a cache folder keyed by its content hash; returns the folder.
@@ -381,7 +128,7 @@ def _bindings(element, archive: Path, folder: Path, where: str) -> list[tuple[st
             if file is None or not file.is_file():
                 raise InputError(f"{archive}: {where}: parameter set {src!r} is not in the archive")
             pset = _parse_xml(file.read_bytes(), f"{archive}: {src}")
-            if pset.tag != _q("ssv", "ParameterSet"):
+            if pset.tag != qname("ssv", "ParameterSet"):
                 raise InputError(f"{archive}: {src}: the root element is not ssv:ParameterSet")
             sets = [(pset, src)]
         else:
@@ -397,7 +144,7 @@ def read_scenario_data(path: Union[str, Path], validate: bool = True, describe=N
     archive does not carry take the scenario format's defaults. ``describe`` (default
     :func:`~ckc_fmu.cosim.scenario.describe_fmu`) reads the FMUs' variables, which decide the
     parameters that apply."""
-    from ..cosim.scenario import ScenarioSpec, describe_fmu
+    from ...cosim.scenario import ScenarioSpec, describe_fmu
 
     archive = Path(path)
     folder, root, system = _open_system(archive, validate)
@@ -465,7 +212,7 @@ def _components(archive: Path, folder: Path, system) -> dict[str, tuple[Path, li
 
 def _connections(archive: Path, system) -> tuple:
     """The system's connections (each input fed once, no transformations)."""
-    from ..cosim.scenario import Connection
+    from ...cosim.scenario import Connection
 
     out: dict[tuple[str, str], Connection] = {}
     for c in system.findall("ssd:Connections/ssd:Connection", NS):
@@ -484,7 +231,7 @@ def _connections(archive: Path, system) -> tuple:
 def _component_specs(archive: Path, found: dict, connections, describe) -> tuple:
     """ComponentSpecs with the parameters that apply: names the FMU lacks are ignored with an
     SspWarning (as SSP 1.0 says), and a connected input takes its value from the connection."""
-    from ..cosim.scenario import ComponentSpec
+    from ...cosim.scenario import ComponentSpec
 
     fed = {c.target for c in connections}
     specs = []
@@ -504,7 +251,7 @@ def _component_specs(archive: Path, found: dict, connections, describe) -> tuple
 def _default_experiment(root, archive: Path):
     """The Experiment of ssd:DefaultExperiment (start, stop; the step from libcosim's
     annotation), the scenario format's defaults for the rest."""
-    from ..cosim.scenario import Experiment
+    from ...cosim.scenario import Experiment
 
     ex = Experiment()
     de = root.find("ssd:DefaultExperiment", NS)
@@ -522,7 +269,7 @@ def _default_experiment(root, archive: Path):
 def _with_annotation(spec, sc, archive: Path):
     """The spec with this project's annotation (ckc:Scenario) applied: step, algorithm, output
     interval, realtime, log level, name, description, record, metrics roles, guard [m]."""
-    from ..cosim.scenario import Guard, RolesSpec, split_ref
+    from ...cosim.scenario import Guard, RolesSpec, split_ref
 
     ex, where = spec.experiment, f"{archive}: ckc:Scenario"
     ex = dataclasses.replace(ex, step=_float(sc.get("step"), ex.step, f"{where} step"),
@@ -562,12 +309,7 @@ def load_ssp(path: Union[str, Path], overrides=None, describe=None):
     """A validated :class:`~ckc_fmu.cosim.scenario.Scenario` from an SSP archive (InputError
     otherwise), built by the same constructor as a scenario file, with the command line's
     overrides."""
-    from ..cosim.scenario import Overrides, build_scenario, describe_fmu
+    from ...cosim.scenario import Overrides, build_scenario, describe_fmu
 
     describe = describe or describe_fmu
     return build_scenario(read_scenario_data(path, describe=describe), overrides or Overrides(), describe)
-
-
-def is_ssp(path: Union[str, Path]) -> bool:
-    """Whether a run argument names an SSP archive (by its .ssp suffix)."""
-    return str(path).lower().endswith(".ssp")
