@@ -10,7 +10,7 @@ steps, whichever format it was written in:
    but not yet checked against anything: :func:`parse_tables` for TOML (one parser per
    table: :func:`parse_experiment`, :func:`parse_components`, :func:`parse_connections`,
    :func:`parse_record`, :func:`parse_metrics`, :func:`parse_guard`), and
-   ``ckc_fmu.export.ssp.read_scenario_data`` for SSP archives;
+   ``ckc_fmu.export.ssp.read.read_scenario_data`` for SSP archives;
 2. :func:`build_scenario`, the one constructor, applies the command line's
    :class:`Overrides` (:func:`apply_overrides`, the one place they apply), checks the
    values, resolves each component's FMU and checks every reference and parameter value
