@@ -11,7 +11,7 @@ import pytest
 
 from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.hardware.emulator import make_emulator
-from ckc_fmu.hardware.server import RobotServer
+from ckc_fmu.hardware.server import RobotServer, ServerConfig
 from ckc_fmu.core.params import REPORT
 from conftest import ROOT, free_port, run_cli
 from fmu_driver import FmuFailure, Instance
@@ -34,7 +34,7 @@ class ThreadServer:
 
     def __init__(self, driver=None, die_after=None, **kw):
         self.driver = driver or make_emulator("ideal")
-        self.srv = RobotServer(self.driver, port=0, **kw)
+        self.srv = RobotServer(self.driver, ServerConfig(port=0, **kw)).open()
         self.port = self.srv.address[1]
         self.die_after = die_after
         self.done = threading.Event()
@@ -96,6 +96,23 @@ def test_fmu_reproduces_the_server_and_fails_on_a_watchdog_trip(built_fmus):
     finally:
         server.stop()
     assert server.srv.counters["watchdog_trips"] == 1
+
+
+def test_fmu_announces_its_default_step_and_the_server_takes_the_first_commands(built_fmus):
+    from ckc_fmu.core.interfaces import HARDWARE_PLANT
+    server = ThreadServer()
+    try:
+        with Instance(built_fmus["HardwarePlant"], "plant", port=server.port, timing="realtime") as fmu:
+            hello_step = server.srv.session.step
+            for _ in range(3):
+                fmu.step(5e-4)                      # half the emulator's 1 kHz data-acquisition period
+            assert server.srv.session.step == 5e-4
+            warned = [m for _, m in fmu.log if "data-acquisition period" in m]
+    finally:
+        server.stop()
+    assert hello_step == HARDWARE_PLANT.default_experiment[2] == 1e-3   # what FMI lets the FMU know at the handshake
+    assert len(warned) == 1 and "communication step 0.0005 s is shorter than the backend's data-acquisition " \
+        "period 0.001 s" in warned[0]
 
 
 FRESH = """
