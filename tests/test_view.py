@@ -8,6 +8,7 @@ Skipped, saying why, where chromium or Playwright is missing.
 """
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -195,3 +196,85 @@ def test_a_sweep_folder_shows_its_runs_and_opens_a_kept_run(browser, tmp_path):
         proc.terminate()
         proc.wait(timeout=20)
 
+
+
+# ------------------------------------------------------------------------------------------
+# run --live: the page fed while the run goes on, and its Stop
+
+def _start_live(*args: str) -> tuple[subprocess.Popen, str, list[str]]:
+    """A ``ckc-fmu run --live`` in the background; (process, page URL, stderr lines so far and after)."""
+    proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "run", *args, "--live", "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    url = None
+    while url is None:
+        line = proc.stderr.readline()
+        if not line:
+            raise AssertionError(f"no live page announced: {''.join(lines)}")
+        lines.append(line)
+        m = re.search(r"live page at (http://127\.0\.0\.1:\d+/)", line)
+        url = m.group(1) if m else None
+
+    import threading
+
+    def drain(stream, into):
+        for line in stream:
+            into.append(line)
+    out: list[str] = []
+    threading.Thread(target=drain, args=(proc.stderr, lines), daemon=True).start()
+    threading.Thread(target=drain, args=(proc.stdout, out), daemon=True).start()
+    return proc, url, lines
+
+
+def test_live_page_follows_a_real_time_run_and_its_stop_ends_it_with_zero_forces(browser, tmp_path):
+    out = tmp_path / "live"
+    proc, url, err = _start_live(str(ROOT / "scenarios" / "line_hardware.toml"), "--with-server", "--realtime",
+                                 "--stop", "20", "--out", str(out), "--no-plots")
+    try:
+        pg, errors = open_page(browser, url)
+        pg.wait_for_function("window.ckcView.stats().rows > 0", timeout=30_000)
+        pg.wait_for_timeout(3000)
+        s = pg.evaluate("window.ckcView.stats()")
+        rate = (s["updates"] - 1) / ((s["last"] - s["first"]) / 1000.0)
+        assert rate >= 20.0, s
+        pg.click("#stop")
+        assert proc.wait(timeout=60) == 1
+        pg.wait_for_function("document.getElementById('status').innerText.includes('stopped from the live view')",
+                             timeout=30_000)
+        page_rows = pg.evaluate("window.ckcView.stats().rows")
+        last = pg.evaluate("(() => { const d = document.getElementById('free').data[0]; "
+                           "return [d.x[d.x.length - 1], d.y[d.y.length - 1]]; })()")
+        assert errors == []
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    said = "".join(err)
+    assert "stopped from the live view at t = " in said, said
+    head, data = recorded(out)
+    t_stop = float(re.search(r"stopped from the live view at t = ([\d.]+) s", said).group(1))
+    assert 3.0 < t_stop < 19.9  # (the page opens when the browser has read plotly.js: on a busy machine late)
+    assert data[-1, 0] == pytest.approx(t_stop, abs=1e-9)          # every row up to the stop
+    assert np.allclose(np.diff(data[:, 0]), 1e-3, atol=1e-9) and data[0, 0] == 0.0
+    # the page's last sample is the last recorded row (the free plot shows plant.y)
+    assert last[0] == pytest.approx(data[-1, 0], abs=1e-12)
+    assert last[1] == pytest.approx(data[-1, head.index("plant.y")], abs=1e-12)
+    info = json.loads((out / "metrics.json").read_text())
+    assert info["completed"] is False and "stopped from the live view" in info["error"]
+    assert info["robot_server"]["forces"] == [0.0, 0.0]             # the server's last force write
+
+
+def test_closing_live_pages_never_affects_the_run(browser, tmp_path):
+    out = tmp_path / "closed"
+    proc, url, err = _start_live("line", "--realtime", "--stop", "3", "--out", str(out), "--no-plots")
+    try:
+        for _ in range(2):
+            pg, _errors = open_page(browser, url)
+            pg.wait_for_function("window.ckcView.stats().rows > 0", timeout=30_000)
+            pg.context.close()
+        assert proc.wait(timeout=60) == 0, "".join(err)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    head, data = recorded(out)
+    assert data.shape[0] == 3001

@@ -52,6 +52,14 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                          "wrote them (DIR/fmi3/ with --fmi 3), never building: refused when one is missing or "
                          "not the build of this ckc-fmu (default: build them on demand into the build folder)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    ap.add_argument("--live", nargs="?", const=0, type=int, metavar="PORT",
+                    help="watch the run in the browser while it goes on (the 'ckc-fmu view' page, fed live, "
+                         "with a Stop button that ends the run as the divergence guard does); serves on PORT "
+                         "(default: a free one) of --live-host; see docs/viewer.md")
+    ap.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
+                    help="address the live page is served on (default 127.0.0.1: this machine only; any other "
+                         "address needs the token printed with the page's URL)")
+    ap.add_argument("--no-browser", action="store_true", help="with --live: print the page's URL, open no browser")
     ap.add_argument("--animate", action="store_true",
                     help="also write animation.gif of the mechanism into the output folder (ckc-fmu animate)")
     ap.add_argument("--quiet", action="store_true",
@@ -197,13 +205,67 @@ def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], di
             if not quiet:
                 print(f"ckc-fmu run: {scenario.name} ({ex.algorithm}, step {ex.step:g} s, {ex.start:g} .. "
                       f"{ex.stop:g} s, {ex.steps} steps) -> {out}")
-            return _simulate_and_write(scenario, args, folder, log, _Progress(not quiet), renderer, finish)
+            live = _live(scenario, args)
+            try:
+                status = _simulate_and_write(scenario, args, folder, log, _Progress(not quiet), renderer, finish,
+                                             watch=live)
+            except BaseException as exc:
+                _live_end(live, folder.path, exc)
+                raise
+            _live_end(live, folder.path, None)
+            return status
     finally:
         if renderer is not None:
             renderer.close()
 
 
-def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progress, renderer, finish) -> int:
+def _live(scenario, args: argparse.Namespace):
+    """--live: the run's feed and its page's server, started (None without --live)."""
+    port = getattr(args, "live", None)
+    if port is None:
+        return None
+    from ..analysis.view.live import feed_for
+    from ..analysis.view.server import PageServer
+    from ..core.errors import InputError
+
+    if not 0 <= port <= 65535:
+        raise InputError(f"--live {port}: expected a port 0..65535 (0: a free one)")
+    feed = feed_for(scenario)
+    feed.html()
+    feed.server = PageServer({"/": feed.html}, host=args.live_host, port=port, feed=feed).start()
+    print(f"ckc-fmu run: live page at {feed.server.url}", file=sys.stderr, flush=True)
+    if feed.server.token:
+        print("  (bound to a non-loopback address: the URL carries the page's token; whoever has it can stop "
+              "the run)", file=sys.stderr, flush=True)
+    if not args.no_browser:
+        import webbrowser
+
+        try:
+            webbrowser.open(feed.server.url)
+        except Exception:
+            pass
+    return feed
+
+
+def _live_end(feed, out: Path, exc: Optional[BaseException]) -> None:
+    """Tell the live pages how the run ended (the metrics table of a completed run), close the server."""
+    if feed is None:
+        return
+    from ..analysis.view.page import metrics_rows
+    from ..cosim.interrupt import message
+
+    rows = None
+    try:
+        rows = metrics_rows(json.loads((out / "metrics.json").read_text(encoding="utf-8")))
+    except (OSError, ValueError):
+        pass
+    status = "run completed" if exc is None else f"run ended: {message(exc)}"
+    feed.finish(status, rows)
+    feed.server.close()
+
+
+def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progress, renderer, finish,
+                        watch=None) -> int:
     """simulate, then the outputs (:func:`_write_outputs`) and the summary (see :func:`execute`).
     SIGINT and SIGTERM are deferred from before the run to the end of the writing: the loop
     stops at its next communication point, the writing finishes, then Interrupted (exit 130)."""
@@ -214,7 +276,7 @@ def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progres
     caught, deferral = defer_signals()
     try:
         try:
-            result = simulate(scenario, log=log, progress=progress)
+            result = simulate(scenario, log=log, progress=progress, watch=watch)
         except (RunError, KeyboardInterrupt) as exc:
             result = getattr(exc, "result", None)
             failure = exc

@@ -331,13 +331,16 @@ _sleep = time.sleep
 
 def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
              log: Optional[LogSink] = None, progress: Optional[Callable[[float, float], None]] = None,
-             realtime: Optional[bool] = None) -> Result:
+             realtime: Optional[bool] = None, watch=None) -> Result:
     """Run a validated scenario; return what was recorded.
 
     slaves : one :class:`~ckc_fmu.cosim.slave.Slave` per component (default: the scenario's FMUs);
     log : where FMU messages go (default: stderr at the scenario's log level);
     progress : called as progress(t, stop) about ten times per second of wall time;
-    realtime : pace the steps to the wall clock (default: the scenario's setting).
+    realtime : pace the steps to the wall clock (default: the scenario's setting);
+    watch : something watching the run (a live page's feed, :mod:`ckc_fmu.analysis.view.live`):
+    ``watch.attach(observer)`` before the first step (it reads the recorded rows from its own
+    thread), and ``watch.guarding(guard)``, the per-row guard with its own check (its Stop).
 
     An FMU error, a divergence (guard), Ctrl-C or SIGTERM stops the run; the returned Result (or the
     exception's ``.result``) holds every communication point recorded before it, and every
@@ -347,6 +350,9 @@ def simulate(scenario: Scenario, slaves: Optional[Sequence[Slave]] = None, *,
     run = _Run(scenario, make_fmu_slaves(scenario.components) if slaves is None else slaves,
                LogSink(level=LEVELS[ex.log_level]) if log is None else log)  # nothing instantiated yet
     pacing = Pacing(ex.step, ex.steps) if (ex.realtime if realtime is None else realtime) else None
+    if watch is not None:
+        run.guard = watch.guarding(run.guard)
+        watch.attach(run.observer)
     # Ctrl-C and SIGTERM are deferred to the next communication point (see .interrupt): the
     # handler only sets a flag that the loop checks between FMI calls (it raises Interrupted).
     interrupted, deferral = defer_signals()

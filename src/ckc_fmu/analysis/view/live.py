@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import queue
 import threading
+import time
 from typing import Callable, Optional
 
 import numpy as np
@@ -30,6 +31,8 @@ RATE = 25.0
 MAX_BATCH = 120
 #: batches a page may fall behind before it is dropped
 BACKLOG = 250
+#: [s] at most this long at the end for the pages to receive the last rows and the end
+LINGER = 3.0
 
 
 class StoppedFromView(RunError):
@@ -42,6 +45,7 @@ class LiveFeed:
     ``trajectory``: as for :func:`.page.series`."""
 
     def __init__(self, columns, roles, robot, trajectory, static: dict) -> None:
+        # (made by :func:`feed_for` from a scenario)
         self.columns, self.roles, self.robot, self.trajectory = tuple(columns), roles, robot, trajectory
         self.static = static
         self.observer = None
@@ -54,6 +58,7 @@ class LiveFeed:
         self._done = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self.batches = 0
+        self._html: Optional[str] = None
 
     # -- the master's side -----------------------------------------------------------------
     def attach(self, observer) -> None:
@@ -81,10 +86,27 @@ class LiveFeed:
         self._broadcast({"done": True, "status": status, "metrics": metrics})
         with self._lock:
             for q in self._subs:
-                q.put(None)
-            self._subs.clear()
+                try:
+                    q.put_nowait(None)
+                except queue.Full:
+                    pass
+        # the pages' writers unsubscribe once they have sent the end (a dead page: given up at once
+        # by its writer; a slow one: given up after a moment, the run's outputs are already written)
+        deadline = time.monotonic() + LINGER
+        while time.monotonic() < deadline:
+            with self._lock:
+                if not self._subs:
+                    break
+            time.sleep(0.02)
 
     # -- the pages' side -------------------------------------------------------------------
+    def html(self) -> str:
+        """The live page (it starts empty and asks for the rows so far on its event stream);
+        made once, before the run starts, so that serving it costs the running master nothing."""
+        if self._html is None:
+            self._html = page.html(self.static)
+        return self._html
+
     def subscribe(self) -> queue.Queue:
         q: queue.Queue = queue.Queue(maxsize=BACKLOG + 1)
         with self._lock:
@@ -154,3 +176,25 @@ def _merged(batches: list[dict]) -> dict:
                 values.append([])
             values[k].extend(v)
     return {"rows": rows, "values": values, "status": batches[-1]["status"]}
+
+
+def feed_for(scenario) -> LiveFeed:
+    """The feed of a validated scenario about to run: its recorded columns, its roles, and the
+    robot and path drawn with its own parameters (as ``view`` draws the finished run)."""
+    from pathlib import Path
+
+    from ...core.roles import ROLES
+    from ..rundir import robot_and_path
+
+    columns = ("time",) + tuple(f"{i}.{v}" for i, v in scenario.record)
+    components = {c.name: {"model": c.model, "parameters": c.parameter_values()} for c in scenario.components}
+    roles = {r: getattr(scenario.metrics, r) for r in ROLES}
+    robot, trajectory = robot_and_path(Path(scenario.file or scenario.name), components, roles)
+    ex = scenario.experiment
+    static = {"title": f"{scenario.name} (live: {ex.start:g} .. {ex.stop:g} s"
+                       f"{', real time' if ex.realtime else ''})",
+              "live": True, "source": str(scenario.file or scenario.name), "metrics": [], "window": None,
+              "columns": list(columns[1:]), "values": [[] for _ in columns[1:]],
+              "rows": page.series(columns, np.empty((0, len(columns))), roles, robot, trajectory)}
+    static.update(page.static_part(robot, trajectory, roles))
+    return LiveFeed(columns, roles, robot, trajectory, static)

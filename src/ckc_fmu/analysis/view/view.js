@@ -173,6 +173,9 @@
            "   deviation " + f("dev", 3, "mm") + "   F1 " + f("F1", 2, "N") + "  F2 " + f("F2", 2, "N");
   }
 
+  let lastCursorLines = 0;
+  // cheap: the time plots' cursor lines are moved at most 5 times a second while a live run
+  // follows its newest row (a user's cursor moves them at once)
   function setRow(i, fromUser) {
     const n = len();
     if (n === 0) return;
@@ -187,6 +190,9 @@
     const xyMarks = document.getElementById("xy").data.length - 1;
     Plotly.restyle("xy", {x: [[R.x[i], has("xd") ? R.xd[i] : null]], y: [[R.y[i], has("yd") ? R.yd[i] : null]]},
                    [xyMarks]);
+    const now = performance.now();
+    if (!fromUser && D.live && now - lastCursorLines < 200) return;
+    lastCursorLines = now;
     const t = R.t[i];
     for (const id of TIME_PLOTS) {
       const gd = document.getElementById(id);
@@ -277,6 +283,32 @@
     else $("time").max = String(len() - 1);
   }
 
+  // batches received wait here and are drawn together at the next animation frame: receiving
+  // never waits for drawing, and a busy page draws less often, never falls behind
+  let pending = [];
+  let scheduled = false;
+  function receive(msg) {
+    pending.push(msg);
+    if (scheduled) return;
+    scheduled = true;
+    requestAnimationFrame(() => {
+      scheduled = false;
+      const batch = merge(pending);
+      pending = [];
+      append(batch);
+    });
+  }
+
+  function merge(msgs) {
+    if (msgs.length === 1) return msgs[0];
+    const rows = {}, values = [];
+    for (const m of msgs) {
+      for (const k of Object.keys(m.rows)) (rows[k] = rows[k] || []).push(...m.rows[k]);
+      (m.values || []).forEach((v, k) => { (values[k] = values[k] || []).push(...v); });
+    }
+    return {rows: rows, values: values};
+  }
+
   function connect() {
     const token = new URLSearchParams(location.search).get("token");
     const q = token ? "?token=" + encodeURIComponent(token) : "";
@@ -288,7 +320,7 @@
         state.updates += 1;
         if (state.firstUpdate === null) state.firstUpdate = now;
         state.lastUpdate = now;
-        append(msg);
+        receive(msg);
       }
       if (msg.status) $("status").textContent = msg.status;
       if (msg.done) {
