@@ -14,16 +14,29 @@ Measured in one run, interleaved (each the best of ``--repeat``; the machine is 
 4. **the FMI floor**: three trivial FMUs with the same ports, step and master
    (``benchmarks/floor``): what FMI + pythonfmu + this master cost per step;
 5. the same closed loop monolithic, without FMI: the test reference (scipy DOP853 at
-   rtol 1e-10) and a plain loop calling the same core objects the FMUs call.
+   rtol 1e-10) and a plain loop calling the same core objects the FMUs call;
+6. **the C-master anchor** (issue 21), the limit for these FMUs: the same three FMUs of the
+   line (PathGenerator, CartesianPD, CkcPlant as ``ckc-fmu build`` builds them) closed in the
+   container FMU of ``fmu-manipulation-toolbox`` (FMUContainer, a C runtime inside the FMU,
+   ``-sequential`` = Gauss-Seidel; ``benchmarks/c_master.py``) and run end to end, 20 s with
+   every output written as CSV, by fmpy (``fmpy.simulate_fmu``) and by the C ``fmusim`` of
+   modelica/Reference-FMUs (``--fmusim PATH`` or ``$CKC_FMUSIM``; built by
+   ``benchmarks/build_fmusim.sh``, skipped when absent), beside ``ckc-fmu run --no-plots`` of
+   the same 20 s line; interleaved (A B C, C B A, ...), each time printed, best and median,
+   the ratio ours / C master, the load and steal over the measurement, and the largest
+   difference of the gripper path between the runs (the same computation).
+   ``--c-master-only`` runs this part alone (the README's before / after table).
 
 Targets (issue 12, this 2-core machine): end to end >= 2.5x faster than libcosim end to end;
 fixed cost of a run with plots <= 3x the unavoidable imports; co-simulation <= 1.5x the
-FMI floor and >= 15x real time at 1 ms.
+FMI floor and >= 15x real time at 1 ms; (issue 21) ours / C master in fmusim <= 1.0x.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -33,6 +46,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE / "floor"))
+sys.path.insert(0, str(HERE))
+
+from machine import busy_percent, cpu_ticks, load_text, steal_percent  # noqa: E402
+
+#: how to get the C fmusim when it is not there
+FMUSIM_HOWTO = ("build it with `sh benchmarks/build_fmusim.sh REFERENCE_FMUS_SRC OUT` (a modelica/Reference-FMUs "
+                "checkout before commit 7b3fc08, see the script's header) and pass --fmusim OUT or set CKC_FMUSIM")
 
 
 def plain_loop(s, stop: float) -> float:
@@ -82,6 +102,13 @@ def commands(tmp: Path, ssp: Path) -> dict[str, list[str]]:
             "libcosim 20 s": [py, str(HERE / "libcosim_run.py"), str(ssp), "20", str(tmp / "libcosim")]}
 
 
+def compile_package() -> None:
+    """Byte-compile the package, as pip does when it installs the wheel (see :func:`end_to_end`)."""
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "src" / "ckc_fmu"), quiet=2)
+
+
 def end_to_end(repeat: int) -> dict[str, float]:
     """Best wall time of each command of :func:`commands`, interleaved.
 
@@ -89,9 +116,7 @@ def end_to_end(repeat: int) -> dict[str, float]:
     run under PYTHONDONTWRITEBYTECODE (set on this machine) would otherwise compile every
     ckc_fmu module at every start, which no installed user pays (the baseline's numpy and
     fmpy were compiled by pip too)."""
-    import compileall
-
-    compileall.compile_dir(str(ROOT / "src" / "ckc_fmu"), quiet=2)
+    compile_package()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ssp = tmp / "line20.ssp"
@@ -121,12 +146,120 @@ def print_end_to_end(e: dict[str, float]) -> None:
           f"{(e['line 8 s'] - e['line 8 s, no plots']) / e['line 8 s'] * 100:5.1f} %")
 
 
+def read_columns(path: Path) -> dict:
+    """The columns of a CSV file with a header row, by name, as float arrays."""
+    import numpy as np
+
+    with open(path) as f:
+        names = [n.strip().strip('"') for n in f.readline().split(",")]
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def fmusim_path(option: str | None) -> tuple[Path | None, str]:
+    """The fmusim to run (the option, else $CKC_FMUSIM, else ``fmusim`` on PATH) or None and why not."""
+    given = option or os.environ.get("CKC_FMUSIM")
+    if given:
+        p = Path(given)
+        if p.is_file() and os.access(p, os.X_OK):
+            return p, ""
+        return None, f"{given} (from {'--fmusim' if option else 'CKC_FMUSIM'}) is not an executable file"
+    found = shutil.which("fmusim")
+    return (Path(found), "") if found else (None, "fmusim not built")
+
+
+def c_master(repeat: int, fmusim_option: str | None, stop: float = 20.0) -> None:
+    """Ours end to end against the C master (the FMUContainer in fmpy and in fmusim) on the same
+    FMUs, interleaved; prints every time, best, median, the ratios, load, steal and agreement."""
+    import numpy as np
+
+    from c_master import build_container, port_name, run_fmpy  # noqa: F401 - run_fmpy: the timed command's code
+
+    from ckc_fmu.cosim import scenario
+    from ckc_fmu.export.fmubuild import resolve_model
+
+    fmusim, why = fmusim_path(fmusim_option)
+    compile_package()
+    line_toml = ROOT / "scenarios" / "line.toml"
+    s = scenario.load(line_toml, scenario.Overrides(stop=stop), resolve_model=resolve_model)
+    h = s.experiment.step
+    py = sys.executable
+    with tempfile.TemporaryDirectory(prefix="ckc_bench_cmaster_") as tmp:
+        tmp = Path(tmp)
+        container = build_container(s, tmp / "line_container.fmu")
+        ours_out, fmpy_csv, fmusim_csv = tmp / "ours", tmp / "fmpy.csv", tmp / "fmusim.csv"
+        cmds = {"ours: ckc-fmu run --no-plots": [py, "-m", "ckc_fmu", "run", str(line_toml), "--stop", f"{stop:g}",
+                                                 "--no-plots", "--quiet", "--out", str(ours_out)],
+                "C master in fmpy": [py, str(HERE / "c_master.py"), "fmpy", str(container), f"{stop:g}",
+                                     str(fmpy_csv), "--step", repr(h)]}
+        if fmusim is not None:
+            cmds["C master in fmusim"] = [str(fmusim), "--interface-type", "cs", "--stop-time", f"{stop:g}",
+                                          "--output-interval", repr(h), "--output-file", str(fmusim_csv),
+                                          str(container)]
+        for cmd in cmds.values():   # warm: caches filled, files in the page cache
+            wall(cmd)
+        times: dict[str, list[float]] = {k: [] for k in cmds}
+        names = list(cmds)
+        ticks, load0 = cpu_ticks(), os.getloadavg()
+        t0 = time.time()
+        for r in range(repeat):     # A B C, C B A, ...: no command always first after a pause
+            for k in (names if r % 2 == 0 else names[::-1]):
+                times[k].append(wall(cmds[k]))
+        after = cpu_ticks()
+        ours = read_columns(ours_out / "results.csv")
+        others = {"C master in fmpy": read_columns(fmpy_csv)}
+        if fmusim is not None:
+            others["C master in fmusim"] = read_columns(fmusim_csv)
+
+    print(f"C master (issue 21): line.toml, {stop:g} s at {h * 1e3:g} ms, every output written as CSV, the same three "
+          f"FMUs; FMUContainer of fmu-manipulation-toolbox (sequential = Gauss-Seidel), {repeat} interleaved rounds "
+          f"over {time.time() - t0:.0f} s:")
+    print(f"  load average (1 min) {load0[0]:.2f} before, {os.getloadavg()[0]:.2f} after; over the rounds: "
+          f"CPUs busy {busy_percent(ticks, after):.0f} %, steal {steal_percent(ticks, after):.1f} %; "
+          f"{load_text()}")
+    for k, ts in times.items():
+        print(f"  {k:<31} best {min(ts):6.3f} s   median {statistics.median(ts):6.3f} s   "
+              f"({', '.join(f'{t:.3f}' for t in ts)})")
+    ours_name = names[0]
+    for k in names[1:]:
+        print(f"  ours / {k:<24} {min(times[ours_name]) / min(times[k]):5.2f}x best, "
+              f"{statistics.median(times[ours_name]) / statistics.median(times[k]):5.2f}x median"
+              f"{'   (target <= 1.0)' if 'fmusim' in k else ''}")
+    if fmusim is None:
+        print(f"  C master in fmusim: skipped: {why} ({FMUSIM_HOWTO})")
+    for k, cols in others.items():
+        n = len(ours["time"])
+        if len(cols["time"]) != n:
+            print(f"  results of {k}: {len(cols['time'])} rows against our {n}: NOT the same computation")
+            continue
+        dt = float(np.max(np.abs(cols["time"] - ours["time"])))
+        dx = max(float(np.max(np.abs(cols[port_name("plant", v)] - ours[f"plant.{v}"]))) for v in ("x", "y"))
+        df = max(float(np.max(np.abs(cols[port_name("controller", v)] - ours[f"controller.{v}"])))
+                 for v in ("F1", "F2"))
+        print(f"  results of {k} against ours ({n} rows): gripper path (plant.x, plant.y) max difference "
+              f"{dx:.2e} m, forces {df:.2e} N, time {dt:.1e} s (our results.csv has 12 significant digits)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop", type=float, default=8.0, help="simulated time per run [s] (default 8, line.toml)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per measurement; the best counts")
     ap.add_argument("--skip-end-to-end", action="store_true", help="only the in-process measurements")
+    ap.add_argument("--c-master-only", action="store_true",
+                    help="only the C-master anchor (ours end to end against the FMUContainer in fmpy and fmusim)")
+    ap.add_argument("--skip-c-master", action="store_true", help="leave out the C-master anchor")
+    ap.add_argument("--c-master-repeat", type=int, default=None,
+                    help="interleaved rounds of the C-master anchor (default: 2 x --repeat + 1)")
+    ap.add_argument("--fmusim", default=None,
+                    help="the C fmusim of modelica/Reference-FMUs (default $CKC_FMUSIM, else fmusim on PATH)")
     args = ap.parse_args()
+    c_repeat = args.c_master_repeat or 2 * args.repeat + 1
+    if args.c_master_only:
+        from ckc_fmu.export.fmubuild import build_all
+
+        build_all()
+        c_master(c_repeat, args.fmusim)
+        return 0
 
     from build_floor import build_floor
 
@@ -176,6 +309,8 @@ def main() -> int:
     print(f"  real-time factor                     {T / t_cosim:5.1f}   (target >= 15)")
     if not args.skip_end_to_end:
         print_end_to_end(end_to_end(args.repeat))
+    if not args.skip_c_master:
+        c_master(c_repeat, args.fmusim)
     return 0
 
 

@@ -39,25 +39,9 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from machine import cpu_ticks, steal_percent
+
 ROOT = Path(__file__).resolve().parents[1]
-
-def cpu_ticks() -> list[int]:
-    """The machine's CPU time counters (the ``cpu`` line of /proc/stat, in clock ticks:
-    user nice system idle iowait irq softirq steal ...), or [] where there are none."""
-    try:
-        with open("/proc/stat") as f:
-            return [int(x) for x in f.readline().split()[1:]]
-    except (OSError, ValueError):
-        return []
-
-
-def steal_percent(before: list[int], after: list[int]) -> float:
-    """Share [%] of all CPU time between two :func:`cpu_ticks` that the hypervisor gave to other
-    guests (steal): time in which no process of this machine ran, whatever its priority."""
-    if len(before) < 8 or len(after) < 8:
-        return float("nan")
-    d = [b - a for a, b in zip(before[:8], after[:8])]
-    return 100.0 * d[7] / sum(d) if sum(d) > 0 else float("nan")
 
 
 def run(scenario: str, out: Path, *args: str) -> dict:
