@@ -196,6 +196,15 @@ def c_master(repeat: int, fmusim_option: str | None, stop: float = 20.0) -> None
             cmds["C master in fmusim"] = [str(fmusim), "--interface-type", "cs", "--stop-time", f"{stop:g}",
                                           "--output-interval", repr(h), "--output-file", str(fmusim_csv),
                                           str(container)]
+        # the fixed cost of each (start, load, instantiate, 10 steps, write): the rest is the loop
+        short = f"{10 * h:g}"
+        fixed = {"ours, fixed cost": [py, "-m", "ckc_fmu", "run", str(line_toml), "--stop", short, "--no-plots",
+                                      "--quiet", "--out", str(tmp / "ours_fixed")]}
+        if fmusim is not None:
+            fixed["fmusim, fixed cost"] = [str(fmusim), "--interface-type", "cs", "--stop-time", short,
+                                           "--output-interval", repr(h), "--output-file", str(tmp / "fixed.csv"),
+                                           str(container)]
+        cmds.update(fixed)
         for cmd in cmds.values():   # warm: caches filled, files in the page cache
             wall(cmd)
         times: dict[str, list[float]] = {k: [] for k in cmds}
@@ -222,9 +231,18 @@ def c_master(repeat: int, fmusim_option: str | None, stop: float = 20.0) -> None
               f"({', '.join(f'{t:.3f}' for t in ts)})")
     ours_name = names[0]
     for k in names[1:]:
+        if "fixed" in k:
+            continue
         print(f"  ours / {k:<24} {min(times[ours_name]) / min(times[k]):5.2f}x best, "
               f"{statistics.median(times[ours_name]) / statistics.median(times[k]):5.2f}x median"
               f"{'   (target <= 1.0)' if 'fmusim' in k else ''}")
+    if "fmusim, fixed cost" in times:
+        f_ours, f_c = min(times["ours, fixed cost"]), min(times["fmusim, fixed cost"])
+        loop_ours = min(times[ours_name]) - f_ours
+        loop_c = min(times["C master in fmusim"]) - f_c
+        print(f"  fixed cost ({short} s run), best: ours {f_ours:.3f} s, fmusim {f_c:.3f} s ({f_ours / f_c:.2f}x); "
+              f"the rest (the {stop:g} s loop and its CSV): ours {loop_ours:.3f} s, fmusim {loop_c:.3f} s "
+              f"({loop_ours / loop_c:.2f}x)")
     if fmusim is None:
         print(f"  C master in fmusim: skipped: {why} ({FMUSIM_HOWTO})")
     for k, cols in others.items():
