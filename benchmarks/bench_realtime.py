@@ -18,12 +18,20 @@ Runs, measured in one invocation, as a user would:
    machine without the network hop;
 3. the hardware scenario in lock-step without pacing, and ``line.toml``: the real-time
    factor of each and their ratio = the cost of the network hop per step;
-4. the round trip of one lock-step exchange with a keyed and an unkeyed ``robot-server``
+4. ``cyclictest`` (Debian's rt-tests: ``apt-get install rt-tests``) at the same rate (one
+   wake-up per step) and priority (SCHED_OTHER for the "no priority" runs, SCHED_FIFO
+   ``--priority`` with locked memory for the others), for the same time, interleaved with
+   our runs, quiet and against the same competitor: the machine's own wake-up latency
+   (p50 / p99 / p99.9 / max from its histogram) and the wake-ups late by more than our loop's
+   slack (the step minus our median step latency) and by a whole step, beside our deadline
+   misses, each with the load average and steal over its run. Where cyclictest cannot run
+   (not installed, no permission for SCHED_FIFO) the benchmark says why and goes on;
+5. the round trip of one lock-step exchange with a keyed and an unkeyed ``robot-server``
    (alternating blocks; median and best block), and the codec with and without the HMAC
    alone (encode + decode of COMMAND and SAMPLE, no network): the cost of authentication.
 
 Not a test: nothing is asserted. Usage: ``python benchmarks/bench_realtime.py [--stop 10]
-[--priority 50] [--repeat 2] [--exchanges 250]``.
+[--priority 50] [--repeat 2] [--exchanges 250] [--no-cyclictest]``.
 """
 from __future__ import annotations
 
@@ -63,7 +71,7 @@ def run(scenario: str, out: Path, *args: str) -> dict:
     m = json.loads(metrics.read_text())
     if r.returncode:                    # e.g. a safety stop when a loaded machine lets the loop diverge
         m["stopped"] = next((ln for ln in r.stderr.splitlines() if "run failed" in ln), "run failed")
-    m["_steal_pct"], m["_preempted"] = steal, preempted
+    m["_steal_pct"], m["_preempted"], m["_load"] = steal, preempted, os.getloadavg()[0]
     return m
 
 
@@ -94,11 +102,63 @@ def show(label: str, m: dict) -> float:
     print(f"  {label:<40} misses {tm['deadline_misses']:>5} of {tm['steps']} = {miss:6.3f} %   latency p50 "
           f"{tm['step_latency_p50_s'] * 1e6:4.0f} us, p99 {tm['step_latency_p99_s'] * 1e6:5.0f} us, "
           f"max {tm['step_latency_max_s'] * 1e6:6.0f} us   steal {m['_steal_pct']:4.1f} %, "
-          f"{m['_preempted']} preemptions")
+          f"{m['_preempted']} preemptions, load {m['_load']:.2f}")
     if "stopped" in m:
         why = m["stopped"]
         print(f"  {'':<40} the run did not complete: {why[why.find('safety stop'):][:110] if 'safety stop' in why else why[:110]}")
     return miss
+
+def percentile_of_histogram(hist: dict[int, int], q: float) -> int:
+    """The q-th percentile [us] of a latency histogram {latency in us: count}."""
+    total = sum(hist.values())
+    need, seen = q / 100.0 * total, 0
+    for lat in sorted(hist):
+        seen += hist[lat]
+        if seen >= need:
+            return lat
+    return max(hist) if hist else 0
+
+
+def cyclictest(priority: int, interval_us: int, seconds: float, tmp: Path) -> dict | str:
+    """One ``cyclictest`` thread at ``priority`` (0: SCHED_OTHER, else SCHED_FIFO with locked
+    memory) waking every ``interval_us`` for ``seconds``: its latency histogram [us] and the
+    load and steal over the run; or why it could not run."""
+    json_path = tmp / f"cyclictest_{priority}_{time.monotonic_ns()}.json"
+    cmd = ["cyclictest", "-q", "-i", str(interval_us), "-D", f"{max(1, int(round(seconds)))}",
+           "-h", "100000", "--histfile=/dev/null", f"--json={json_path}"]
+    cmd += ["-m", "-p", str(priority), "--policy=fifo"] if priority > 0 else ["-p", "0", "--policy=other"]
+    ticks = cpu_ticks()
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60)
+    except FileNotFoundError:
+        return "cyclictest not found (Debian: apt-get install rt-tests)"
+    except subprocess.TimeoutExpired:
+        return f"cyclictest did not end within {seconds + 60:g} s"
+    steal = steal_percent(ticks, cpu_ticks())
+    if r.returncode != 0 or not json_path.exists():
+        why = (r.stderr or r.stdout).strip().splitlines()
+        return f"cyclictest failed (exit {r.returncode}): {why[-1] if why else 'no output'}"
+    thread = json.loads(json_path.read_text())["thread"]
+    hist: dict[int, int] = {}
+    for th in thread.values():
+        for lat, n in th["histogram"].items():
+            hist[int(lat)] = hist.get(int(lat), 0) + int(n)
+    return {"hist": hist, "cycles": sum(hist.values()), "max": max(int(th["max"]) for th in thread.values()),
+            "steal": steal, "load": os.getloadavg()[0]}
+
+
+def show_cyclictest(label: str, ct: dict | str, slack_us: float, step_us: int) -> None:
+    if isinstance(ct, str):
+        print(f"  {label:<40} skipped: {ct}")
+        return
+    hist, n = ct["hist"], ct["cycles"]
+    late_slack = sum(c for lat, c in hist.items() if lat > slack_us)
+    late_step = sum(c for lat, c in hist.items() if lat > step_us)
+    p = {q: percentile_of_histogram(hist, q) for q in (50, 99, 99.9)}
+    print(f"  {label:<40} wake-up latency p50 {p[50]:4d} us, p99 {p[99]:5d} us, p99.9 {p[99.9]:5d} us, "
+          f"max {ct['max']:6d} us; late > slack {slack_us:.0f} us: {late_slack} = {100.0 * late_slack / n:6.3f} %, "
+          f"> {step_us} us: {late_step} = {100.0 * late_step / n:6.3f} % of {n}   steal {ct['steal']:4.1f} %, "
+          f"load {ct['load']:.2f}")
 
 
 def configurations(priority: int) -> dict[str, tuple[str, ...]]:
@@ -110,14 +170,19 @@ def configurations(priority: int) -> dict[str, tuple[str, ...]]:
     return configs
 
 
-def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat: int) -> None:
+def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat: int,
+                    with_cyclictest: bool = True) -> None:
     rt = ("--with-server", "--realtime", "--set", "plant.timing=realtime", *common)
     configs = configurations(priority)
+    step_us = int(round(float(common[3]) * 1e6))
+    cyclic = {"cyclictest, no priority": 0, f"cyclictest, priority {priority}": priority} if with_cyclictest else {}
     print(f"real time, {common[3]} s step, {stop:g} s, loopback, ideal emulator in real-time mode "
           f"({repeat} interleaved repetitions of each configuration; steal = CPU time the hypervisor "
           f"gave to other guests during the run, preemptions = involuntary context switches of the run "
           f"and its server):")
     pooled: dict[str, list] = {}
+    ct_pooled: dict[str, dict] = {}
+    p50s: list[float] = []          # our median step latencies: the slack of the loop is the step less them
     for rep in range(repeat):
         for competing in (False, True):
             for cname, extra in configs.items():
@@ -133,10 +198,36 @@ def realtime_matrix(tmp: Path, common: tuple, priority: int, stop: float, repeat
                 tot[0] += m["timing"]["deadline_misses"]
                 tot[1] += m["timing"]["steps"]
                 tot[2].append(m["timing"]["step_latency_p99_s"])
+                p50s.append(m["timing"]["step_latency_p50_s"])
+            for cname, prio in cyclic.items():   # the machine's own, same rate, priority and condition
+                name = f"{'competing' if competing else 'quiet'}, {cname}"
+                slack_us = step_us - 1e6 * statistics.median(p50s)
+                if competing:
+                    with competitor(stop + 60.0):
+                        ct = cyclictest(prio, step_us, stop, tmp)
+                else:
+                    ct = cyclictest(prio, step_us, stop, tmp)
+                show_cyclictest(f"{name} #{rep + 1}", ct, slack_us, step_us)
+                if isinstance(ct, dict):
+                    agg = ct_pooled.setdefault(name, {"hist": {}, "max": 0})
+                    for lat, c in ct["hist"].items():
+                        agg["hist"][lat] = agg["hist"].get(lat, 0) + c
+                    agg["max"] = max(agg["max"], ct["max"])
+                elif "not found" in ct:
+                    cyclic = {}            # said why once; the rest of the matrix goes on without it
+                else:
+                    cyclic = {k: v for k, v in cyclic.items() if k != cname}
     print("  all repetitions pooled:")
     for name, (misses, steps, p99) in pooled.items():
         print(f"    {name:<40} {100.0 * misses / steps:7.3f} % misses, p99 per run "
               f"{', '.join(f'{x * 1e6:.0f}' for x in p99)} us")
+    slack_us = step_us - 1e6 * statistics.median(p50s) if p50s else step_us
+    for name, agg in ct_pooled.items():
+        hist, n = agg["hist"], sum(agg["hist"].values())
+        late = sum(c for lat, c in hist.items() if lat > slack_us)
+        print(f"    {name:<40} {100.0 * late / n:7.3f} % wake-ups late by more than our slack ({slack_us:.0f} us), "
+              f"p99 {percentile_of_histogram(hist, 99)} us, p99.9 {percentile_of_histogram(hist, 99.9)} us, "
+              f"max {agg['max']} us (the machine's own, {n} wake-ups)")
     base = run("line.toml", tmp / "base", "--realtime", *common)
     print("baseline, line.toml (CkcPlant in process) paced the same way, no priority:")
     show("quiet, no priority", base)
@@ -170,6 +261,7 @@ def network_round_trips(exchanges: int, rounds: int) -> tuple[list, list]:
     with tempfile.TemporaryDirectory() as tmp:
         key_file = os.path.join(tmp, "bench.key")
         Path(key_file).write_text(os.urandom(32).hex())
+        os.chmod(key_file, 0o600)   # the server warns about a key others may read
         procs = [_server(None), _server(key_file)]
         try:
             clients = [RobotClient("127.0.0.1", procs[0][1]),
@@ -232,13 +324,14 @@ def main() -> None:
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the 'with priority' runs")
     ap.add_argument("--repeat", type=int, default=2, help="interleaved repetitions of each real-time configuration")
     ap.add_argument("--exchanges", type=int, default=250, help="round trips per block of the HMAC measurement")
+    ap.add_argument("--no-cyclictest", action="store_true", help="leave out the cyclictest runs")
     a = ap.parse_args()
     common = ("--stop", f"{a.stop:g}", "--step", f"{a.step:g}")
     print(f"cpu count: {os.cpu_count()}, load average (1, 5, 15 min) before: "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        realtime_matrix(tmp, common, a.priority, a.stop, a.repeat)
+        realtime_matrix(tmp, common, a.priority, a.stop, a.repeat, with_cyclictest=not a.no_cyclictest)
         ls = run("line_hardware.toml", tmp / "ls", "--with-server", *common)
         sim = run("line.toml", tmp / "sim", *common)
     print(f"load average (1, 5, 15 min) after the runs: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
