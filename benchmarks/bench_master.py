@@ -171,9 +171,16 @@ def fmusim_path(option: str | None) -> tuple[Path | None, str]:
 def c_master(repeat: int, fmusim_option: str | None, stop: float = 20.0) -> None:
     """Ours end to end against the C master (the FMUContainer in fmpy and in fmusim) on the same
     FMUs, interleaved; prints every time, best, median, the ratios, load, steal and agreement."""
+    import importlib.util
+
     import numpy as np
 
-    from c_master import build_container, port_name, run_fmpy  # noqa: F401 - run_fmpy: the timed command's code
+    from c_master import build_container, port_name
+
+    if importlib.util.find_spec("fmu_manipulation_toolbox") is None:
+        print("C master (issue 21): skipped: fmu-manipulation-toolbox not installed "
+              "(pip install fmu-manipulation-toolbox; a benchmark-only dependency, not in the package's extras)")
+        return
 
     from ckc_fmu.cosim import scenario
     from ckc_fmu.export.fmubuild import resolve_model
