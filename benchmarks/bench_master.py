@@ -131,6 +131,7 @@ def main() -> int:
     from build_floor import build_floor
 
     from ckc_fmu.cosim import master, scenario
+    from ckc_fmu.cosim.fmi import LogSink
 
     from ckc_fmu.analysis import reference
     from ckc_fmu.export.fmubuild import resolve_model
@@ -141,7 +142,7 @@ def main() -> int:
     ov = scenario.Overrides(stop=args.stop)
     line = scenario.load(ROOT / "scenarios" / "line.toml", ov, resolve_model=resolve_model)
     floor = scenario.load(HERE / "floor" / "floor.toml", ov, resolve_model=resolve_model)
-    quiet = master.LogSink(level=5)
+    quiet = LogSink(level=5)
     T = args.stop
 
     # interleaved, so that a change of the machine's load hits every measurement alike

@@ -300,10 +300,11 @@ def test_docs_port_tables_are_generated_from_the_interface_tables():
 def test_a_build_after_loading_fmus_in_this_process_uses_the_installed_pythonfmu(built_fmus, tmp_path):
     """A loaded FMU puts its embedded pythonfmu (no binaries) and its vendored package into
     sys.modules; a later build in the same process must still make a complete FMU."""
-    from ckc_fmu.cosim.slave import FmuSlave, LogSink
+    from ckc_fmu.cosim.fmi import LogSink
+    from ckc_fmu.cosim.fmi.v2 import Fmu2Slave
 
     guid = read_model_description(str(built_fmus["CkcPlant"])).guid
-    s = FmuSlave("plant", built_fmus["CkcPlant"], guid)
+    s = Fmu2Slave("plant", built_fmus["CkcPlant"], guid)
     s.instantiate(LogSink(level=5))
     try:
         assert any(m.startswith(fmubuild.CORE_PREFIX) for m in sys.modules)

@@ -443,7 +443,7 @@ def test_run_with_a_truncated_binary_in_the_fmu_is_a_failed_load(cli, cache, fmu
 
 def test_truncated_library_reads_the_elf_headers(tmp_path, fmus):
     """Against the file's own size: whole -> None; any cut -> the size its headers need."""
-    from ckc_fmu.cosim.slave import truncated_library
+    from ckc_fmu.cosim.fmi.base import truncated_library
 
     with zipfile.ZipFile(fmus["CkcPlant"]) as z:
         data = z.read(PLANT_BINARY)

@@ -13,8 +13,11 @@ from ckc_fmu.cosim import master, scenario
 
 from ckc_fmu.analysis import reference
 from ckc_fmu.export.fmubuild import resolve_model
-from ckc_fmu.core.errors import INVALID_PARAMETER, InputError, RunError
-from ckc_fmu.cosim.master import AlgebraicLoopError
+from ckc_fmu.core.errors import INVALID_PARAMETER, InputError, RunError, RunFailed
+from ckc_fmu.cosim.fmi import LogSink, Slave
+from ckc_fmu.cosim.fmi.v2 import Fmu2Slave
+from ckc_fmu.cosim.interrupt import RunInterrupted
+from ckc_fmu.cosim.master import AlgebraicLoopError, pacing
 from ckc_fmu.cosim.scenario import Overrides, VariableInfo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,8 +39,11 @@ STANDIN_MODELS = {
 }
 
 
-class StandIn(master.Slave):
-    """A Python component with the Slave interface (what the master calls on an FMU)."""
+class StandIn(Slave):
+    """A Python component with the Slave interface (what the master calls on an FMU); its
+    calls are named like an FMI 2.0 FMU's in the master's messages."""
+
+    calls = Fmu2Slave.calls
 
     def __init__(self, name, model, events):
         self.name, self.model, self.events = name, model, events
@@ -125,6 +131,22 @@ def test_jacobi_gives_the_one_step_delay_recurrence():
     assert res["plant.x"] == pytest.approx(x, rel=1e-15)
 
 
+def test_make_slave_picks_the_runtime_by_the_recorded_fmi_version():
+    """The version the model-description read recorded picks the runtime (the v3 slave is no
+    FMI 2 slave); a version without a runtime is bad input naming the component and version."""
+    from dataclasses import replace
+
+    from ckc_fmu.cosim.fmi import RUNTIMES, make_slave
+    from ckc_fmu.cosim.fmi.v3 import Fmu3Slave
+
+    c = standin_scenario(LOOP).component("plant")
+    assert type(make_slave(c)) is Fmu2Slave and type(make_slave(replace(c, fmi_version="3.0"))) is Fmu3Slave
+    assert not issubclass(Fmu3Slave, Fmu2Slave) and set(RUNTIMES) == {"2", "3"}
+    with pytest.raises(InputError, match=r"^plant \(Integrator\): FMI version 1\.0 is not supported; expected "
+                                         r"one of 2\.0, 3\.0$"):
+        make_slave(replace(c, fmi_version="1.0"))
+
+
 def test_fmi_call_sequence_and_cleanup_on_normal_end():
     _, _, events = run_standins(standin_scenario(LOOP))
     for name in ("plant", "gain"):
@@ -148,8 +170,9 @@ def test_fmu_error_stops_the_run_keeps_the_rows_and_frees_everything():
     events = []
     slaves = [StandIn(c.name, c.model, events) for c in s.components]
     slaves[0].fail_at = 0.035  # doStep from t = 0.04 fails
-    with pytest.raises(RunError, match=r"plant: fmi2DoStep from t = 0.04 s .* returned Error") as info:
+    with pytest.raises(RunFailed, match=r"plant: fmi2DoStep from t = 0.04 s .* returned Error") as info:
         master.simulate(s, slaves)
+    assert type(info.value.cause) is RunError and str(info.value) == str(info.value.cause)
     rows = info.value.result.data
     assert rows[:, 0].tolist() == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04], abs=1e-15)
     assert rows[:, 1].tolist() == pytest.approx([(1 - 0.2) ** k for k in range(5)], rel=1e-15)
@@ -162,8 +185,9 @@ def test_ctrl_c_terminates_and_frees_every_instance():
     events = []
     slaves = [StandIn(c.name, c.model, events) for c in s.components]
     slaves[1].interrupt_at = 0.05
-    with pytest.raises(KeyboardInterrupt) as info:
+    with pytest.raises(RunInterrupted, match=r"^interrupted \(Ctrl-C\)$") as info:
         master.simulate(s, slaves)
+    assert info.value.result.error == "interrupted (Ctrl-C)"
     assert info.value.result.data.shape[0] == 6  # t = 0 .. 0.05 observed before the step from 0.05
     for name in ("plant", "gain"):
         assert [e for n, e in events if n == name][-2:] == ["terminate", "free"]
@@ -199,8 +223,8 @@ class FakeClock:
 
 def test_pacing_counts_the_steps_that_end_after_their_deadline(monkeypatch):
     clock = FakeClock()
-    monkeypatch.setattr(master, "_clock", clock)
-    monkeypatch.setattr(master, "_sleep", clock.sleep)
+    monkeypatch.setattr(pacing, "clock", clock)
+    monkeypatch.setattr(pacing, "sleep", clock.sleep)
     s = standin_scenario(LOOP, stop=0.3, realtime=True)  # h = 10 ms, 30 steps
     events = []
     slaves = [StandIn(c.name, c.model, events) for c in s.components]
@@ -229,7 +253,7 @@ def test_the_first_refused_parameter_ends_the_initialization():
     s = standin_scenario(LOOP)
     events = []
     slaves = [StandIn(c.name, c.model, events) for c in s.components]
-    log = master.LogSink(level=5)
+    log = LogSink(level=5)
 
     def refuse():
         events.append(("plant", "exit"))
@@ -248,8 +272,10 @@ def test_non_finite_values_stop_the_run():
     events = []
     slaves = [StandIn(c.name, c.model, events) for c in s.components]
     slaves[0].nan_at = 0.03
-    with pytest.raises(master.DivergenceError, match=r"diverged at t = 0.04 s: non-finite values in plant.x"):
+    with pytest.raises(RunFailed, match=r"diverged at t = 0.04 s: non-finite values in plant.x") as info:
         master.simulate(s, slaves)
+    assert isinstance(info.value.cause, master.DivergenceError)
+    assert info.value.result.time[-1] == pytest.approx(0.04) and not info.value.result.completed
 
 
 # ---------------------------------------------------------------------------------------------
@@ -306,7 +332,7 @@ def test_plant_fmu_error_mid_run_stops_with_the_fmu_message():
     s = scenario.load(LINE, Overrides(stop=3.0, sets=Overrides.parse_sets(
         ["plant.min_depth=0.755", "path.direction=-1"])), resolve_model=resolve_model)
     with pytest.raises(RunError, match=r"plant: fmi2DoStep from t = .* near-singular") as info:
-        master.simulate(s, log=master.LogSink(level=5))
+        master.simulate(s, log=LogSink(level=5))
     rows = info.value.result.data
     t_fail = rows[-1, 0]
     assert 1.0 < t_fail < 3.0

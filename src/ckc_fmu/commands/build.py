@@ -24,16 +24,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.set_defaults(func=run)
 
 
-def parse_fmi(text: str, option: str = "--fmi") -> tuple[int, ...]:
-    """'2', '3' or '2,3' -> the FMI major versions (sorted, each once); InputError otherwise."""
-    from ..core.errors import InputError
-
-    parts = [p.strip() for p in str(text).split(",")]
-    if not parts or any(p not in ("2", "3") for p in parts):
-        raise InputError(f"{option} {text}: unsupported FMI version; expected 2, 3 or 2,3")
-    return tuple(sorted({int(p) for p in parts}))
-
-
 def _builders(versions: tuple[int, ...]) -> list[tuple[int, dict, object]]:
     """(version, tables, build_one) per FMI version asked for (pythonfmu3 checked first)."""
     from ..export import fmubuild
@@ -52,7 +42,7 @@ def _builders(versions: tuple[int, ...]) -> list[tuple[int, dict, object]]:
 def run(args: argparse.Namespace) -> int:
     from ..export.fmubuild import default_build_dir
     from ..core.errors import InputError
-    from .common import output_dir
+    from .common import output_dir, parse_fmi
 
     builders = _builders(parse_fmi(args.fmi))
     out = output_dir(args.out or default_build_dir(), "--out")

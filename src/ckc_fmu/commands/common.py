@@ -70,6 +70,30 @@ def scenario_overrides(args, extra_sets: tuple = ()) -> Overrides:
                      sets=Overrides.parse_sets(args.set) + tuple(extra_sets))
 
 
+def parse_fmi(text: str, option: str = "--fmi") -> tuple[int, ...]:
+    """'2', '3' or '2,3' -> the FMI major versions (sorted, each once); InputError otherwise."""
+    parts = [p.strip() for p in str(text).split(",")]
+    if not parts or any(p not in ("2", "3") for p in parts):
+        raise InputError(f"{option} {text}: unsupported FMI version; expected 2, 3 or 2,3")
+    return tuple(sorted({int(p) for p in parts}))
+
+
+def add_fmi_option(ap) -> None:
+    """--fmi VERSION of run and sweep: which builds the model names of a scenario resolve to."""
+    ap.add_argument("--fmi", metavar="VERSION", default="2",
+                    help="FMI version of the FMUs a scenario names by model name: 2 (default) or 3 "
+                         "(the FMI 3.0 builds, needs pythonfmu3); FMUs given as files run as they are")
+
+
+def fmi_version(args) -> int:
+    """--fmi (:func:`add_fmi_option`): 2 or 3 (one version: the model names resolve to one build);
+    InputError otherwise."""
+    versions = parse_fmi(getattr(args, "fmi", "2"))
+    if len(versions) != 1:
+        raise InputError(f"--fmi {args.fmi}: a run uses one FMI version for its model names; expected 2 or 3")
+    return versions[0]
+
+
 def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, fmus=None,
                   announce: bool = True) -> Scenario:
     """The validated scenario a SCENARIO argument names: a TOML file, an SSP archive (.ssp) or

@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
     from ..cosim.scenario import Overrides
     from ..export.crosscheck import LEFT_OUT, Entry, export
     from ..export.fmubuild import default_build_dir
-    from .build import _builders, parse_fmi
-    from .common import load_scenario, output_dir
+    from .build import _builders
+    from .common import load_scenario, output_dir, parse_fmi
 
     builders = _builders(parse_fmi(args.fmi) if args.fmi is not None else _buildable())
     root = output_dir(args.dir, "DIR")

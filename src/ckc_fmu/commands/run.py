@@ -44,9 +44,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="pace the steps to the wall clock (records deadline misses and step latency)")
     ap.add_argument("--log-level", choices=LOG_LEVELS,
                     help="lowest FMU log status printed (default: the file's, else warning)")
-    ap.add_argument("--fmi", metavar="VERSION", default="2",
-                    help="FMI version of the FMUs a scenario names by model name: 2 (default) or 3 "
-                         "(the FMI 3.0 builds, needs pythonfmu3); FMUs given as files run as they are")
+    common.add_fmi_option(ap)
     ap.add_argument("--fmus", metavar="DIR",
                     help="take the FMUs a scenario names by model name from DIR, as 'ckc-fmu build --out DIR' "
                          "wrote them (DIR/fmi3/ with --fmi 3), never building: refused when one is missing or "
@@ -88,22 +86,11 @@ def _run(args: argparse.Namespace) -> int:
         rt = (f"--rt-priority={args.rt_priority}",) if args.rt_priority else ()
         return run_with_server(ServerRun(
             profile=args.with_server, server_args=tuple(args.server_arg or ()) + rt,
-            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), run_fmi(args),
+            load=lambda sets: load_scenario(args.scenario, scenario_overrides(args, sets), common.fmi_version(args),
                                             getattr(args, "fmus", None), not getattr(args, "quiet", False)),
             execute=lambda scenario, stop_server: execute(scenario, args, finish=stop_server)))
-    return execute(load_scenario(args.scenario, scenario_overrides(args), run_fmi(args),
+    return execute(load_scenario(args.scenario, scenario_overrides(args), common.fmi_version(args),
                                  getattr(args, "fmus", None), not getattr(args, "quiet", False)), args)
-
-
-def run_fmi(args: argparse.Namespace) -> int:
-    """--fmi: 2 or 3 (one version: the model names resolve to one build); InputError otherwise."""
-    from ..core.errors import InputError
-    from .build import parse_fmi
-
-    versions = parse_fmi(getattr(args, "fmi", "2"))
-    if len(versions) != 1:
-        raise InputError(f"--fmi {args.fmi}: a run uses one FMI version for its model names; expected 2 or 3")
-    return versions[0]
 
 
 def _realtime_priority(args: argparse.Namespace) -> None:
@@ -174,7 +161,7 @@ def execute(scenario, args: argparse.Namespace, finish: Optional[Callable[[], di
     stepping has ended (on every path) and returns more entries for metrics.json (the
     --with-server counters)."""
     from ..cosim.results import RunFolder
-    from ..cosim.slave import LogSink
+    from ..cosim.fmi import LogSink
 
     ex = scenario.experiment
     common.warn_long_run(scenario)  # one line on stderr before a very long run
@@ -205,16 +192,18 @@ def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progres
     """simulate, then the outputs (:func:`_write_outputs`) and the summary (see :func:`execute`).
     SIGINT and SIGTERM are deferred from before the run to the end of the writing: the loop
     stops at its next communication point, the writing finishes, then Interrupted (exit 130)."""
-    from ..cosim.interrupt import Interrupted, defer_signals, restore_signals
+    from ..core.errors import RunFailed
+    from ..cosim.interrupt import Interrupted, RunInterrupted, defer_signals, restore_signals
     from ..cosim.master import simulate
 
-    failure = None
+    failure = result = None
     caught, deferral = defer_signals()
     try:
         try:
             result = simulate(scenario, log=log, progress=progress)
-        except (RunError, KeyboardInterrupt) as exc:
-            result = getattr(exc, "result", None)
+        except (RunFailed, RunInterrupted) as exc:  # stopped once started: what it recorded
+            result, failure = exc.result, exc
+        except (RunError, KeyboardInterrupt) as exc:  # stopped before it started: nothing recorded
             failure = exc
         finally:
             progress.done()

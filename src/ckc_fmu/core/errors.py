@@ -50,3 +50,15 @@ class InputError(CkcError, ValueError):
 
 class RunError(CkcError, RuntimeError):
     """A run that failed (an FMU reported an error, the hardware link failed): exit status 1."""
+
+
+class RunFailed(RunError):
+    """A run that failed once it had started: ``cause`` is the error that stopped it (this
+    error's message is the cause's), ``result`` what the master recorded up to it (a
+    :class:`ckc_fmu.cosim.master.Result`). An interrupted run carries its result the same
+    way (:class:`ckc_fmu.cosim.interrupt.RunInterrupted`)."""
+
+    def __init__(self, cause: BaseException, result) -> None:
+        super().__init__(str(cause))
+        self.cause = cause
+        self.result = result

@@ -44,3 +44,19 @@ STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_LEVELS = ("ok", "warning", "discard", "error", "fatal")
 #: log level name -> the lowest status shown
 LEVELS = {name: status for status, name in enumerate(LOG_LEVELS)}
+
+#: the setter and C element type (a :mod:`ctypes` name) of the start value of each type the
+#: master sets, per FMI version: FMI 2.0 by the tables' type names (Enumeration values are
+#: fmi2Integer), FMI 3.0 by its own variable types (Enumeration values are fmi3Int64)
+SETTERS = {
+    "2": {"Real": ("fmi2SetReal", "c_double"), "Integer": ("fmi2SetInteger", "c_int"),
+          "Enumeration": ("fmi2SetInteger", "c_int"), "Boolean": ("fmi2SetBoolean", "c_int"),
+          "String": ("fmi2SetString", "c_char_p")},
+    "3": {"Float64": ("fmi3SetFloat64", "c_double"), "Float32": ("fmi3SetFloat32", "c_float"),
+          "Int8": ("fmi3SetInt8", "c_int8"), "UInt8": ("fmi3SetUInt8", "c_uint8"),
+          "Int16": ("fmi3SetInt16", "c_int16"), "UInt16": ("fmi3SetUInt16", "c_uint16"),
+          "Int32": ("fmi3SetInt32", "c_int32"), "UInt32": ("fmi3SetUInt32", "c_uint32"),
+          "Int64": ("fmi3SetInt64", "c_int64"), "UInt64": ("fmi3SetUInt64", "c_uint64"),
+          "Enumeration": ("fmi3SetInt64", "c_int64"), "Boolean": ("fmi3SetBoolean", "c_bool"),
+          "String": ("fmi3SetString", "c_char_p")},
+}

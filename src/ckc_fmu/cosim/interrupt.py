@@ -31,6 +31,15 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+class RunInterrupted(Interrupted):
+    """A run the master stopped for SIGINT, SIGTERM or a KeyboardInterrupt, with ``result``: what it
+    recorded up to the communication point reached (as :class:`ckc_fmu.core.errors.RunFailed`)."""
+
+    def __init__(self, signum: int, result) -> None:
+        super().__init__(signum)
+        self.result = result
+
+
 def describe(signum: int) -> str:
     """"interrupted (Ctrl-C)" for SIGINT, "interrupted (SIGTERM)" for SIGTERM."""
     return "interrupted (Ctrl-C)" if signum == signal.SIGINT else f"interrupted ({signal.Signals(signum).name})"

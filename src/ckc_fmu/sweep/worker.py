@@ -1,11 +1,12 @@
 """What a Dask worker runs: one co-simulation of a sweep, on FMU instances kept between runs.
 
 Each worker process keeps, per (instance name, FMU content hash), one instantiated FMU
-(:class:`PooledSlave`). A run after the first resets it with ``fmi2Reset`` instead of
-unloading, re-extracting and re-instantiating: FMI 2.0 defines the state after a reset as
-the state after ``fmi2Instantiate`` (pythonfmu creates a fresh Python slave object), so a
-run does not depend on what the worker ran before. An instance whose run failed is freed
-and instantiated afresh next time (a failed FMU may not accept a reset).
+(:class:`PooledSlave`, around the slave of the component's FMI version). A run after the
+first resets it (fmi2Reset, fmi3Reset) instead of unloading, re-extracting and
+re-instantiating: FMI defines the state after a reset as the state after instantiation
+(pythonfmu and pythonfmu3 create a fresh Python slave object), so a run does not depend on
+what the worker ran before. An instance whose run failed is freed and instantiated afresh
+next time (a failed FMU may not accept a reset).
 
 The FMU files reach the worker as bytes (scattered once by the driver, so a remote cluster
 needs ckc-fmu installed but not the driver's files); each process writes them once into its
@@ -24,10 +25,10 @@ from pathlib import Path
 from typing import Optional
 
 from ..analysis.metrics import from_result
-from ..core.errors import CkcError, InputError, RunError
+from ..core.errors import CkcError, InputError, RunError, RunFailed
+from ..cosim.fmi import CallNames, LogSink, Slave, make_slave
 from ..cosim.master import DivergenceError, simulate
 from ..cosim.scenario import Scenario
-from ..cosim.slave import FmuSlave, LogSink
 
 #: the metrics of metrics.json a sweep row carries (circle fits and notes stay in the per-run file)
 METRICS = ("max_path_deviation_mm", "rms_path_deviation_mm", "max_tracking_error_mm", "velocity_ratio",
@@ -39,28 +40,69 @@ _FILES: dict[str, Path] = {}
 _DIR: Optional[Path] = None
 
 
-class PooledSlave(FmuSlave):
-    """An FMU instance that outlives a run: ``free()`` keeps it, the next ``instantiate()``
-    resets it (fmi2Reset) and routes its log to the new run's sink; :meth:`close` frees it."""
+class PooledSlave:
+    """A :class:`~ckc_fmu.cosim.fmi.Slave` that outlives a run, around any slave: ``free()`` keeps
+    it, the next ``instantiate()`` resets it (the slave's ``reset``) and routes its log to the
+    new run's sink; :meth:`close` frees it. Every other verb is the slave's own."""
 
-    private_extraction = True  # each worker process extracts its own copy, never shared
-
-    def __init__(self, name: str, fmu: Path, guid: str) -> None:
-        super().__init__(name, fmu, guid)
+    def __init__(self, slave: Slave) -> None:
+        self.slave = slave
         self.runs = 0
+        self._live = False  # instantiated and not freed
+
+    @property
+    def name(self) -> str:
+        return self.slave.name
+
+    @property
+    def calls(self) -> CallNames:
+        return self.slave.calls
+
+    # the hot calls: the slave's own, bound by its instantiate (taken once a run, not per step)
+    @property
+    def get_real(self):
+        return self.slave.get_real
+
+    @property
+    def set_real(self):
+        return self.slave.set_real
+
+    @property
+    def do_step(self):
+        return self.slave.do_step
 
     def instantiate(self, log: LogSink) -> None:
-        if self._instantiated:
-            self.reset(log)
+        if self._live:
+            self.slave.reset(log)
         else:
-            super().instantiate(log)
+            self.slave.instantiate(log)
+            self._live = True
         self.runs += 1
+
+    def setup_experiment(self, start: float, stop: float) -> None:
+        self.slave.setup_experiment(start, stop)
+
+    def set_start(self, vr: int, type_: str, value) -> None:
+        self.slave.set_start(vr, type_, value)
+
+    def enter_initialization_mode(self) -> None:
+        self.slave.enter_initialization_mode()
+
+    def exit_initialization_mode(self) -> None:
+        self.slave.exit_initialization_mode()
+
+    def reset(self, log: LogSink) -> None:
+        self.slave.reset(log)
+
+    def terminate(self) -> None:
+        self.slave.terminate()
 
     def free(self) -> None:  # kept for the next run of this worker
         pass
 
     def close(self) -> None:
-        super().free()
+        self._live = False
+        self.slave.free()
 
 
 def _local_fmu(digest: str, blob: bytes) -> Path:
@@ -69,6 +111,7 @@ def _local_fmu(digest: str, blob: bytes) -> Path:
     if digest not in _FILES:
         if _DIR is None:
             _DIR = Path(tempfile.mkdtemp(prefix=f"ckc-fmu-sweep-{os.getpid()}-"))
+            atexit.unregister(shutdown)  # (once, also when a shutdown emptied the folder before)
             atexit.register(shutdown)
         path = _DIR / f"{digest[:16]}.fmu"
         path.write_bytes(blob)
@@ -89,7 +132,8 @@ def slaves_for(scenario: Scenario, digests: dict[str, str]) -> list[PooledSlave]
     for c in scenario.components:
         key = (c.name, digests[c.name])
         if key not in _POOL:
-            _POOL[key] = PooledSlave(c.name, c.fmu, c.guid)
+            # each worker process extracts its own copy, never shared
+            _POOL[key] = PooledSlave(make_slave(c, private_extraction=True))
         out.append(_POOL[key])
     return out
 
@@ -106,11 +150,14 @@ def discard(slaves) -> None:
 
 
 def shutdown() -> None:
-    """Free every pooled instance and remove this process's FMU copies."""
+    """Free every pooled instance and remove this process's FMU copies (a later run writes
+    them again, into a new folder)."""
+    global _DIR
     discard(list(_POOL.values()))
     _FILES.clear()
     if _DIR is not None:
         shutil.rmtree(_DIR, ignore_errors=True)
+        _DIR = None
 
 
 def worker_name() -> str:
@@ -134,10 +181,15 @@ def run_one(run: int, scenario: Scenario, blobs: dict[str, bytes], digests: dict
     status, error, result = "ok", "", None
     try:
         result = simulate(scenario, slaves, log=log, realtime=False)
-    except DivergenceError as exc:
-        status, error, result = "diverged", str(exc), getattr(exc, "result", None)
-    except (RunError, InputError) as exc:
-        status, error, result = "failed", str(exc), getattr(exc, "result", None)
+    except RunFailed as exc:
+        result, error = exc.result, str(exc)
+        if isinstance(exc.cause, DivergenceError):
+            status = "diverged"
+        else:
+            status = "failed"
+            discard(slaves)
+    except (RunError, InputError) as exc:  # refused before it started or at initialization: nothing recorded
+        status, error = "failed", str(exc)
         discard(slaves)
     row = {"run": run, "status": status, "error": error}
     row.update(_metrics(result, scenario, status))
