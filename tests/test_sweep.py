@@ -219,6 +219,53 @@ def test_reused_instances_give_the_same_bits_as_fresh_ones(tmp_path):
     assert cols == fresh.columns and np.array_equal(data, fresh.data)
 
 
+def test_an_fmi3_sweep_is_bit_identical_to_run_fmi3(tmp_path):
+    """--fmi 3 sweeps the FMI 3.0 builds: on one worker process the second run resets the
+    pooled FMI 3 instances (fmi3Reset); each run's results.csv is the bytes of 'ckc-fmu run
+    --fmi 3 --set' with its values, and its row says FMI 3.0."""
+    pytest.importorskip("pythonfmu3")
+    f = write(tmp_path, name="fmi3", stop=0.1, params='"controller.kp1" = [2300.0, 2500.0]')
+    r = run_cli("sweep", str(f), "--fmi", "3", "--workers", "1", "--out", str(tmp_path / "out"), "--keep-results",
+                "--no-plots", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = rows_by_run(tmp_path / "out" / "runs.csv")
+    assert [rows[i]["status"] for i in (0, 1)] == ["ok", "ok"] and {rows[i]["fmi"] for i in rows} == {"3.0"}
+    assert rows[0]["worker"] == rows[1]["worker"]  # one process: run 1 ran on the reset instances
+    for run, kp1 in ((0, 2300.0), (1, 2500.0)):
+        out = tmp_path / f"run{run}"
+        r = run_cli("run", str(LINE), "--fmi", "3", "--stop", "0.1", "--set", f"controller.kp1={kp1!r}",
+                    "--out", str(out), "--no-plots", "--quiet")
+        assert r.returncode == 0, r.stderr
+        kept = (tmp_path / "out" / "runs" / f"{run:05d}" / "results.csv").read_bytes()
+        assert kept == (out / "results.csv").read_bytes(), run
+
+
+def test_reused_fmi3_instances_give_the_same_bits_as_fresh_ones(tmp_path):
+    """As for FMI 2.0: an FMI 3.0 run B after run A on pooled instances (fmi3Reset, not a new
+    instance) equals run B on fresh instances, to the last bit."""
+    import functools
+
+    pytest.importorskip("pythonfmu3")
+    from ckc_fmu.cosim.fmi.v3 import Fmu3Slave
+    from ckc_fmu.cosim.master import simulate
+    from ckc_fmu.sweep import execute, worker
+
+    resolve3 = functools.partial(resolve_model, fmi=3)
+    s = spec.load(write(tmp_path, params=MIXED), resolve3)
+    prep = execute.prepare(s, [0, 1], resolve3)
+    blobs = {d: p.read_bytes() for d, p in prep.files.items()}
+    try:
+        worker.run_one(1, prep.scenarios[1], blobs, prep.digests, True)        # A: diverges
+        row, (cols, data) = worker.run_one(0, prep.scenarios[0], blobs, prep.digests, True)  # B, reused
+        pooled = list(worker._POOL.values())
+        assert row["status"] == "ok" and len(pooled) == 3
+        assert all(sl.runs == 2 and type(sl.slave) is Fmu3Slave for sl in pooled)
+    finally:
+        worker.shutdown()
+    fresh = simulate(prep.scenarios[0], realtime=False)
+    assert cols == fresh.columns and np.array_equal(data, fresh.data)
+
+
 def test_resume_runs_only_what_is_missing(mixed_sweep, tmp_path):
     _, out, f = mixed_sweep
     shutil.copy(out / "runs.csv", tmp_path / "runs.csv")

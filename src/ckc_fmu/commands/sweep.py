@@ -6,17 +6,19 @@ and plots into ``--out`` (default ``results/<sweep name>/``); ``--resume`` keeps
 whose digest this sweep reproduces and refuses a folder of another sweep definition;
 with ``--keep-results`` each run's results.csv under ``runs/<id>/``. Without ``--scheduler``
 a LocalCluster of ``--workers`` processes is started and stopped; with ``--scheduler
-tcp://HOST:PORT`` the runs go to that cluster. SWEEP may be a bundled sweep's name
+tcp://HOST:PORT`` the runs go to that cluster. ``--fmi 3`` runs the FMI 3.0 builds of the
+model names, as ``ckc-fmu run --fmi 3`` does. SWEEP may be a bundled sweep's name
 (``rate_vs_gain``, ``payload_noise``).
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 from pathlib import Path
 
-from .common import output_dir
+from .common import add_fmi_option, fmi_version, output_dir
 
 
 def register(sub) -> None:
@@ -32,6 +34,7 @@ def register(sub) -> None:
     ap.add_argument("--resume", action="store_true", help="keep the rows of DIR/runs.csv this sweep would make "
                     "(same digest), run the rest; refuse a folder of another sweep")
     ap.add_argument("--keep-results", action="store_true", help="also write each run's results.csv under DIR/runs/<id>/")
+    add_fmi_option(ap)
     ap.add_argument("--no-plots", action="store_true", help="do not draw the plots")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.set_defaults(func=run)
@@ -46,13 +49,14 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected at least 1")
-    sweep = load(find_sweep(args.sweep), resolve_model)
+    resolve = functools.partial(resolve_model, fmi=fmi_version(args))  # --fmi 3: the FMI 3.0 builds
+    sweep = load(find_sweep(args.sweep), resolve)
     out = output_dir(args.out or Path("results") / sweep.name, "--out")
     table = RunTable(out, sweep, args.resume)
     for note in table.notes:
         print(f"ckc-fmu sweep --resume: {note}", file=sys.stderr)
     todo = [i for i in range(len(sweep.runs)) if i not in table.done]
-    prepared = X.prepare(sweep, todo, resolve_model)
+    prepared = X.prepare(sweep, todo, resolve)
     where = args.scheduler or f"a local cluster of {args.workers} worker process(es)"
     print(f"ckc-fmu sweep: {describe(sweep)}; {len(todo)} to run on {where} -> {out}",
           file=sys.stderr if args.quiet else sys.stdout)

@@ -61,9 +61,6 @@ def prepare(sweep: Sweep, todo: list[int], resolve_model: scen.ResolveModel) -> 
     files: dict[str, Path] = {}
     digests = {}
     for c in base.components:
-        if not c.fmi_version.startswith("2."):
-            raise InputError(f"{sweep.file}: component {c.name} ({c.fmu}) is an FMI {c.fmi_version} FMU; "
-                             "a sweep reuses FMI 2.0 instances (fmi2Reset); expected the FMI 2.0 builds")
         digest = hashlib.sha256(Path(c.fmu).read_bytes()).hexdigest()
         digests[c.name] = digest
         files[digest] = Path(c.fmu)
