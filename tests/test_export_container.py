@@ -92,3 +92,22 @@ def test_cli_export_fmu_runs_the_closed_loop_in_the_c_host(cli, built_fmus, tmp_
 def test_cli_export_fmu_rejects_a_wrong_suffix(cli, tmp_path):
     p = cli("export-fmu", str(LINE), "-o", str(tmp_path / "robot.zip"))
     assert p.returncode == 2 and "expected a file name ending in .fmu" in p.stderr
+
+
+def test_cli_export_fmu_passes_ckc_fmu_validate(cli, built_fmus, tmp_path):
+    """Our own checks, not only fmpy's: a unit on every Real (time's is s, defined in
+    UnitDefinitions) and a model version (issue 23: both were missing)."""
+    from fmpy import read_model_description
+
+    toml = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
+    p = cli("export-fmu", str(toml), "-o", str(tmp_path / "out" / "robot.fmu"), "--stop", str(STOP))
+    assert p.returncode == 0, p.stderr
+    v = cli("validate", str(tmp_path / "out"))
+    assert v.returncode == 0, v.stdout + v.stderr
+    assert "robot.fmu: ok" in v.stdout and "1 FMU(s) valid" in v.stdout
+    md = read_model_description(str(tmp_path / "out" / "robot.fmu"))
+    time = next(x for x in md.modelVariables if x.name == "time")
+    assert time.causality == "independent" and time.unit == "s"
+    assert "s" in {u.name for u in md.unitDefinitions}
+    from ckc_fmu import __version__
+    assert md.version == __version__

@@ -36,6 +36,7 @@ import zipfile
 from pathlib import Path
 from typing import Optional, Union
 
+from .. import __version__
 from ..core.errors import RunError
 from ..core.fmitypes import FMI3_ELEMENT
 from .archive import validated_replace, xml_value
@@ -48,17 +49,18 @@ def _start_text(v, value) -> Optional[str]:
 def export_container(scenario, out: Union[str, Path], model_name: Optional[str] = None) -> Path:
     """Write the scenario's system as one FMI 2.0 co-simulation FMU at out; returns the path.
 
-    RunError if fmpy's validation of the result reports a problem.
+    RunError if the validation of the result (fmpy's and the house checks of ``ckc-fmu
+    validate``: a unit on every Real, ``time`` included, a model version) reports a problem.
     """
     import attrs
     from fmpy import read_model_description
     from fmpy.container_fmu.cli import create_container_fmu
     from fmpy.container_fmu.config import Component, Configuration, Connection
-    from fmpy.model_description import (CoSimulation, DefaultExperiment, ModelDescription, ModelVariable,
-                                        Unknown)
-    from fmpy.validation import validate_fmu
+    from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment, ModelDescription,
+                                        ModelVariable, Unit, Unknown)
 
     from ..cosim.master import plan_order
+    from .fmubuild import validate_fmu
 
     out = Path(out)
     ex = scenario.experiment
@@ -92,7 +94,7 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
 
     # the container's variables
     time = ModelVariable(name="time", type="Real", causality="independent", variability="continuous",
-                         description="simulation time [s]")
+                         unit="s", description="simulation time [s]")
     variables = [time]
     mappings = {}
     connected = {c.target for c in scenario.connections}
@@ -125,9 +127,10 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
     for md in mds.values():
         for u in md.unitDefinitions:
             units.setdefault(u.name, u)
+    units.setdefault("s", Unit(name="s", baseUnit=BaseUnit(s=1)))  # time's, if no component has it
     used = sorted({v.unit for v in variables if v.unit})
     md = ModelDescription(
-        fmiVersion="2.0", modelName=model_name or f"{scenario.name}_system",
+        fmiVersion="2.0", modelName=model_name or f"{scenario.name}_system", version=__version__,
         instantiationToken="{" + str(uuid.uuid4()) + "}",
         description=f"the '{scenario.name}' scenario's system as one FMU (fmpy container of "
                     f"{', '.join(c.name for c in scenario.components)})",
@@ -152,7 +155,7 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
         build.mkdir()
         raw = Path(tmp) / "raw.fmu"
         create_container_fmu(config, build, raw)
-        with validated_replace(out, lambda f: validate_fmu(str(f)), "the container FMU is not valid") as partial, \
+        with validated_replace(out, validate_fmu, "the container FMU is not valid") as partial, \
                 zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
             for item in zin.infolist():
                 if item.filename == "Container.zip":  # fmpy zips its own output folder into itself
