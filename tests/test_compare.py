@@ -115,3 +115,55 @@ def test_bad_input_is_one_line_and_exit_2(work, args, words):
     assert len(p.stderr.strip().splitlines()) == 1
     for w in words:
         assert w in p.stderr
+
+
+def _load(work, *names):
+    from ckc_fmu.analysis import rundir
+
+    return [rundir.load(work / n) for n in names]
+
+
+def test_the_table_and_the_legend_name_the_parameters_that_differ(work):
+    from ckc_fmu.analysis import compare
+
+    # a third run with the report's gains run by the Jacobi master: two settings differ in three runs
+    p = ckc_fmu("run", "scenarios/line.toml", "--stop", 1, "--algorithm", "jacobi", "--out", "jacobi", "--no-plots",
+                cwd=work)
+    assert p.returncode == 0, p.stderr
+    names = ("report", "jacobi", "gff")
+    runs = _load(work, *names)
+    infos = [json.loads((work / n / "metrics.json").read_text()) for n in names]
+    ff = [info["components"]["controller"]["parameters"]["gravity_feedforward"] for info in infos]
+    assert ff == [False, False, True]                   # what the runs recorded, read independently
+    assert compare.differences(runs) == [("algorithm", ["gauss-seidel", "jacobi", "gauss-seidel"]),
+                                         ("controller.gravity_feedforward", ["false", "false", "true"])]
+    assert compare.legend_labels(runs, names) == [
+        "report: algorithm=gauss-seidel, gravity_feedforward=false",
+        "jacobi: algorithm=jacobi, gravity_feedforward=false",
+        "gff: algorithm=gauss-seidel, gravity_feedforward=true"]
+    p = ckc_fmu("compare", *names, "-o", "three.png", cwd=work)
+    assert p.returncode == 0, p.stderr
+    rows = md_table(work / "three.md")
+    assert rows["controller.gravity_feedforward"] == ["false", "false", "true"]
+    assert "controller.kp1" not in rows and "plant.m" not in rows   # the same in all three: not listed
+    line = next(s for s in p.stdout.splitlines() if "controller.gravity_feedforward" in s)
+    assert line.split()[1:] == ["false", "false", "true"]
+
+
+def test_each_run_has_its_own_style_and_the_desired_path_lies_beneath(work):
+    from ckc_fmu.analysis import compare
+
+    runs = _load(work, "report", "gff", "diverged")
+    fig = compare.figure(runs, ["a", "b", "c"])
+    full, zoom, dev = fig.axes[:3]
+    for ax in (full, zoom, dev):
+        lines = [ln for ln in ax.get_lines() if ln.get_label().split(":")[0] in ("a", "b", "c")]
+        assert len(lines) == 3
+        styles = {(ln.get_linestyle(), ln.get_marker(), ln.get_color()) for ln in lines}
+        assert len(styles) == 3 and len({s[0] for s in styles}) == 3 and len({s[1] for s in styles}) == 3
+        desired = [ln for ln in ax.get_lines() if ln.get_label() == "desired path"]
+        if ax is not dev:
+            assert len(desired) == 1 and desired[0].get_zorder() < min(ln.get_zorder() for ln in lines)
+    legend = fig.legends[0]
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert texts[0] == "desired path" and texts[-1] == "tracking window" and len(texts) == 5

@@ -6,12 +6,16 @@ feed-forward, plant, algorithm, step, the tool that ran them). Runs whose paths 
 refused with an :class:`InputError` naming the parameters that differ.
 
 The table has one column per run and one row per value of the runs' ``metrics.json``: the
-run (scenario, algorithm, step, completed, wall time, real-time factor), every number of
-its ``metrics`` (``circle_fit.*`` flattened) and of its ``timing`` (real-time runs), and
-its error, formatted ``.6g``; a value a run lacks is "—".
+run (scenario, algorithm, step, completed, wall time, real-time factor), then what differs
+between the runs (:func:`differences`: the stop time, each component's model and every
+parameter ``<instance>.<parameter>`` whose value is not the same in all runs), every
+number of its ``metrics`` (``circle_fit.*`` flattened) and of its ``timing`` (real-time
+runs), and its error, formatted ``.6g``; a value a run lacks is "—".
 The figure (PNG): the x-y paths [mm] full size and in a zoom of a few millimetres on the
 middle of the tracking window, and the deviation (distance to the desired curve, the
-metrics' own measure) over time.
+metrics' own measure) over time. Each run has its own colour, line style and marker (runs
+that coincide stay visible), the desired path is drawn beneath them, and the legend names
+what differs (``label: kp1=2000``).
 """
 from __future__ import annotations
 
@@ -34,6 +38,12 @@ RUN_KEYS = ("scenario", "algorithm", "step_s", "completed", "wall_time_s", "real
 _TABLES = ("circle_fit",)
 _SKIP = ("notes",)
 MISSING = "—"
+#: experiment values that may differ between runs of one path (beside RUN_KEYS' algorithm, step)
+_EXPERIMENT = ("stop_s",)
+#: per run: (line style, marker); the colour is C<i>
+STYLES = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 1)), "P"))
+#: at most this many differing values named in a legend entry
+LEGEND_DIFFS = 3
 
 
 def path_of(run) -> dict:
@@ -79,9 +89,49 @@ def flat_metrics(info: dict) -> dict:
     return out
 
 
+def _settings(run) -> dict:
+    """What a run was run with, by row name: the experiment, each component's model and
+    parameter values (recorded, else the model's start values)."""
+    from .rundir import parameters
+
+    out = {k: run.info.get(k) for k in RUN_KEYS[1:3] + _EXPERIMENT}
+    for inst, comp in run.components.items():
+        out[f"{inst}.model"] = comp.get("model")
+        for name, value in parameters(comp).items():
+            out[f"{inst}.{name}"] = value
+    return out
+
+
+def differences(runs: Sequence) -> list[tuple[str, list[str]]]:
+    """(name, one cell per run) of every setting (:func:`_settings`) that is not the same in
+    all runs, in the first run's order (a setting a run lacks is "—")."""
+    settings = [_settings(r) for r in runs]
+    names = list(dict.fromkeys(k for s in settings for k in s))
+    return [(k, [cell(s.get(k)) for s in settings]) for k in names
+            if len({cell(s.get(k)) for s in settings}) > 1]
+
+
+def legend_labels(runs: Sequence, labels: Sequence[str]) -> list[str]:
+    """Each run's label and what differs in it (``label: kp1=2000, ...``), parameter names
+    without their instance when that stays unambiguous."""
+    diff = [(k, cells) for k, cells in differences(runs)]
+    short = [k.split(".", 1)[-1] for k, _ in diff]
+    names = [s if short.count(s) == 1 else k for (k, _), s in zip(diff, short)]
+    out = []
+    for i, lab in enumerate(labels):
+        items = [f"{n}={cells[i]}" for n, (_, cells) in zip(names, diff)]
+        more = len(items) - LEGEND_DIFFS
+        text = ", ".join(items[:LEGEND_DIFFS]) + (f", +{more} more" if more > 0 else "")
+        out.append(f"{lab}: {text}" if text else lab)
+    return out
+
+
 def table(runs: Sequence) -> list[tuple[str, list[str]]]:
-    """(row name, one cell per run) for the run keys and the union of the runs' metrics."""
+    """(row name, one cell per run) for the run keys, the settings that differ and the union
+    of the runs' metrics."""
     rows = [(k, [cell(r.info.get(k)) for r in runs]) for k in RUN_KEYS]
+    shown = set(RUN_KEYS)
+    rows += [(k, cells) for k, cells in differences(runs) if k not in shown]
     metrics = [flat_metrics(r.info) for r in runs]
     names = list(dict.fromkeys(k for m in metrics for k in m))
     rows += [(f"metrics.{k}", [cell(m.get(k)) for m in metrics]) for k in names]
@@ -130,20 +180,39 @@ def _window(run) -> tuple[float, float]:
 
 def plot(runs: Sequence, labels: Sequence[str], out: Path) -> Path:
     """The comparison figure (x-y full, x-y zoom [mm], deviation over time [mm]) as ``out``."""
+    fig = figure(runs, labels)
+    try:
+        fig.savefig(out)
+    except OSError as exc:
+        raise InputError(f"{out}: cannot write the figure ({exc.strerror or exc})") from None
+    return out
+
+
+def figure(runs: Sequence, labels: Sequence[str]):
+    """The comparison figure (a matplotlib Figure, not drawn): panels full x-y, zoom, deviation."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(14, 4.8), dpi=100)
+    names = legend_labels(runs, labels)
+    entries = len(runs) + 2                                  # the runs, the desired path, the window
+    ncol = min(entries, 2 if max(map(len, names)) > 45 else 4)
+    legend_h = 0.24 * math.ceil(entries / ncol) + 0.15         # [in] below the panels, hiding none
+    fig = Figure(figsize=(14, 4.8 + legend_h), dpi=100)
     a_full, a_zoom, a_dev = fig.subplots(1, 3, gridspec_kw={"width_ratios": (1, 1, 1.5)})
     traj = runs[0].trajectory
     cx, cy = (np.asarray(c) / MM for c in traj.curve_points(1500))
     devs = [deviation(r) for r in runs]
-    for ax in (a_full, a_zoom):
-        ax.plot(cx, cy, "--", color="k", lw=0.8, zorder=5, label="desired path")
-    for i, (r, lab, dev) in enumerate(zip(runs, labels, devs)):
+    for ax in (a_full, a_zoom):  # beneath the runs: a wide light band, never hiding one
+        ax.plot(cx, cy, "-", color="0.75", lw=3.0, zorder=1, solid_capstyle="butt", label="desired path")
+    count = len(runs)
+    for i, (r, lab, dev) in enumerate(zip(runs, names, devs)):
+        ls, marker = STYLES[i % len(STYLES)]
+        # markers at equal distances along each line, shifted per run so that coinciding runs show each
+        style = dict(ls=ls, marker=marker, color=f"C{i}", lw=1.2, ms=5, mfc="none", mew=1.1,
+                     markevery=(0.1 * i / count, 0.1), zorder=2 + i)
         x, y = (r.column(PLANT.name, n) / MM for n in GRIPPER)
         for ax in (a_full, a_zoom):
-            ax.plot(x, y, "-", color=f"C{i}", lw=1.0, label=lab)
-        a_dev.plot(r.time, dev / MM, "-", color=f"C{i}", lw=1.0, label=lab)
+            ax.plot(x, y, label=lab, **style)
+        a_dev.plot(r.time, dev / MM, label=lab, **style)
     _zoom(a_zoom, runs, devs)
     a_full.set_aspect("equal", adjustable="datalim")
     a_full.set_title("x-y path", fontsize=10)
@@ -158,14 +227,12 @@ def plot(runs: Sequence, labels: Sequence[str], out: Path) -> Path:
     _clip_approach(a_dev, runs, devs)
     for ax in (a_full, a_zoom, a_dev):
         ax.grid(True, lw=0.4)
-    a_dev.legend(fontsize=8, loc="best")
-    a_full.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    try:
-        fig.savefig(out)
-    except OSError as exc:
-        raise InputError(f"{out}: cannot write the figure ({exc.strerror or exc})") from None
-    return out
+    handles, texts = a_full.get_legend_handles_labels()
+    window = a_dev.get_legend_handles_labels()
+    fig.legend(handles + window[0][-1:], texts + window[1][-1:], loc="lower center", ncol=ncol, fontsize=9,
+               frameon=False)
+    fig.tight_layout(rect=(0.0, legend_h / (4.8 + legend_h), 1.0, 1.0))
+    return fig
 
 
 def _zoom(ax, runs, devs) -> None:
