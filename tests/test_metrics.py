@@ -94,3 +94,35 @@ def test_a_run_that_ends_before_the_tracking_window_has_no_velocity_ratio_and_no
         assert "n/a (no tracking window)" in table(m)
         if kind == "circle":
             assert m.circle_fit is None and any(n.startswith("no circle fit") for n in m.notes)
+
+
+def test_peak_forces_of_the_whole_run_and_of_the_tracking_window():
+    """A drop transient at t = 20 ms (12 N, -15 N) and tracking forces 2 + sin t, -3 cos t:
+    the whole-run peaks are the transient (with its time), the window's the closed-form
+    maxima of the smooth forces over [3, t_end] (issue 23: only the transient was reported)."""
+    from ckc_fmu.analysis.metrics import table
+
+    traj = Trajectory(PathSpec(kind="line"), REPORT)
+    t = np.arange(0.0, 7.0, 1e-3)
+    xd, yd, vxd, vyd = _desired(traj, t)
+    f1, f2 = 2.0 + np.sin(t), -3.0 * np.cos(t)
+    k = 20                                                      # t = 0.020 s
+    f1[k], f2[k] = 12.0, -15.0
+    m = compute(t, xd, yd, xd, yd, vxd, vyd, vxd, vyd, f1, f2, traj, settling_time=1.0)
+    assert (m.peak_F1_N, m.peak_F2_N) == (12.0, 15.0)
+    assert m.peak_F1_t_s == pytest.approx(0.02, abs=1e-12) and m.peak_F2_t_s == pytest.approx(0.02, abs=1e-12)
+    w = (t >= m.window[0] - 1e-12) & (t <= m.window[1] + 1e-12)
+    tw = t[w]
+    # max of 2 + sin t over [3, t_end] (t_end < 2 pi + pi/2): at the window's end or at 5 pi / 2
+    assert m.window_peak_F1_N == pytest.approx(max(2.0 + math.sin(tw[0]), 2.0 + math.sin(tw[-1]),
+                                                   3.0 if tw[0] <= 2.5 * math.pi <= tw[-1] else 0.0), abs=1e-6)
+    # |3 cos t| peaks at t = pi (3 N) inside [3, t_end]
+    assert tw[0] <= math.pi <= tw[-1] and m.window_peak_F2_N == pytest.approx(3.0, abs=1e-5)
+    d = m.as_dict()                                             # metrics.json keeps the old keys, adds the new
+    assert {"peak_F1_N", "peak_F2_N", "window_peak_F1_N", "window_peak_F2_N", "peak_F1_t_s"} <= set(d)
+    text = table(m)
+    lines = text.splitlines()
+    assert lines[5].split() == ["peak", "forces", "F1", f"{m.window_peak_F1_N:.2f}", "N,", "F2", "3.00", "N", "in",
+                                "the", "tracking", "window"]
+    assert lines[6].split() == ["F1", "12.00", "N", "at", "t", "=", "0.020", "s,", "F2", "15.00", "N", "at", "t", "=",
+                                "0.020", "s", "over", "the", "whole", "run", "(in", "the", "approach)"]

@@ -151,6 +151,34 @@ def test_a_value_the_fmu_refuses_is_blamed_where_it_was_given(tmp_path):
     assert f"{bad}: components.plant.parameters: invalid parameter: " in line and "--set" not in line, line
 
 
+def test_setting_a_connected_input_is_blamed_on_set_not_on_the_file(tmp_path):
+    line = _one_line_2(cli("run", "line", "--out", tmp_path / "X", "--set", "controller.x_d=0.3", cwd=tmp_path))
+    assert line.startswith("ckc-fmu run: error: --set controller.x_d: controller.x_d is an input fed by the "
+                           "connection from path.x_d"), line
+    assert "expected a parameter of CartesianPD" in line and "components.controller.parameters" not in line, line
+    assert not (tmp_path / "X").exists()
+
+
+def test_a_folder_named_like_a_bundled_scenario_does_not_hide_it(tmp_path):
+    """'run line --out line' leaves a folder ./line; 'run line' then still means the bundled
+    scenario (it said 'line: scenario file not found'); likewise for a bundled sweep."""
+    r = cli("run", "line", "--out", "line", "--no-plots", "--stop", 0.05, "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "line").is_dir()
+    r = cli("run", "line", "--out", "again", "--no-plots", "--stop", 0.05, "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "line.toml" in (tmp_path / "again" / "metrics.json").read_text()
+    from ckc_fmu.commands.sweep import find_sweep
+
+    (tmp_path / "rate_vs_gain").mkdir()
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        assert find_sweep("rate_vs_gain").name == "rate_vs_gain.toml"
+    finally:
+        os.chdir(cwd)
+
+
 # ---------------------------------------------------------------------------------------------
 # 3. run --fmus DIR; sweeps by name
 

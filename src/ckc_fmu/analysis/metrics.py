@@ -14,7 +14,10 @@ rms_path_deviation_mm         root mean square of the same distance
 max_tracking_error_mm         max distance from the gripper to the moving set-point (x_d, y_d)
 velocity_ratio                mean actual speed / mean desired speed |(vx_d, vy_d)|; the
                               actual velocity is J(l) (l1_dot, l2_dot), exact, not differenced
-peak_F1_N, peak_F2_N          max |F1|, |F2| over the whole run (approach included)
+peak_F1_N, peak_F2_N          max |F1|, |F2| over the whole run (approach included: on the
+                              report's paths the t = 0 transient of the drop onto the path)
+peak_F1_t_s, peak_F2_t_s      the time of each whole-run peak [s]
+window_peak_F1_N, _F2_N       max |F1|, |F2| over the tracking window (the forces of tracking)
 velocity_readings             (not in metrics.json) the candidate readings of the report's
                               "velocity ... % of the desired one" over the window, each
                               against the mean desired path speed: per component, per joint
@@ -56,6 +59,10 @@ class Metrics:
     peak_F1_N: float
     peak_F2_N: float
     circle_fit: Optional[dict] = None
+    peak_F1_t_s: float = math.nan
+    peak_F2_t_s: float = math.nan
+    window_peak_F1_N: float = math.nan
+    window_peak_F2_N: float = math.nan
     notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -154,7 +161,10 @@ def compute(t: np.ndarray, x: np.ndarray, y: np.ndarray, x_d: np.ndarray, y_d: n
                        math.sqrt(np.mean(dev * dev)) / MM),
                    max_tracking_error_mm=float(err.max() / MM), velocity_ratio=ratio,
                    peak_F1_N=float(np.abs(f1).max()), peak_F2_N=float(np.abs(f2).max()),
-                   circle_fit=fit, notes=notes)
+                   circle_fit=fit, notes=notes,
+                   peak_F1_t_s=float(t[np.argmax(np.abs(f1))]), peak_F2_t_s=float(t[np.argmax(np.abs(f2))]),
+                   window_peak_F1_N=float(np.abs(np.asarray(f1)[sel]).max()),
+                   window_peak_F2_N=float(np.abs(np.asarray(f2)[sel]).max()))
 
 
 def circle_fit(x: np.ndarray, y: np.ndarray, trajectory) -> dict:
@@ -208,7 +218,10 @@ def table(m: Metrics) -> str:
             ("max tracking error", f"{m.max_tracking_error_mm:.3f} mm (to the moving set-point)"),
             ("velocity ratio", f"{m.velocity_ratio * 100:.1f} % of desired path speed"
                                if math.isfinite(m.velocity_ratio) else "n/a (no tracking window)"),
-            ("peak forces", f"F1 {m.peak_F1_N:.2f} N, F2 {m.peak_F2_N:.2f} N")]
+            ("peak forces", f"F1 {m.window_peak_F1_N:.2f} N, F2 {m.window_peak_F2_N:.2f} N in the tracking window"),
+            ("", f"F1 {m.peak_F1_N:.2f} N at t = {m.peak_F1_t_s:.3f} s, F2 {m.peak_F2_N:.2f} N at t = "
+                 f"{m.peak_F2_t_s:.3f} s over the whole run"
+                 + (" (in the approach)" if max(m.peak_F1_t_s, m.peak_F2_t_s) < m.t_approach else ""))]
     if m.circle_fit:
         c = m.circle_fit
         rows.append(("circle centre shift", f"x {c['centre_shift_x_mm']:+.3f} mm, y {c['centre_shift_y_mm']:+.3f} mm"))

@@ -5,7 +5,9 @@
 * ``deviation.png``: distance to the desired curve and to the moving set-point [mm] over
   time, with the approach and the tracking window marked;
 * ``velocity.png``: desired and actual velocity components vx, vy [mm/s] (the report's
-  Figs. 6-7);
+  Figs. 6-7), the y scale set by the desired velocity and the actual one from the tracking
+  window on: the drop transient of the approach (about 100 mm/s at t = 0.04 s on the
+  report's line) is clipped, marked by a triangle at the panel's edge and a note of its peak;
 * ``forces.png``: actuator forces F1, F2 [N].
 
 Lengths are converted to millimetres here, once, for display.
@@ -211,6 +213,7 @@ def _velocity(plt, run: _Run):
         _mark(ax, run.metrics)
         ax.plot(run.t, des / MM, color="0.4", lw=1.4, label=f"desired v{name}")
         ax.plot(run.t, act / MM, color="C3", lw=0.9, label=f"actual v{name}")
+        _clip_transient(ax, run.t, act / MM, des / MM, run.metrics, f"v{name}")
         ax.set_ylabel(f"v{name} [mm/s]")
         ax.grid(True, lw=0.4)
         ax.legend(fontsize=8, loc="best")
@@ -218,6 +221,35 @@ def _velocity(plt, run: _Run):
     axes[1].set_xlabel("time [s]")
     fig.subplots_adjust(left=0.09, right=0.985, bottom=0.08, top=0.94, hspace=0.08)
     return fig
+
+
+def _clip_transient(ax, t: np.ndarray, act: np.ndarray, des: np.ndarray, m, name: str) -> None:
+    """Let the desired velocity and the actual one from the tracking window on set the y
+    scale [mm/s], not the approach's transient; a clipped peak gets a triangle at the edge
+    and a note with its value and time. Nothing without a tracking window (no metrics)."""
+    if m is None:
+        return
+    later = t >= m.window[0]
+    if not later.any():
+        return
+    shown = np.r_[des, act[later]]
+    lo, hi = float(np.nanmin(shown)), float(np.nanmax(shown))
+    pad = max(0.15 * (hi - lo), 1.0)
+    lo, hi = lo - pad, hi + pad
+    out = (act < lo) | (act > hi)
+    if not out.any():
+        return
+    ax.set_ylim(lo, hi)
+    notes = []
+    for side, idx in (("top", int(np.argmax(act))), ("bottom", int(np.argmin(act)))):
+        v = float(act[idx])
+        if (side == "top" and v > hi) or (side == "bottom" and v < lo):
+            ax.plot([t[idx]], [hi if side == "top" else lo], "^" if side == "top" else "v", color="C3", ms=7,
+                    clip_on=False, zorder=6)
+            notes.append(f"{v:+.0f} mm/s at t = {t[idx]:.2f} s")
+    ax.text(0.03, 0.96, f"{name} clipped: " + ", ".join(notes) + " (approach transient)",
+            transform=ax.transAxes, fontsize=8, va="top", color="C3", zorder=7,
+            bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
 
 
 def _forces(plt, run: _Run):

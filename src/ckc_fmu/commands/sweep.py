@@ -75,14 +75,16 @@ def run(args: argparse.Namespace) -> int:
 
 def find_sweep(text: str) -> Path:
     """The sweep a command-line argument names: an existing file as given; else, for a bare name
-    (no folder, no suffix, e.g. ``rate_vs_gain``), the bundled ``<name>.toml``
+    (no folder, no suffix, e.g. ``rate_vs_gain``; a folder of that name here does not count), the
+    bundled ``<name>.toml``
     (:func:`ckc_fmu.bundled.sweeps_dir`), an InputError listing the bundled names if there is
     none; anything else as given (the loader then reports it missing)."""
     from .. import bundled
     from ..core.errors import InputError
 
     path = Path(text)
-    if path.exists() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
+    # a folder of that name (the output of an earlier 'run NAME --out NAME') is not the file meant
+    if path.is_file() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
         return path
     named = bundled.sweep_files()
     if path.name in named:

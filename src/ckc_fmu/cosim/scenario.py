@@ -672,6 +672,9 @@ def _check_connection(ck: _Checker, c: Connection, by_name: Mapping[str, Compone
         raise ck.fail(key, f"{src} is {s.type} but {tgt} is {t.type}", "variables of the same type")
     if s.type != "Real":
         raise ck.fail(key, f"{src} is {s.type}", "Real variables (the master exchanges Reals only)")
+    if c.target[1] in by_name[c.target[0]].from_set:  # the value came from the command line: blame it
+        raise InputError(f"--set {tgt}: {tgt} is an input fed by the connection from {src} ({ck.file}: {key}), "
+                         f"it cannot be set; expected a parameter of {by_name[c.target[0]].model}")
     if any(n == c.target[1] for n, _ in by_name[c.target[0]].parameters):
         raise ck.fail(key, f"input {tgt} is connected and also given a value in "
                       f"components.{c.target[0]}.parameters", "one or the other")
@@ -845,11 +848,13 @@ def bundled_names() -> list[str]:
 
 def find_scenario(text: Union[str, Path]) -> Path:
     """The scenario a command-line argument names: an existing file as given; else, for a bare
-    name (no folder, no suffix, e.g. ``line``), the bundled ``<name>.toml``
+    name (no folder, no suffix, e.g. ``line``; a folder of that name here does not count), the
+    bundled ``<name>.toml``
     (:func:`ckc_fmu.bundled.scenarios_dir`), an InputError listing the bundled names if there
     is none; anything else as given (the loader then reports it missing)."""
     path = Path(text)
-    if path.exists() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
+    # a folder of that name (the output of an earlier 'run NAME --out NAME') is not the file meant
+    if path.is_file() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
         return path
     bundled = scenarios_dir() / f"{path.name}.toml"
     if bundled.is_file():
