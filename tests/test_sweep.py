@@ -341,3 +341,63 @@ def test_an_unreachable_scheduler_is_named_not_a_hang(tmp_path):
     assert time.monotonic() - t0 < 60
     r = run_cli("sweep", str(f), "--scheduler", "localhost", "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "--scheduler 'localhost'" in r.stderr
+
+
+# ------------------------------------------------------------------------------------------
+# plots: axes with the parameters' units, outlined histogram bars
+
+def _figures_drawn(monkeypatch) -> list:
+    """The matplotlib figures plot_sweep saves (captured at savefig)."""
+    from matplotlib.figure import Figure
+
+    seen, save = [], Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (seen.append(self), save(self, *a, **k))[1])
+    return seen
+
+
+def test_the_heat_map_and_scatter_axes_carry_the_parameters_units(tmp_path, monkeypatch):
+    from ckc_fmu.core import interfaces
+    from ckc_fmu.sweep.plots import plot_sweep, units_of
+
+    fmus = {"controller": resolve_model("CartesianPD", "test"), "plant": resolve_model("CkcPlant", "test")}
+    units = units_of(["controller.kp1", "controller.sample_period", "plant.m1", "controller.gain_schedule"], fmus)
+    table = interfaces.get("CartesianPD")
+    assert units == {"controller.kp1": table["kp1"].unit, "controller.sample_period": table["sample_period"].unit,
+                     "plant.m1": interfaces.get("CkcPlant")["m1"].unit, "controller.gain_schedule": ""}
+    assert units["controller.kp1"] == "N/m" and units["controller.sample_period"] == "s"   # the report's units
+    sweep = load(write(tmp_path, params='"controller.kp1" = [1200.0, 2400.0]\n"controller.sample_period" = '
+                                        '[0.001, 0.02]'))
+    rows = [{"run": i, "status": "ok" if i < 3 else "diverged", "controller.kp1": kp, "controller.sample_period": T,
+             "max_path_deviation_mm": 1.0 + i if i < 3 else float("nan"), "velocity_ratio": 0.99}
+            for i, (kp, T) in enumerate([(1200.0, 0.001), (1200.0, 0.02), (2400.0, 0.001), (2400.0, 0.02)])]
+    seen = _figures_drawn(monkeypatch)
+    assert [p.name for p in plot_sweep(sweep, rows, tmp_path, units)] == ["sweep_heatmap.png"]
+    ax = seen[0].axes[0]
+    assert ax.get_xlabel() == "controller.sample_period [s]" and ax.get_ylabel() == "controller.kp1 [N/m]"
+    assert [t.get_text() for t in ax.texts].count("div.") == 1
+
+
+def test_histograms_have_outlined_bars_and_units(tmp_path, monkeypatch):
+    from matplotlib.colors import to_rgba
+
+    from ckc_fmu.sweep.plots import plot_sweep
+
+    p = tmp_path / "r.toml"
+    p.write_text(f'scenario = "{LINE}"\nname = "r"\n[experiment]\nstop = 0.3\n[sweep]\nmode = "random"\nsamples = 20\n'
+                 '[sweep.parameters]\n"plant.m1" = { uniform = [0.5, 0.7] }\n')
+    sweep = load(p)
+    rng = np.random.default_rng(3)
+    rows = [{"run": i, "status": "ok", "plant.m1": float(m), "max_path_deviation_mm": float(2 * m),
+             "rms_path_deviation_mm": float(1.5 * m), "velocity_ratio": float(0.98 + 0.01 * m)}
+            for i, m in enumerate(rng.uniform(0.5, 0.7, 20))]
+    seen = _figures_drawn(monkeypatch)
+    written = plot_sweep(sweep, rows, tmp_path, {"plant.m1": "kg"})
+    assert [w.name for w in written] == ["sweep_scatter.png", "sweep_histograms.png"]
+    assert seen[0].axes[0].get_xlabel() == "plant.m1 [kg]"
+    hist = seen[1].axes
+    assert [a.get_xlabel() for a in hist] == ["max path deviation [mm]", "rms path deviation [mm]",
+                                              "velocity ratio [1] (actual / desired speed)"]
+    for a in hist:
+        bars = a.patches
+        assert bars and sum(b.get_height() for b in bars) == 20
+        assert all(b.get_linewidth() > 0 and b.get_edgecolor() != to_rgba("C0") for b in bars)

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             X.disconnect(client, cluster)
     else:
         table.write_parquet()
-    return _report(sweep, table, out, args)
+    return _report(sweep, table, out, args, {inst: prepared.files[d] for inst, d in prepared.digests.items()})
 
 
 def find_sweep(text: str) -> Path:
@@ -93,14 +93,14 @@ def find_sweep(text: str) -> Path:
                      f"one of the bundled sweeps: {', '.join(named) or '(none)'}")
 
 
-def _report(sweep, table, out: Path, args) -> int:
+def _report(sweep, table, out: Path, args, fmus) -> int:
     from ..sweep.table import best
 
     written = []
     if not args.no_plots:
-        from ..sweep.plots import plot_sweep
+        from ..sweep.plots import plot_sweep, units_of
 
-        written = plot_sweep(sweep, table.sorted_rows(), out)
+        written = plot_sweep(sweep, table.sorted_rows(), out, units_of(sweep.keys, fmus))
     c = table.counts()
     print(f"  {len(table.rows)} runs: {c['ok']} ok, {c['diverged']} diverged, {c['failed']} failed")
     b = best(table.sorted_rows())
