@@ -265,3 +265,32 @@ def test_run_animate_writes_the_gif_beside_the_results_even_when_the_guard_stops
         t = np.loadtxt(work / out / "results.csv", delimiter=",", skiprows=1)[:, 0]
         with Image.open(work / out / "animation.gif") as im:   # ckc-fmu animate's defaults: 25 fps, x1
             assert im.n_frames == len(animate.frame_rows(t, 25.0, 1.0)) > 1
+
+
+def test_the_colour_bar_and_the_readout_cover_no_link_and_every_text_is_readable(work):
+    """At 720x360 px: no text under 9 pt (11 px at 90 dpi), and in no frame does a link, a
+    rod or a force arrow pass under the stroke colour bar (with its labels) or the corner
+    readout (issue 23: the bar sat between the actuators, over the links)."""
+    from matplotlib.text import Text
+
+    run, scene = scene_of(work / "line", fps=5.0)
+    fig = scene.fig
+    assert scene.size == (720, 360)
+    renderer = scene.canvas.get_renderer()
+    texts = [t for t in fig.findobj(Text) if t.get_text().strip()]
+    assert texts and min(t.get_fontsize() for t in texts) >= 9.0, sorted({t.get_fontsize() for t in texts})
+    (bar,) = scene.ax.child_axes                                 # the colour bar, an inset of the panel
+    boxes = [bar.get_tightbbox(renderer)] + [t.get_window_extent(renderer) for t in scene.ax.texts]
+    scene.render(0)
+    to_px = scene.ax.transData.transform
+    s = np.linspace(0.0, 1.0, 200)[:, None]
+    for k in range(scene.count):
+        scene.update(k)
+        segments = [np.array(a.get_data()).T for a in (*scene.bodies, *scene.rods)]
+        offsets, uv = scene.arrows.get_offsets(), np.column_stack([scene.arrows.U, scene.arrows.V])
+        segments += [np.array([o, o + d]) for o, d in zip(offsets, uv)]
+        for seg in segments:
+            pts = to_px(seg[0] + s * (seg[1] - seg[0]))
+            for box in boxes:
+                inside = ((pts[:, 0] >= box.x0) & (pts[:, 0] <= box.x1) & (pts[:, 1] >= box.y0) & (pts[:, 1] <= box.y1))
+                assert not inside.any(), (k, box)

@@ -42,7 +42,9 @@ _FIG_SIZE, _DPI = (8.0, 4.0), 90
 _FORCE_ARROW = 0.15      # [m] arrow length of the largest force drawn
 _ARROW_OFFSET = 0.035    # [m] force arrows run beside their link, this far outside
 _TRACE_POINTS = 2000     # at most this many points of the travelled trace per frame
-_READOUT_ROOM = 0.4      # [m] room left of the mechanism for the corner readout
+_READOUT_ROOM = 0.55     # [m] room left of the mechanism for the corner readout and the colour bar
+#: [pt] text sizes: readable at the default 720x360 px (8 x 4 in at 90 dpi: 1 pt = 1.25 px)
+_FONT, _SMALL, _TITLE = 10.0, 9.0, 12.0
 
 
 @dataclass(frozen=True)
@@ -265,18 +267,23 @@ class Scene:
         ax.plot([-pad, r.d + pad], [0, 0], color="0.35", lw=3, solid_capstyle="butt")
         ax.plot(geo.pivots[:, 0], geo.pivots[:, 1], "o", color="k", ms=6, zorder=5)
         ax.plot(self.curve[0], self.curve[1], "-", color="0.6", lw=1.0, label="desired path")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        ax.set_xlabel("x [m]", fontsize=_FONT, labelpad=1)
+        ax.set_ylabel("y [m]", fontsize=_FONT, labelpad=1)
         ax.grid(True, lw=0.3)
         self.cmap, self.norm = colormaps["viridis"], colors.Normalize(0.0, 100.0)
-        bar = ax.inset_axes((0.3 * r.d, -0.25 * r.d, 0.4 * r.d, 0.025), transform=ax.transData)
-        cb = self.fig.colorbar(cm.ScalarMappable(self.norm, self.cmap), cax=bar, orientation="horizontal")
-        cb.set_label("actuator stroke used [%]", fontsize=7)
-        bar.tick_params(labelsize=6)
+        # the colour bar in the room left of the mechanism (nothing moves there), above the readout
+        x0 = ax.get_xlim()[0]
+        bar = ax.inset_axes((x0 + 0.04, ax.get_ylim()[1] - 0.13, _READOUT_ROOM - 0.12, 0.03), transform=ax.transData)
+        cb = self.fig.colorbar(cm.ScalarMappable(self.norm, self.cmap), cax=bar, orientation="horizontal",
+                               ticks=(0, 50, 100))
+        cb.set_label("stroke used [%]", fontsize=_SMALL, labelpad=1)
+        bar.tick_params(labelsize=_SMALL, length=2, pad=1)
         info = self.run.info
         status = "" if info.get("completed", True) else " - stopped early (run failed)"
-        self.fig.suptitle(f"{info.get('scenario', self.run.label)}{status}", fontsize=10)
-        ax.set_title(f"to scale, playback x{self.speed:g}", fontsize=8)
+        self.fig.suptitle(f"{info.get('scenario', self.run.label)}{status}", fontsize=_TITLE)
+        ax.set_title(f"to scale, playback x{self.speed:g}", fontsize=_FONT)
+        for a in (ax, self.zoom):
+            a.tick_params(labelsize=_SMALL)
 
     def _static_zoom(self) -> None:
         """The zoom's axes [mm about the gripper], its width from the deviations the frames show."""
@@ -286,9 +293,9 @@ class Scene:
         z.set_ylim(-self.half, self.half)
         z.set_aspect("equal", adjustable="box")
         z.plot([0], [0], "o", color="C3", ms=6, zorder=6, label="gripper")
-        z.set_xlabel("x - x gripper [mm]")
-        z.set_ylabel("y - y gripper [mm]")
-        z.set_title(f"around the gripper, {2 * self.half:g} mm across", fontsize=8)
+        z.set_xlabel("x - x gripper [mm]", fontsize=_FONT, labelpad=1)
+        z.set_ylabel("y - y gripper [mm]", fontsize=_FONT, labelpad=1)
+        z.set_title(f"around the gripper, {2 * self.half:g} mm across", fontsize=_FONT)
         z.grid(True, lw=0.3)
 
     def _moving(self) -> None:
@@ -306,7 +313,7 @@ class Scene:
         self.zcurve = z.plot([], [], "-", color="0.6", lw=1.2, label="desired path", **kw)[0]
         self.ztrace = z.plot([], [], "-", color="C3", lw=0.9, label="travelled", **kw)[0]
         self.ztarget = z.plot([], [], "s", color="C0", ms=5, zorder=6, label="set-point", **kw)[0]
-        z.legend(fontsize=7, loc="lower right")
+        z.legend(fontsize=_SMALL, loc="lower right", borderaxespad=0.3, handlelength=1.5, labelspacing=0.3)
         self.ztext = _readout(z, (0.03, 0.97), "top", (("deviation", "mm"), ("to set-point", "mm")), kw)
         self.artists = (*self.bodies, *self.rods, self.trace, self.grip, self.target, self.arrows, self.text,
                         self.zcurve, self.ztrace, self.ztarget, self.ztext)
@@ -381,11 +388,16 @@ def _readout(ax, at: tuple[float, float], va: str, rows, kw: dict):
     """A block of lines 'label  value unit' at ``at`` (axes fraction): labels and units are
     static text in the background, only the returned value text (right-aligned) is redrawn
     per frame, which keeps the glyphs rendered per frame few."""
-    size, (x, y) = 7, at
-    labels = ax.text(x, y, "\n".join(r[0] for r in rows), transform=ax.transAxes, fontsize=size, va=va)
+    size, (x, y) = _SMALL, at
+    ax.text(x, y, "\n".join(r[0] for r in rows), transform=ax.transAxes, fontsize=size, va=va)
     renderer = ax.figure.canvas.get_renderer()
     to_axes = ax.transAxes.inverted()
-    right = to_axes.transform(labels.get_window_extent(renderer).get_points())[1, 0]
+    # the values stand right of the longest label that has one (a last line without a unit, the
+    # run's real-time factor, may run on under them)
+    widest = ax.text(x, y, max((r[0] for r in rows if r[1]), key=len, default=""), transform=ax.transAxes,
+                     fontsize=size, va=va)
+    right = to_axes.transform(widest.get_window_extent(renderer).get_points())[1, 0]
+    widest.remove()
     probe = ax.text(0, 0, "-000.00", fontsize=size, transform=ax.transAxes)
     width = float(np.diff(to_axes.transform(probe.get_window_extent(renderer).get_points())[:, 0])[0])
     probe.remove()
