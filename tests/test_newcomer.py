@@ -120,6 +120,18 @@ def test_a_mistyped_verb_is_offered_the_close_one(tmp_path):
     assert "(did you mean 'jacobi'?)" in line, line
 
 
+def test_a_mistyped_option_scenario_or_sweep_name_is_offered_the_close_one(tmp_path):
+    line = _one_line_2(cli("run", "line", "--stpo", 3, cwd=tmp_path))
+    assert line.startswith("ckc-fmu run: error: unrecognized arguments: --stpo 3 (did you mean '--stop'"), line
+    line = _one_line_2(cli("compare", "a", "b", "--lables", "x,y", cwd=tmp_path))
+    assert line.startswith("ckc-fmu compare: error: unrecognized arguments:") and "'--labels'" in line, line
+    line = _one_line_2(cli("run", "lin", cwd=tmp_path))
+    assert "lin: no such scenario file" in line and "(did you mean 'line'?)" in line, line
+    assert "line, line_3sps" in line                                      # the whole list still follows
+    line = _one_line_2(cli("sweep", "rate_vs_gian", cwd=tmp_path))
+    assert "(did you mean 'rate_vs_gain'?)" in line, line
+
+
 def test_an_unknown_set_parameter_is_offered_the_close_one_and_only_parameters_are_listed(tmp_path):
     from fmpy import read_model_description
 

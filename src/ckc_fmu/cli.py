@@ -85,9 +85,22 @@ def join_negative_values(ap: argparse.ArgumentParser, argv: list[str]) -> list[s
     return out
 
 
+def _refuse_unknown(ap: argparse.ArgumentParser, verb: str, extra: list[str]) -> None:
+    """Arguments the verb does not know: the verb's own one-line error (status 2), with the
+    closest of its options offered for each mistyped one ("--stpo" -> "--stop")."""
+    from .cosim.scenario import did_you_mean
+
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction)).choices[verb]
+    options = [o for o in sub._option_string_actions if o.startswith("--")]
+    hints = [did_you_mean(tok.split("=", 1)[0], options).strip() for tok in extra if tok.startswith("--")]
+    sub.error("unrecognized arguments: " + " ".join(extra) + "".join(f" {h}" for h in hints if h))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
-    args = ap.parse_args(join_negative_values(ap, sys.argv[1:] if argv is None else list(argv)))
+    args, extra = ap.parse_known_args(join_negative_values(ap, sys.argv[1:] if argv is None else list(argv)))
+    if extra:
+        _refuse_unknown(ap, args.verb, extra)
     try:
         return int(args.func(args) or 0)
     except (InputError, ConfigurationError, ParameterError) as exc:

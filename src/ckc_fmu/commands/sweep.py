@@ -89,7 +89,10 @@ def find_sweep(text: str) -> Path:
     named = bundled.sweep_files()
     if path.name in named:
         return named[path.name]
-    raise InputError(f"{text}: no such sweep file, and no bundled sweep of that name; expected a file, or "
+    from ..cosim.scenario import did_you_mean
+
+    raise InputError(f"{text}: no such sweep file, and no bundled sweep of that name"
+                     f"{did_you_mean(path.name, list(named))}; expected a file, or "
                      f"one of the bundled sweeps: {', '.join(named) or '(none)'}")
 
 

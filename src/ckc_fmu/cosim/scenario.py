@@ -859,5 +859,6 @@ def find_scenario(text: Union[str, Path]) -> Path:
     bundled = scenarios_dir() / f"{path.name}.toml"
     if bundled.is_file():
         return bundled
-    raise InputError(f"{text}: no such scenario file, and no bundled scenario of that name; expected a "
+    raise InputError(f"{text}: no such scenario file, and no bundled scenario of that name"
+                     f"{did_you_mean(path.name, bundled_names())}; expected a "
                      f"file, or one of the bundled scenarios: {', '.join(bundled_names()) or '(none)'}")
