@@ -10,7 +10,8 @@ BUILD_DIR_HELP = ("CKC_FMU_BUILD_DIR if set, else <repo>/fmus/build in a clone, 
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    ap = sub.add_parser("build", help="build every FMU into DIR (default: fmus/build in a clone)",
+    ap = sub.add_parser("build",
+                        help="build every FMU into DIR (default: fmus/build in a clone, else the per-user cache)",
                         description="Build the FMUs (CkcPlant, CartesianPD, PathGenerator, ...) with pythonfmu, "
                                     "self-contained (vendored core), with complete model descriptions, and "
                                     "validate them. FMUs whose inputs did not change are kept.")
