@@ -74,35 +74,40 @@ def run(args: argparse.Namespace) -> int:
             X.disconnect(client, cluster)
     else:
         table.write_parquet()
-    return _report(sweep, table, out, args)
+    return _report(sweep, table, out, args, {inst: prepared.files[d] for inst, d in prepared.digests.items()})
 
 
 def find_sweep(text: str) -> Path:
     """The sweep a command-line argument names: an existing file as given; else, for a bare name
-    (no folder, no suffix, e.g. ``rate_vs_gain``), the bundled ``<name>.toml``
+    (no folder, no suffix, e.g. ``rate_vs_gain``; a folder of that name here does not count), the
+    bundled ``<name>.toml``
     (:func:`ckc_fmu.bundled.sweeps_dir`), an InputError listing the bundled names if there is
     none; anything else as given (the loader then reports it missing)."""
     from .. import bundled
     from ..core.errors import InputError
 
     path = Path(text)
-    if path.exists() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
+    # a folder of that name (the output of an earlier 'run NAME --out NAME') is not the file meant
+    if path.is_file() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
         return path
     named = bundled.sweep_files()
     if path.name in named:
         return named[path.name]
-    raise InputError(f"{text}: no such sweep file, and no bundled sweep of that name; expected a file, or "
+    from ..cosim.scenario import did_you_mean
+
+    raise InputError(f"{text}: no such sweep file, and no bundled sweep of that name"
+                     f"{did_you_mean(path.name, list(named))}; expected a file, or "
                      f"one of the bundled sweeps: {', '.join(named) or '(none)'}")
 
 
-def _report(sweep, table, out: Path, args) -> int:
+def _report(sweep, table, out: Path, args, fmus) -> int:
     from ..sweep.table import best
 
     written = []
     if not args.no_plots:
-        from ..sweep.plots import plot_sweep
+        from ..sweep.plots import plot_sweep, units_of
 
-        written = plot_sweep(sweep, table.sorted_rows(), out)
+        written = plot_sweep(sweep, table.sorted_rows(), out, units_of(sweep.keys, fmus))
     c = table.counts()
     print(f"  {len(table.rows)} runs: {c['ok']} ok, {c['diverged']} diverged, {c['failed']} failed")
     b = best(table.sorted_rows())
