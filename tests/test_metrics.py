@@ -102,7 +102,7 @@ def test_peak_forces_of_the_whole_run_and_of_the_tracking_window():
     maxima of the smooth forces over [3, t_end] (issue 23: only the transient was reported)."""
     from ckc_fmu.analysis.metrics import table
 
-    traj = Trajectory(PathSpec(kind="line"), REPORT)
+    traj = Trajectory(PathSpec.of("line"), REPORT)
     t = np.arange(0.0, 7.0, 1e-3)
     xd, yd, vxd, vyd = _desired(traj, t)
     f1, f2 = 2.0 + np.sin(t), -3.0 * np.cos(t)
