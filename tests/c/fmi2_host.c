@@ -12,7 +12,8 @@
  * per communication point (time first, then the outputs in the order asked for).
  *
  * Usage:
- *   fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N [--set VR=VALUE]... [--get VR]... [--logging]
+ *   fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N [--set VR=VALUE]... [--get VR]...
+ *             [--int VR=VALUE]... [--inputs FILE] [--logging] [--trace]
  *
  *   BINARY        path of binaries/linux64/<modelIdentifier>.so of an extracted FMU
  *   RESOURCE_URI  file:// URI of the extracted FMU's resources directory
@@ -20,6 +21,11 @@
  *   --set VR=V    a Real value set before initialization and again before every step
  *   --get VR      a Real output printed at every communication point
  *   --int VR=V    an Integer start value set before initialization
+ *   --inputs FILE Real inputs that change from step to step: FILE's first line lists the value
+ *                 references (comma-separated), line k+2 the values set at communication point
+ *                 k (before initialization too for k = 0), before the outputs are read (so a
+ *                 direct-feedthrough output is printed for the inputs of its row) and before
+ *                 the step from it; the file needs a row for every point 0..N
  *   --logging     instantiate with loggingOn = fmi2True (FMU messages go to stderr)
  *   --trace       print "<function> <status>" on stdout after every call (besides the CSV
  *                 rows) and go on through the whole sequence after a failed call, as a host
@@ -67,6 +73,44 @@ typedef fmi2Status (*DoStep_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
 typedef const char *(*GetString_t)(void);
 
 #define MAX_VARS 64
+
+/* the --inputs table: nin value references, nrows rows of values */
+static fmi2ValueReference in_vr[MAX_VARS];
+static size_t nin = 0;
+static double *in_rows = NULL;
+static long nrows = 0;
+
+static int read_inputs(const char *file)
+{
+    FILE *f = fopen(file, "r");
+    char line[1 << 14];
+    long cap = 0;
+    if (!f) { fprintf(stderr, "fmi2_host: cannot open %s\n", file); return -1; }
+    if (!fgets(line, sizeof line, f)) { fclose(f); fprintf(stderr, "fmi2_host: %s is empty\n", file); return -1; }
+    for (char *p = line; *p && *p != '\n' && nin < MAX_VARS;) {
+        char *end;
+        in_vr[nin++] = (fmi2ValueReference)strtoul(p, &end, 10);
+        if (end == p) { fclose(f); fprintf(stderr, "fmi2_host: bad header in %s\n", file); return -1; }
+        p = *end == ',' ? end + 1 : end;
+    }
+    while (fgets(line, sizeof line, f)) {
+        char *p = line;
+        if (nrows == cap) {
+            cap = cap ? 2 * cap : 1024;
+            in_rows = (double *)realloc(in_rows, (size_t)cap * nin * sizeof *in_rows);
+            if (!in_rows) { fclose(f); return -1; }
+        }
+        for (size_t i = 0; i < nin; i++) {
+            char *end;
+            in_rows[(size_t)nrows * nin + i] = strtod(p, &end);
+            if (end == p) { fclose(f); fprintf(stderr, "fmi2_host: bad row %ld in %s\n", nrows + 1, file); return -1; }
+            p = *end == ',' ? end + 1 : end;
+        }
+        nrows++;
+    }
+    fclose(f);
+    return 0;
+}
 
 static void host_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                         fmi2String category, fmi2String message, ...)
@@ -119,7 +163,7 @@ int main(int argc, char **argv)
 
     if (argc < 7) {
         fprintf(stderr, "usage: fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP N "
-                        "[--set VR=VALUE]... [--get VR]... [--int VR=VALUE]... [--logging] [--trace]\n");
+                        "[--set VR=VALUE]... [--get VR]... [--int VR=VALUE]... [--inputs FILE] [--logging] [--trace]\n");
         return 2;
     }
     h = strtod(argv[5], NULL);
@@ -137,6 +181,8 @@ int main(int argc, char **argv)
             int_val[nint++] = (fmi2Integer)strtol(eq + 1, NULL, 10);
         } else if (!strcmp(argv[a], "--get") && a + 1 < argc && nget < MAX_VARS) {
             get_vr[nget++] = (fmi2ValueReference)strtoul(argv[++a], NULL, 10);
+        } else if (!strcmp(argv[a], "--inputs") && a + 1 < argc) {
+            if (read_inputs(argv[++a])) return 2;
         } else if (!strcmp(argv[a], "--logging")) {
             logging = 1;
         } else if (!strcmp(argv[a], "--trace")) {
@@ -178,11 +224,17 @@ int main(int argc, char **argv)
     }
     check(setup(c, 0, 0.0, 0.0, 1, h * (double)n), "fmi2SetupExperiment");
     if (nset) check(set_real(c, set_vr, nset, set_val), "fmi2SetReal");
+    if (nin && nrows <= n) {
+        fprintf(stderr, "fmi2_host: --inputs has %ld rows, %ld needed\n", nrows, n + 1);
+        return 2;
+    }
+    if (nin) check(set_real(c, in_vr, nin, in_rows), "fmi2SetReal");
     if (nint) check(((SetInteger_t)need(lib, "fmi2SetInteger"))(c, int_vr, nint, int_val), "fmi2SetInteger");
     check(enter_init(c), "fmi2EnterInitializationMode");
     check(exit_init(c), "fmi2ExitInitializationMode");
     for (k = 0; k <= n; k++) {
         double t = (double)k * h; /* time from the step counter */
+        if (nin) check(set_real(c, in_vr, nin, in_rows + (size_t)k * nin), "fmi2SetReal");
         if (nget) check(get_real(c, get_vr, nget, out), "fmi2GetReal");
         printf("%.17g", t);
         for (i = 0; i < nget; i++) printf(",%.17g", out[i]);

@@ -1,4 +1,5 @@
-"""``ckc-fmu build [--out DIR] [--force] [--only NAME ...] [--fmi 2|3|2,3]``: build the FMUs."""
+"""``ckc-fmu build [--out DIR] [--force] [--only NAME ...] [--fmi 2|3|2,3] [--standalone]``: build
+the FMUs (with ``--standalone`` also their standalone forms, which carry their own Python)."""
 from __future__ import annotations
 
 import argparse
@@ -21,6 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--fmi", metavar="VERSIONS", default="2",
                     help="FMI versions to build: 2 (default), 3 (into DIR/fmi3/, needs pythonfmu3; adds the "
                          "model-exchange CkcPlantME) or 2,3")
+    ap.add_argument("--standalone", action="store_true",
+                    help="also write each FMU's standalone form into DIR/standalone/ (DIR/fmi3/standalone/): "
+                         "it carries its own Python runtime (libpython, the standard-library modules it uses) "
+                         "and runs on a Linux machine without Python (see docs/export.md)")
     ap.set_defaults(func=run)
 
 
@@ -62,10 +67,16 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise InputError(f"--only {' '.join(unknown)}: unknown FMU; known: {', '.join(known)}")
     where = {}  # folder -> FMUs built or kept there (FMI 3 in out/fmi3)
-    for _version, tables, build_one in builders:
+    for version, tables, build_one in builders:
         for name in (n for n in names if n in tables):
             path, built = build_one(tables[name], out, args.force)
             print(f"{'built     ' if built else 'up to date'}  {path}")
             where[path.parent.resolve()] = where.get(path.parent.resolve(), 0) + 1
+            if args.standalone:  # its standalone form, in a folder of its own
+                from ..export.standalone import make_standalone
+
+                path, built = make_standalone(path, fmi=version, force=args.force)
+                print(f"{'built     ' if built else 'up to date'}  {path}")
+                where[path.parent.resolve()] = where.get(path.parent.resolve(), 0) + 1
     print(", ".join(f"{n} FMU(s) in {folder}" for folder, n in where.items()) or f"0 FMU(s) in {out.resolve()}")
     return 0

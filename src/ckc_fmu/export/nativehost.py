@@ -202,9 +202,10 @@ def config_header(rt: PythonRuntime) -> str:
 
 
 def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = None,
-                 source: str = SHIM_SOURCE) -> Path:
+                 source: str = SHIM_SOURCE, config: str | None = None) -> Path:
     """Compile the loader shim ``source`` (a file of native/) for runtime rt (default: this
-    interpreter) into file out.
+    interpreter) into file out; ``config`` is the text of its ``ckc_shim_config.h`` (default
+    :func:`config_header` of rt; a standalone build passes its own).
 
     Raises NativeHostError when there is no compiler, no libpython, no headers, or the
     compilation fails.
@@ -221,7 +222,8 @@ def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = No
     native = resources.files("ckc_fmu.export").joinpath("native")
     with tempfile.TemporaryDirectory(prefix="ckc_shim_") as tmp:
         tmpd = Path(tmp)
-        (tmpd / "ckc_shim_config.h").write_text(config_header(rt), encoding="ascii")
+        (tmpd / "ckc_shim_config.h").write_text(config if config is not None else config_header(rt),
+                                                encoding="ascii")
         for name in (source, SHIM_LOADER):
             (tmpd / name).write_text(native.joinpath(name).read_text(encoding="utf-8"), encoding="utf-8")
         c_file = tmpd / source

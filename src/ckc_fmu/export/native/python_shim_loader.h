@@ -5,6 +5,12 @@
  * shim; the status cell of each instance, and FORWARD_INSTANCE, which passes a call on to
  * pythonfmu's binary and returns the instance's true status. See fmi2_python_shim.c for
  * the whole story; the configuration comes from the generated ckc_shim_config.h.
+ *
+ * Compiled with CKC_STANDALONE (ckc_fmu.export.standalone), the shim starts the FMU's own
+ * Python runtime from the folder CKC_RUNTIME_DIR beside it instead of the build-time
+ * interpreter. Either way a host that already runs Python keeps using it when it is the
+ * FMU's Python version (major.minor), and is refused with a message naming both versions
+ * when it is another.
  */
 #ifndef CKC_PYTHON_SHIM_LOADER_H
 #define CKC_PYTHON_SHIM_LOADER_H
@@ -62,7 +68,140 @@ static int own_directory(char *buf, size_t size, const char **own_path)
 #define PYSYM(lib, name) __typeof__(&name) p_##name = (__typeof__(&name))dlsym(lib, #name); \
     if (!p_##name) return fail("libpython %s does not export %s", CKC_LIBPYTHON, #name)
 
-static int start_python(void)
+/* the version "3.11" of the Python C API this shim and pythonfmu's binary were built for */
+#define CKC_STR2(x) #x
+#define CKC_STR(x) CKC_STR2(x)
+#define CKC_PY_VERSION CKC_STR(PY_MAJOR_VERSION) "." CKC_STR(PY_MINOR_VERSION)
+
+/* A host that already runs Python: usable only when it is the FMU's Python version (another
+ * version's C API has another ABI: pythonfmu's binary would crash the host). */
+static int check_host_python(void)
+{
+    const char *(*get_version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT, "Py_GetVersion");
+    const char *v = get_version ? get_version() : NULL;
+    size_t n = strlen(CKC_PY_VERSION), len = 0;
+    if (!v) return 0;
+    if (!strncmp(v, CKC_PY_VERSION, n) && !(v[n] >= '0' && v[n] <= '9')) return 0;
+    while (v[len] && v[len] != ' ') len++;
+    return fail("this FMU runs Python %s code (built with Python %s), but the host process already "
+                "runs Python %.*s, whose C API the FMU cannot use: load the FMU in a Python %s host "
+                "or in a host without Python%s",
+                CKC_PY_VERSION, PY_VERSION, (int)len, v, CKC_PY_VERSION,
+#ifdef CKC_STANDALONE
+                " (this standalone FMU then starts its own Python)"
+#else
+                " (the FMU then starts the Python it was built with)"
+#endif
+    );
+}
+
+#ifdef CKC_STANDALONE
+/* ---- the FMU's own runtime (a standalone build, ckc_fmu.export.standalone) ---------------
+ * Beside the shim: CKC_RUNTIME_DIR/ holds libpython, lib/python3X.zip (the standard-library
+ * modules the FMU's code uses, compiled), lib/python3.X/lib-dynload/ (their extension
+ * modules) and lib/deps/ (the shared libraries those need besides glibc, CKC_PRELOAD, loaded
+ * here first so that the extension modules find them by soname). The interpreter is
+ * started isolated: its home and module search path are these folders only; PYTHONPATH,
+ * PYTHONHOME, the user site and site-packages play no part. */
+static int runtime_path(char *buf, size_t size, const char *dir, const char *rel)
+{
+    if ((size_t)snprintf(buf, size, "%s%s%s%s", dir, CKC_RUNTIME_DIR, rel[0] ? "/" : "", rel) >= size)
+        return fail("FMU path too long");
+    return 0;
+}
+
+static int start_own_python(void)
+{
+    char dir[4096], path[4096];
+    const char *own = NULL;
+    const char *const preload[] = CKC_PRELOAD;
+    const char *const search[] = CKC_SEARCH_PATH;
+    void *py;
+    size_t i;
+    PyStatus st;
+    PyPreConfig pre;
+    PyConfig config;
+
+    if (own_directory(dir, sizeof dir, &own)) return -1;
+    for (i = 0; preload[i]; i++) {
+        const char *soname = strrchr(preload[i], '/');
+        soname = soname ? soname + 1 : preload[i];
+        if (dlopen(soname, RTLD_NOW | RTLD_NOLOAD)) continue; /* the host has it already */
+        if (runtime_path(path, sizeof path, dir, preload[i])) return -1;
+        if (!dlopen(path, RTLD_NOW | RTLD_GLOBAL))
+            return fail("this standalone FMU cannot load %s of its Python runtime: %s", path, dlerror());
+    }
+    if (runtime_path(path, sizeof path, dir, CKC_LIBPYTHON_SONAME)) return -1;
+    py = dlopen(path, RTLD_NOW | RTLD_GLOBAL);
+    if (!py)
+        return fail("this standalone FMU cannot load its own Python runtime %s: %s", path, dlerror());
+    {
+        PYSYM(py, Py_IsInitialized);
+        PYSYM(py, PyPreConfig_InitIsolatedConfig);
+        PYSYM(py, Py_PreInitialize);
+        PYSYM(py, PyConfig_InitIsolatedConfig);
+        PYSYM(py, PyConfig_SetBytesString);
+        PYSYM(py, PyWideStringList_Append);
+        PYSYM(py, Py_DecodeLocale);
+        PYSYM(py, PyMem_RawFree);
+        PYSYM(py, Py_InitializeFromConfig);
+        PYSYM(py, PyConfig_Clear);
+        PYSYM(py, PyStatus_Exception);
+        PYSYM(py, PyEval_SaveThread);
+        if (p_Py_IsInitialized()) return 0;
+
+        p_PyPreConfig_InitIsolatedConfig(&pre);
+        pre.utf8_mode = 1; /* UTF-8 whatever the host's locale (no locale-specific codecs needed) */
+        st = p_Py_PreInitialize(&pre);
+        if (p_PyStatus_Exception(st))
+            return fail("cannot pre-initialize the FMU's Python runtime: %s", st.err_msg ? st.err_msg : "?");
+
+        p_PyConfig_InitIsolatedConfig(&config);
+        config.install_signal_handlers = 0; /* the host owns SIGINT */
+        config.site_import = 0;             /* no site-packages: the FMU carries what it imports */
+        config.user_site_directory = 0;
+        config.write_bytecode = 0;          /* never write into the unzipped FMU */
+        config.pathconfig_warnings = 0;
+        config.use_frozen_modules = 1;
+        config.module_search_paths_set = 1;
+        if (runtime_path(path, sizeof path, dir, "")) return -1;
+        st = p_PyConfig_SetBytesString(&config, &config.home, path);
+        if (!p_PyStatus_Exception(st)) {
+            if (runtime_path(path, sizeof path, dir, "bin/python" CKC_PY_VERSION)) return -1;
+            st = p_PyConfig_SetBytesString(&config, &config.program_name, path);
+        }
+        for (i = 0; search[i] && !p_PyStatus_Exception(st); i++) {
+            wchar_t *w;
+            if (runtime_path(path, sizeof path, dir, search[i])) {
+                p_PyConfig_Clear(&config);
+                return -1;
+            }
+            w = p_Py_DecodeLocale(path, NULL);
+            if (!w) {
+                p_PyConfig_Clear(&config);
+                return fail("cannot decode the path %s", path);
+            }
+            st = p_PyWideStringList_Append(&config.module_search_paths, w);
+            p_PyMem_RawFree(w);
+        }
+        if (p_PyStatus_Exception(st)) {
+            p_PyConfig_Clear(&config);
+            return fail("cannot configure the FMU's Python runtime: %s", st.err_msg ? st.err_msg : "?");
+        }
+        st = p_Py_InitializeFromConfig(&config);
+        p_PyConfig_Clear(&config);
+        if (p_PyStatus_Exception(st))
+            return fail("cannot start the FMU's Python runtime in %s%s: %s", dir, CKC_RUNTIME_DIR,
+                        st.err_msg ? st.err_msg : "unknown error");
+        p_PyEval_SaveThread(); /* pythonfmu takes the GIL per call */
+    }
+    return 0;
+}
+#endif
+
+#ifndef CKC_STANDALONE
+/* ---- the build-time interpreter (a plain build) ---------------------------------------- */
+static int start_build_python(void)
 {
     void *py;
     PyStatus st;
@@ -70,10 +209,6 @@ static int start_python(void)
     const char *const site_dirs[] = CKC_SITE_DIRS;
     size_t i;
 
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {
-        /* the host is a Python process (or already loaded libpython globally): use it */
-        return 0;
-    }
     py = dlopen(CKC_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL);
     if (!py) py = dlopen(CKC_LIBPYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL);
     if (!py)
@@ -120,6 +255,21 @@ static int start_python(void)
         p_PyEval_SaveThread(); /* pythonfmu takes the GIL per call */
     }
     return 0;
+}
+#endif
+
+static int start_python(void)
+{
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {
+        /* the host is a Python process (or already loaded libpython globally): use it, if it
+         * is the FMU's Python version */
+        return check_host_python();
+    }
+#ifdef CKC_STANDALONE
+    return start_own_python();
+#else
+    return start_build_python();
+#endif
 }
 
 static void finalize_real(void)
