@@ -110,19 +110,12 @@ static int runtime_path(char *buf, size_t size, const char *dir, const char *rel
     return 0;
 }
 
-static int start_own_python(void)
+/* load the runtime's shared libraries (lib/deps) that the process does not have yet */
+static int preload_deps(const char *dir)
 {
-    char dir[4096], path[4096];
-    const char *own = NULL;
     const char *const preload[] = CKC_PRELOAD;
-    const char *const search[] = CKC_SEARCH_PATH;
-    void *py;
+    char path[4096];
     size_t i;
-    PyStatus st;
-    PyPreConfig pre;
-    PyConfig config;
-
-    if (own_directory(dir, sizeof dir, &own)) return -1;
     for (i = 0; preload[i]; i++) {
         const char *soname = strrchr(preload[i], '/');
         soname = soname ? soname + 1 : preload[i];
@@ -131,6 +124,70 @@ static int start_own_python(void)
         if (!dlopen(path, RTLD_NOW | RTLD_GLOBAL))
             return fail("this standalone FMU cannot load %s of its Python runtime: %s", path, dlerror());
     }
+    return 0;
+}
+
+/* sys._ckc_standalone: the runtime folders of the standalone FMUs that share the interpreter the
+ * first of them started */
+#define CKC_MARKER "_ckc_standalone"
+
+/* The process runs Python already. When it is the runtime another standalone FMU started (the
+ * marker is set), this FMU's modules and libraries join it: its zip and lib-dynload go to the
+ * end of sys.path (the first FMU's runtime may lack modules this one needs) and its lib/deps are
+ * loaded. A Python host's sys.path is left alone: its own standard library serves. */
+static int join_runtime(void)
+{
+    char dir[4096], path[4096];
+    const char *own = NULL;
+    const char *const search[] = CKC_SEARCH_PATH;
+    PyGILState_STATE (*ensure)(void) = (PyGILState_STATE (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    void (*release)(PyGILState_STATE) = (void (*)(PyGILState_STATE))dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    PyObject *(*sys_get)(const char *) = (PyObject * (*)(const char *)) dlsym(RTLD_DEFAULT, "PySys_GetObject");
+    PyObject *(*decode)(const char *) = (PyObject * (*)(const char *)) dlsym(RTLD_DEFAULT, "PyUnicode_DecodeFSDefault");
+    int (*append)(PyObject *, PyObject *) = (int (*)(PyObject *, PyObject *))dlsym(RTLD_DEFAULT, "PyList_Append");
+    int (*contains)(PyObject *, PyObject *) = (int (*)(PyObject *, PyObject *))dlsym(RTLD_DEFAULT, "PySequence_Contains");
+    void (*decref)(PyObject *) = (void (*)(PyObject *))dlsym(RTLD_DEFAULT, "Py_DecRef");
+    void (*clear)(void) = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    PyGILState_STATE g;
+    PyObject *marker, *sys_path, *s;
+    int joined = 0;
+    size_t i;
+    if (!(ensure && release && sys_get && decode && append && contains && decref && clear)) return 0;
+    if (own_directory(dir, sizeof dir, &own)) return -1;
+    g = ensure();
+    marker = sys_get(CKC_MARKER); /* borrowed */
+    sys_path = sys_get("path");
+    if (marker && sys_path) {
+        joined = 1;
+        for (i = 0; search[i]; i++) {
+            if (runtime_path(path, sizeof path, dir, search[i])) break;
+            s = decode(path);
+            if (s && contains(sys_path, s) == 0) append(sys_path, s);
+            if (s) decref(s);
+        }
+        if (!runtime_path(path, sizeof path, dir, "") && (s = decode(path)) != NULL) {
+            if (contains(marker, s) == 0) append(marker, s);
+            decref(s);
+        }
+    }
+    clear();
+    release(g);
+    return joined ? preload_deps(dir) : 0;
+}
+
+static int start_own_python(void)
+{
+    char dir[4096], path[4096];
+    const char *own = NULL;
+    const char *const search[] = CKC_SEARCH_PATH;
+    void *py;
+    size_t i;
+    PyStatus st;
+    PyPreConfig pre;
+    PyConfig config;
+
+    if (own_directory(dir, sizeof dir, &own)) return -1;
+    if (preload_deps(dir)) return -1;
     if (runtime_path(path, sizeof path, dir, CKC_LIBPYTHON_SONAME)) return -1;
     py = dlopen(path, RTLD_NOW | RTLD_GLOBAL);
     if (!py)
@@ -148,6 +205,12 @@ static int start_own_python(void)
         PYSYM(py, PyConfig_Clear);
         PYSYM(py, PyStatus_Exception);
         PYSYM(py, PyEval_SaveThread);
+        PYSYM(py, PyList_New);
+        PYSYM(py, PySys_SetObject);
+        PYSYM(py, PyUnicode_DecodeFSDefault);
+        PYSYM(py, PyList_Append);
+        PYSYM(py, Py_DecRef);
+        PYSYM(py, PyErr_Clear);
         if (p_Py_IsInitialized()) return 0;
 
         p_PyPreConfig_InitIsolatedConfig(&pre);
@@ -193,6 +256,19 @@ static int start_own_python(void)
         if (p_PyStatus_Exception(st))
             return fail("cannot start the FMU's Python runtime in %s%s: %s", dir, CKC_RUNTIME_DIR,
                         st.err_msg ? st.err_msg : "unknown error");
+        {   /* the marker: other standalone FMUs loaded later join this runtime (join_runtime) */
+            PyObject *marker = p_PyList_New(0), *s;
+            if (marker && !runtime_path(path, sizeof path, dir, "") &&
+                (s = p_PyUnicode_DecodeFSDefault(path)) != NULL) {
+                p_PyList_Append(marker, s);
+                p_Py_DecRef(s);
+            }
+            if (marker) {
+                p_PySys_SetObject(CKC_MARKER, marker);
+                p_Py_DecRef(marker);
+            }
+            p_PyErr_Clear();
+        }
         p_PyEval_SaveThread(); /* pythonfmu takes the GIL per call */
     }
     return 0;
@@ -263,7 +339,11 @@ static int start_python(void)
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {
         /* the host is a Python process (or already loaded libpython globally): use it, if it
          * is the FMU's Python version */
+#ifdef CKC_STANDALONE
+        return check_host_python() || join_runtime();
+#else
         return check_host_python();
+#endif
     }
 #ifdef CKC_STANDALONE
     return start_own_python();
