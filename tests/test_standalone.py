@@ -361,3 +361,28 @@ def test_a_python_host_of_another_version_is_refused(kind, standalone_fmus, buil
         assert lines[0] == "refused", (exe, p.stdout)
         assert lines[1].startswith("4 ")  # fmi2Fatal
         assert f"runs Python {RUNTIME.version} code" in lines[1] and f"runs Python {version}," in lines[1], lines[1]
+
+
+# ------------------------------------------------------------------------------------------
+# systems
+
+def test_export_fmu_standalone_runs_the_closed_loop_without_python(cli, built_fmus, line_run, host, empty, tmp_path):
+    """export-fmu --standalone: the closed loop as one FMU whose three nested FMUs are standalone
+    (in one process they share the runtime the first one starts, each adding its own modules)."""
+    res, _ = line_run
+    toml = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
+    p = cli("export-fmu", str(toml), "-o", str(tmp_path / "robot.fmu"), "--standalone")
+    assert p.returncode == 0, p.stderr
+    unzipped, md = extract(tmp_path / "robot.fmu", tmp_path / "robot")
+    for name in MODELS:  # the container keeps its nested FMUs unzipped in resources/<name>/
+        assert (unzipped / "resources" / name / standalone.INFO).is_file(), name
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n = len(res.time) - 1
+    args = [str(host), str(unzipped / "binaries" / "linux64" / "container_fmu.so"), (unzipped / "resources").as_uri(),
+            md.guid, "robot", "0.001", str(n), "--get", str(vr["plant.x"]), "--get", str(vr["plant.y"])]
+    proc = covered(args, empty)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    got = np.array(rows(proc.stdout))
+    assert got.shape == (n + 1, 3)
+    assert np.hypot(got[:, 1] - res["plant.x"], got[:, 2] - res["plant.y"]).max() <= 1e-12
+    assert np.hypot(*np.ptp(got[:, 1:], axis=0)) > 0.09  # the gripper went along the line

@@ -1,12 +1,14 @@
-"""``ckc-fmu export-fmu SCENARIO -o SYSTEM.fmu``: the scenario's whole system as one FMU.
+"""``ckc-fmu export-fmu SCENARIO -o SYSTEM.fmu [--standalone]``: the scenario's whole system as one FMU.
 
 The scenario's FMUs go into fmpy's container FMU (one FMI 2.0 co-simulation FMU that runs
 the nested FMUs along the scenario's connections), for tools that take a single FMU. See
-ckc_fmu.export.container and docs/export.md for its interface and timing semantics.
+ckc_fmu.export.container and docs/export.md for its interface and timing semantics. With
+``--standalone`` the nested FMUs are their standalone forms (ckc_fmu.export.standalone).
 """
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 from .common import add_scenario_overrides, load_scenario, output_file, scenario_overrides
@@ -23,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                            stop_help="default stop time [s] (overrides the file)")
     ap.add_argument("-o", "--output", metavar="FILE.fmu", required=True, type=Path, help="the FMU to write")
     ap.add_argument("--name", help="modelName of the FMU (default: <scenario>_system)")
+    ap.add_argument("--standalone", action="store_true",
+                    help="pack the standalone forms of the FMUs (each carries its own Python runtime, see "
+                         "'ckc-fmu build --standalone'): the system FMU then runs on a Linux machine without Python")
     ap.set_defaults(func=run)
 
 
@@ -33,7 +38,13 @@ def run(args: argparse.Namespace) -> int:
     if not str(args.output).lower().endswith(".fmu"):
         raise InputError(f"-o {args.output}: expected a file name ending in .fmu")
     scenario = load_scenario(args.scenario, scenario_overrides(args))
-    path = export_container(scenario, output_file(args.output, "-o"), args.name)
-    print(f"wrote {path}: {len(scenario.components)} FMUs of {scenario.name!r} in one co-simulation FMU "
-          f"(internal step {scenario.experiment.step:g} s, {scenario.experiment.algorithm} transfer order)")
+    with tempfile.TemporaryDirectory(prefix="ckc_export_") as tmp:
+        if args.standalone:
+            from ..export.standalone import standalone_scenario
+
+            scenario = standalone_scenario(scenario, Path(tmp))
+        path = export_container(scenario, output_file(args.output, "-o"), args.name)
+    print(f"wrote {path}: {len(scenario.components)} {'standalone ' if args.standalone else ''}FMUs of "
+          f"{scenario.name!r} in one co-simulation FMU (internal step {scenario.experiment.step:g} s, "
+          f"{scenario.experiment.algorithm} transfer order)")
     return 0

@@ -488,6 +488,26 @@ def make_standalone(fmu_path: Path, out: Optional[Path] = None, *, fmi: int = 2,
     return target, True
 
 
+def standalone_scenario(scenario, folder: Path, force: bool = False):
+    """A copy of the validated scenario whose components run the standalone forms of their FMUs,
+    written into folder (each distinct FMU once, under its own file name); for the system
+    exports (``export-fmu``, ``export-ssp``, ``export-crosscheck`` with ``--standalone``)."""
+    import dataclasses
+
+    folder = Path(folder)
+    made: dict[Path, Path] = {}
+    components = []
+    for c in scenario.components:
+        src = Path(c.fmu).resolve()
+        if src not in made:
+            taken = {p.name for p in made.values()}
+            dest = folder / (src.name if src.name not in taken else f"{len(made)}/{src.name}")
+            fmi = 3 if str(c.fmi_version).startswith("3") else 2
+            made[src] = make_standalone(src, dest, fmi=fmi, force=force)[0]
+        components.append(dataclasses.replace(c, fmu=made[src]))
+    return dataclasses.replace(scenario, components=tuple(components))
+
+
 def _runtime_files(modules: dict[str, Optional[str]], folder: Path) -> dict:
     """The runtime's files in folder: {"binaries": path in the runtime folder -> file,
     "preload": runtime paths the shim loads first, "search": the module search path,
