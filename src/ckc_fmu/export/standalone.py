@@ -181,14 +181,30 @@ def trace_modules(resources: Path, what: str = "FMU") -> tuple[dict[str, Optiona
 
 
 @functools.lru_cache(maxsize=4096)
-def _pyc(source: str, mtime_ns: int, dfile: str) -> bytes:
-    """The unchecked hash-based .pyc of source (cached per process: the FMUs of one build share
-    most of their modules)."""
+def _pyc(source: str, mtime_ns: int, dfile: str, checked: bool = False) -> bytes:
+    """The hash-based .pyc of source, unchecked (the zipped standard library) or checked against
+    the source (the FMU's own modules, which a user may edit in an unzipped FMU); cached per
+    process: the FMUs of one build share most of their modules."""
+    mode = py_compile.PycInvalidationMode
     with tempfile.TemporaryDirectory(prefix="ckc_pyc_") as tmp:
         out = Path(tmp) / "m.pyc"
         py_compile.compile(source, cfile=str(out), dfile=dfile, doraise=True,
-                           invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
+                           invalidation_mode=mode.CHECKED_HASH if checked else mode.UNCHECKED_HASH)
         return out.read_bytes()
+
+
+def _resource_bytecode(unzipped: Path) -> dict[str, bytes]:
+    """``resources/**/__pycache__/<m>.cpython-3X.pyc`` of every module in the FMU's resources (the
+    standalone runtime writes no bytecode, so without these it compiles them at every start)."""
+    tag = sys.implementation.cache_tag
+    out = {}
+    for f in sorted((unzipped / "resources").rglob("*.py")):
+        rel = f.relative_to(unzipped)
+        if "__pycache__" in rel.parts:
+            continue
+        name = (rel.parent / "__pycache__" / f"{f.stem}.{tag}.pyc").as_posix()
+        out[name] = _pyc(str(f), f.stat().st_mtime_ns, rel.as_posix(), checked=True)
+    return out
 
 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -470,13 +486,15 @@ def make_standalone(fmu_path: Path, out: Optional[Path] = None, *, fmi: int = 2,
             with zipfile.ZipFile(new, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in z.infolist():
                     if item.filename in (f"{plat}{mid}.so", nativehost.RECORD, INFO, RECORD) \
-                            or item.filename.startswith((rdir, LICENSES)):
+                            or item.filename.startswith((rdir, LICENSES)) or "/__pycache__/" in item.filename:
                         continue
                     zout.writestr(item, z.read(item.filename))
                 zout.write(shim, f"{plat}{mid}.so")
                 for rel, path in sorted(files["binaries"].items()):
                     zout.writestr(_entry(rdir + rel, 0o755 if path.suffix == ".so" or ".so." in path.name else 0o644),
                                   path.read_bytes())
+                for name, data in _resource_bytecode(unzipped).items():
+                    zout.writestr(_entry(name), data)
                 for name, text in sorted(licenses.items()):
                     zout.writestr(_entry(LICENSES + name), text)
                 zout.writestr(_entry(RECORD), _record_text(record, flavour))
