@@ -386,3 +386,54 @@ def test_export_fmu_standalone_runs_the_closed_loop_without_python(cli, built_fm
     assert got.shape == (n + 1, 3)
     assert np.hypot(got[:, 1] - res["plant.x"], got[:, 2] - res["plant.y"]).max() <= 1e-12
     assert np.hypot(*np.ptp(got[:, 1:], axis=0)) > 0.09  # the gripper went along the line
+
+
+# ------------------------------------------------------------------------------------------
+# FMI 3.0 (pythonfmu3)
+
+HOST3 = Path(__file__).parent / "c" / "fmi3_host.c"
+
+
+@pytest.fixture(scope="module")
+def standalone_fmus3(built_fmus3, tmp_path_factory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("standalone3")
+    return {n: standalone.make_standalone(built_fmus3[n], out / f"{n}.fmu", fmi=3)[0] for n in MODELS}
+
+
+@pytest.fixture(scope="module")
+def host3(tmp_path_factory) -> Path:
+    exe = tmp_path_factory.mktemp("host3") / "fmi3_host"
+    proc = subprocess.run([*CC.split(), "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", str(HOST3), "-o", str(exe),
+                           "-ldl"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+def test_fmi3_standalone_fmus_reproduce_the_line_run_without_python(standalone_fmus3, line_run, host3, empty,
+                                                                   tmp_path):
+    """The FMI 3.0 builds' standalone forms, fed the (FMI 2.0) line run's inputs, give its outputs."""
+    res, _ = line_run
+    cases = {
+        "CkcPlant": ({"F1": res["controller.F1"], "F2": res["controller.F2"]}, {"l1": "plant.l1", "l2": "plant.l2"}),
+        "PathGenerator": ({}, {n: f"path.{n}" for n in ("x_d", "y_d", "vx_d", "vy_d")}),
+        "CartesianPD": ({**{n: res[f"path.{n}"] for n in ("x_d", "y_d", "vx_d", "vy_d")},
+                         "l1": res["plant.l1"], "l2": res["plant.l2"]},
+                        {n: f"controller.{n}" for n in ("F1", "F2", "x", "y")}),
+    }
+    n = len(res.time) - 1
+    for name, (columns, outputs) in cases.items():
+        unzipped, md = extract(standalone_fmus3[name], tmp_path / name)
+        assert (unzipped / "binaries" / "x86_64-linux" / f"python{RUNTIME.version}" / RUNTIME.soname).is_file()
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        args = [str(host3), str(unzipped / "binaries" / "x86_64-linux" / f"{name}.so"), str(unzipped / "resources") + "/",
+                md.guid, "inst", "0.001", str(n)]
+        for out in outputs:
+            args += ["--get", str(vr[out])]
+        if columns:
+            args += ["--inputs", str(_inputs_file(tmp_path / f"{name}_in.csv", md, columns))]
+        proc = covered(args, empty)
+        assert proc.returncode == 0, f"{name}:\n{proc.stderr[-3000:]}"
+        got = np.array(rows(proc.stdout))
+        assert got.shape == (n + 1, len(outputs) + 1)
+        for j, column in enumerate(outputs.values(), 1):
+            assert np.abs(got[:, j] - res[column]).max() <= 1e-12, (name, column)

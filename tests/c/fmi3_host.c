@@ -16,6 +16,8 @@
  *   RESOURCE_PATH  the extracted FMU's resources directory, ending in '/' (FMI 3.0: a path)
  *   TOKEN          the instantiationToken of the model description
  *   --int VR=V     an Int32 start value set before initialization
+ *   --inputs FILE  Float64 inputs per communication point, as in fmi2_host (first line the value
+ *                  references, line k+2 the values set at point k, before the outputs are read)
  *   --trace        as in fmi2_host: every call's status on stdout, the whole sequence run
  *
  * The FMI 3.0 types and signatures are declared here from the standard (section 2.2).
@@ -52,6 +54,44 @@ typedef fmi3Status (*DoStep_t)(fmi3Instance, fmi3Float64, fmi3Float64, fmi3Boole
 typedef const char *(*GetVersion_t)(void);
 
 #define MAX_VARS 64
+
+/* the --inputs table: nin value references, nrows rows of values (as in fmi2_host.c) */
+static fmi3ValueReference in_vr[MAX_VARS];
+static size_t nin = 0;
+static double *in_rows = NULL;
+static long nrows = 0;
+
+static int read_inputs(const char *file)
+{
+    FILE *f = fopen(file, "r");
+    char line[1 << 14];
+    long cap = 0;
+    if (!f) { fprintf(stderr, "fmi3_host: cannot open %s\n", file); return -1; }
+    if (!fgets(line, sizeof line, f)) { fclose(f); fprintf(stderr, "fmi3_host: %s is empty\n", file); return -1; }
+    for (char *p = line; *p && *p != '\n' && nin < MAX_VARS;) {
+        char *end;
+        in_vr[nin++] = (fmi3ValueReference)strtoul(p, &end, 10);
+        if (end == p) { fclose(f); fprintf(stderr, "fmi3_host: bad header in %s\n", file); return -1; }
+        p = *end == ',' ? end + 1 : end;
+    }
+    while (fgets(line, sizeof line, f)) {
+        char *p = line;
+        if (nrows == cap) {
+            cap = cap ? 2 * cap : 1024;
+            in_rows = (double *)realloc(in_rows, (size_t)cap * nin * sizeof *in_rows);
+            if (!in_rows) { fclose(f); return -1; }
+        }
+        for (size_t i = 0; i < nin; i++) {
+            char *end;
+            in_rows[(size_t)nrows * nin + i] = strtod(p, &end);
+            if (end == p) { fclose(f); fprintf(stderr, "fmi3_host: bad row %ld in %s\n", nrows + 1, file); return -1; }
+            p = *end == ',' ? end + 1 : end;
+        }
+        nrows++;
+    }
+    fclose(f);
+    return 0;
+}
 
 static void host_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message)
 {
@@ -98,7 +138,7 @@ int main(int argc, char **argv)
 
     if (argc < 7) {
         fprintf(stderr, "usage: fmi3_host BINARY RESOURCE_PATH TOKEN INSTANCE STEP N "
-                        "[--set VR=VALUE]... [--get VR]... [--int VR=VALUE]... [--logging] [--trace]\n");
+                        "[--set VR=VALUE]... [--get VR]... [--int VR=VALUE]... [--inputs FILE] [--logging] [--trace]\n");
         return 2;
     }
     h = strtod(argv[5], NULL);
@@ -116,6 +156,8 @@ int main(int argc, char **argv)
             int_val[nint++] = (int32_t)strtol(eq + 1, NULL, 10);
         } else if (!strcmp(argv[a], "--get") && a + 1 < argc && nget < MAX_VARS) {
             get_vr[nget++] = (fmi3ValueReference)strtoul(argv[++a], NULL, 10);
+        } else if (!strcmp(argv[a], "--inputs") && a + 1 < argc) {
+            if (read_inputs(argv[++a])) return 2;
         } else if (!strcmp(argv[a], "--logging")) {
             logging = 1;
         } else if (!strcmp(argv[a], "--trace")) {
@@ -151,11 +193,17 @@ int main(int argc, char **argv)
         return 1;
     }
     if (nset) check(set_real(c, set_vr, nset, set_val, nset), "fmi3SetFloat64");
+    if (nin && nrows <= n) {
+        fprintf(stderr, "fmi3_host: --inputs has %ld rows, %ld needed\n", nrows, n + 1);
+        return 2;
+    }
+    if (nin) check(set_real(c, in_vr, nin, in_rows, nin), "fmi3SetFloat64");
     if (nint) check(((SetInt32_t)need(lib, "fmi3SetInt32"))(c, int_vr, nint, int_val, nint), "fmi3SetInt32");
     check(enter_init(c, false, 0.0, 0.0, true, h * (double)n), "fmi3EnterInitializationMode");
     check(exit_init(c), "fmi3ExitInitializationMode");
     for (k = 0; k <= n; k++) {
         double t = (double)k * h; /* time from the step counter */
+        if (nin) check(set_real(c, in_vr, nin, in_rows + (size_t)k * nin, nin), "fmi3SetFloat64");
         if (nget) check(get_real(c, get_vr, nget, out, nget), "fmi3GetFloat64");
         printf("%.17g", t);
         for (i = 0; i < nget; i++) printf(",%.17g", out[i]);
