@@ -437,3 +437,63 @@ def test_fmi3_standalone_fmus_reproduce_the_line_run_without_python(standalone_f
         assert got.shape == (n + 1, len(outputs) + 1)
         for j, column in enumerate(outputs.values(), 1):
             assert np.abs(got[:, j] - res[column]).max() <= 1e-12, (name, column)
+
+
+def test_export_ssp_standalone_runs_in_ecos_without_python(cli, built_fmus, line_run, empty, tmp_path):
+    """export-ssp --standalone, run by Ecos's command-line engine (C++), copied out of its wheel
+    with its libtbb, with every Python covered: the Jacobi master's gripper path within the CSV's
+    6 decimals."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("ecospy")
+    tbb = [Path(p) / "lib" / "libtbb.so.12" for p in (sys.prefix, sys.base_prefix)]
+    if spec is None or not any(t.is_file() for t in tbb):
+        pytest.skip("ecospy and tbb (the test extra) are not installed: no SSP engine without Python here")
+    binaries = Path(spec.submodule_search_locations[0]) / "binaries"
+    engine = tmp_path / "ecos"
+    (engine / "lib").mkdir(parents=True)
+    for name in ("ecos", "proxyfmu"):
+        shutil.copy(binaries / name, engine / name)
+        (engine / name).chmod(0o755)
+    shutil.copy(next(t for t in tbb if t.is_file()), engine / "lib" / "libtbb.so.12")
+    toml = scenario_with_built_fmus(LINE, built_fmus, tmp_path)
+    archive = tmp_path / "line.ssp"
+    p = cli("export-ssp", str(toml), "-o", str(archive), "--standalone")
+    assert p.returncode == 0, p.stderr
+    with zipfile.ZipFile(archive) as z:
+        for name in MODELS:
+            (tmp_path / f"{name}.fmu").write_bytes(z.read(f"resources/{name}.fmu"))
+            assert standalone.is_standalone(tmp_path / f"{name}.fmu")
+    proc = covered(["env", f"LD_LIBRARY_PATH={engine / 'lib'}", "sh", "-c",
+                    f"cd {shlex.quote(str(tmp_path))} && exec {shlex.quote(str(engine / 'ecos'))} simulate --path "
+                    f"{shlex.quote(str(archive))} --stepSize 0.001 --stopTime 8 --parameterSet scenario"], empty)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    with open(tmp_path / "line.csv") as f:
+        table = list(csv.reader(f))
+    header = [h.strip().split("[")[0] for h in table[0]]
+    wanted = [header.index(n) for n in ("time", "plant::x", "plant::y")]
+    data = np.array([[float(row[i]) for i in wanted] for row in table[1:]])  # (string parameters too)
+    header = ["time", "plant::x", "plant::y"]
+    sc = scen.load(toml, scen.Overrides(algorithm="jacobi"))
+    jacobi = simulate(sc)
+    assert jacobi.completed
+    n = len(jacobi.time) - 1  # Ecos writes the points 0 .. stop - h
+    assert data.shape == (n, 3) and np.abs(data[:, 0] - jacobi.time[:n]).max() < 1e-9
+    gap = np.hypot(data[:, 1] - jacobi["plant.x"][:n], data[:, 2] - jacobi["plant.y"][:n])
+    assert gap.max() < 1e-6, gap.max()  # 6 decimals: up to hypot(0.5e-6, 0.5e-6) = 0.71e-6 m of rounding
+    assert np.hypot(*np.ptp(data[:, 1:], axis=0)) > 0.09
+
+
+def test_export_crosscheck_standalone(cli, tmp_path):
+    """export-crosscheck --standalone lays out the standalone forms, valid for the cross-check."""
+    from fmpy.cross_check.validate_vendor_repo import validate_repo
+
+    p = cli("export-crosscheck", str(tmp_path / "xc"), "--fmi", "2", "--standalone", "--stop", "0.2")
+    assert p.returncode == 0, p.stderr
+    fmus = sorted((tmp_path / "xc").rglob("*.fmu"))
+    assert {f.stem for f in fmus} == set(MODELS)
+    for fmu in fmus:
+        assert standalone.is_standalone(fmu), fmu
+        assert "needs no Python" in (fmu.parent / "ReadMe.md").read_text()
+    fmu_count, _results, problems = validate_repo(str(tmp_path / "xc"))
+    assert fmu_count == len(MODELS) and problems == []

@@ -1,4 +1,5 @@
-"""``ckc-fmu export-crosscheck DIR [--fmi 2|3|2,3] [--scenario S]``: the FMUs in the fmi-cross-check layout.
+"""``ckc-fmu export-crosscheck DIR [--fmi 2|3|2,3] [--scenario S] [--standalone]``: the FMUs in the
+fmi-cross-check layout (with ``--standalone`` their standalone forms).
 
 Builds the FMUs of the versions asked for (missing or out of date ones), runs the scenario
 (default: the line study) on the FMI 2.0 builds to record the inputs, and writes one
@@ -24,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--scenario", default="line", metavar="SCENARIO",
                     help="the run whose recorded signals are the inputs (default: the bundled line study)")
     ap.add_argument("--stop", type=float, metavar="T", help="stop time [s] of the run and the references")
+    ap.add_argument("--standalone", action="store_true",
+                    help="lay out the standalone forms of the FMUs (they carry their own Python runtime, see "
+                         "'ckc-fmu build --standalone'; the references are the same)")
     ap.set_defaults(func=run)
 
 
@@ -46,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
                 print(f"left out   {name} (FMI {version}.0): {LEFT_OUT[name]}")
                 continue
             path, _built = build_one(table, default_build_dir())
+            if args.standalone:
+                from ..export.standalone import make_standalone
+
+                path, _built = make_standalone(path, fmi=version)
             kind = "me" if name in MODEL_EXCHANGE else "cs"
             entries.append(Entry(name, f"{version}.0", kind, path))
     result = simulate(scenario)

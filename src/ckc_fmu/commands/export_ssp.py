@@ -1,4 +1,4 @@
-"""``ckc-fmu export-ssp SCENARIO -o FILE.ssp``: a scenario as an SSP 1.0 archive.
+"""``ckc-fmu export-ssp SCENARIO -o FILE.ssp [--standalone]``: a scenario as an SSP 1.0 archive.
 
 The archive holds SystemStructure.ssd (components, typed connectors with units,
 connections, units, default experiment), the built FMUs and one parameter set (.ssv) per
@@ -8,6 +8,7 @@ here; libcosim, FMPy's SSP support and other SSP tools read it (see docs/export.
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 from .common import add_scenario_overrides, load_scenario, output_file, scenario_overrides
@@ -20,6 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "if missing) and a parameter set per component. See docs/export.md.")
     add_scenario_overrides(ap)
     ap.add_argument("-o", "--output", metavar="FILE.ssp", required=True, type=Path, help="the archive to write")
+    ap.add_argument("--standalone", action="store_true",
+                    help="put the standalone forms of the FMUs into the archive (each carries its own Python "
+                         "runtime, see 'ckc-fmu build --standalone'): SSP tools then run it on a Linux machine "
+                         "without Python")
     ap.set_defaults(func=run)
 
 
@@ -32,7 +37,12 @@ def run(args: argparse.Namespace) -> int:
     if is_ssp(args.scenario):
         raise InputError(f"{args.scenario}: already an SSP archive; expected a scenario file (TOML)")
     scenario = load_scenario(args.scenario, scenario_overrides(args))
-    path = export_ssp(scenario, output_file(args.output, "-o"))
+    with tempfile.TemporaryDirectory(prefix="ckc_export_") as tmp:
+        if args.standalone:
+            from ..export.standalone import standalone_scenario
+
+            scenario = standalone_scenario(scenario, Path(tmp))
+        path = export_ssp(scenario, output_file(args.output, "-o"))
     n = len(scenario.components)
     print(f"wrote {path}: system {scenario.name!r}, {n} component{'s' if n != 1 else ''}, "
           f"{len(scenario.connections)} connections, step {scenario.experiment.step:g} s, "

@@ -34,6 +34,7 @@ import numpy as np
 
 from .. import __version__
 from ..core.errors import InputError
+from .standalone import is_standalone
 
 TOOL = "ckc-fmu"
 #: sampling interval of the inputs and the reference results [s]
@@ -112,8 +113,12 @@ def _readme(entry: Entry, inputs: Optional[Mapping], stop: float, step: float, s
            f"study (ckc-fmu run), sampled every {SAMPLE:g} s" if inputs else "no inputs")
     return (f"# {entry.model} (FMI {entry.fmi}, {'model exchange' if entry.kind == 'me' else 'co-simulation'})\n\n"
             f"Exported by ckc-fmu {__version__} (pythonfmu{'3' if entry.fmi == '3.0' else ''}) on "
-            f"{platform.system()} {platform.machine()}, Python {platform.python_version()}. The FMU runs Python "
-            f"code: the importing machine needs Python with numpy (see the FMU's documentation/ folder).\n\n"
+            f"{platform.system()} {platform.machine()}, Python {platform.python_version()}. "
+            + ("The FMU is standalone: it carries the Python runtime its code needs, the importing Linux "
+               "machine needs no Python (see the FMU's documentation/standalone.txt).\n\n"
+               if is_standalone(entry.fmu) else
+               "The FMU runs Python code: the importing machine needs Python with numpy (see the FMU's "
+               "documentation/ folder).\n\n") +
             f"Reference: fmpy's simulate_fmu from 0 to {stop:g} s, {how}, outputs every {SAMPLE:g} s, "
             f"under {fed}.\n")
 

@@ -113,7 +113,7 @@ def _eager_imports(files):
 
 
 def _slave_class(module):
-    bases = {"Fmi2Slave", "Fmi3Slave"}
+    bases = {"Fmi2Slave", "Fmi3Slave", "Fmi3SlaveBase"}
     for value in vars(module).values():
         if (isinstance(value, type) and value.__module__ == module.__name__
                 and any(b.__name__ in bases for b in value.__mro__[1:])):
