@@ -310,7 +310,7 @@ def test_a_python_host_of_the_same_version_runs_it_with_its_own_interpreter(stan
 
 
 def _other_pythons() -> list[str]:
-    """Interpreters of another minor version with a shared libpython (pyenv's, the system's)."""
+    """Interpreters of another minor version (pyenv's, the system's)."""
     here = f"{sys.version_info.major}.{sys.version_info.minor}"
     out = []
     for exe in sorted(glob.glob("/root/.pyenv/versions/3.*/bin/python3.*") + glob.glob("/usr/bin/python3.*")):
@@ -347,7 +347,7 @@ for status, text in messages:
 def test_a_python_host_of_another_version_is_refused(kind, standalone_fmus, built_fmus, tmp_path):
     others = _other_pythons()
     if not others:
-        pytest.skip("no Python of another minor version with a shared libpython on this machine "
+        pytest.skip("no Python of another minor version on this machine "
                     "(looked in /root/.pyenv/versions and /usr/bin)")
     fmu = standalone_fmus["CkcPlant"] if kind == "standalone" else built_fmus["CkcPlant"]
     unzipped, md = extract(fmu, tmp_path / "plant")

@@ -1,8 +1,10 @@
-"""Everything that makes files for other tools: FMU builds, the native-host shim, SSP
-archives and the closed-loop container FMU.
+"""Everything that makes files for other tools: FMU builds, the native-host shim, standalone
+FMUs, SSP archives and the closed-loop container FMU.
 
 * :mod:`.fmubuild`    builds and validates the FMUs from the interface tables
 * :mod:`.nativehost`  makes pythonfmu binaries loadable by non-Python FMI hosts
+* :mod:`.standalone`  standalone FMUs: each carries the Python runtime its code needs
+  (``standalone_trace.py`` is its import tracer, run as a script, never imported)
 * :mod:`.ssp`         SSP export and import of a scenario
 * :mod:`.container`   the closed loop as one FMU
 """

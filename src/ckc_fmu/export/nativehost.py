@@ -18,7 +18,10 @@ starts the interpreter from an isolated configuration naming the build-time exec
 (so a virtual environment is found through ``pyvenv.cfg``), adds the recorded
 site-packages directories, releases the GIL and forwards every ``fmi2*`` call to
 pythonfmu's binary. In a host that already is a Python process the shim loads nothing and
-uses the host's interpreter, so Python hosts behave exactly as before.
+uses the host's interpreter, so Python hosts behave exactly as before; a host running another
+Python version (major.minor) is refused at instantiation with a message naming both.
+:mod:`ckc_fmu.export.standalone` compiles the same shim with its own configuration header
+(:func:`compile_shim`'s ``config``) to start the FMU's own runtime instead.
 
 The target machine therefore needs the same Python (same path, same minor version, shared
 libpython) and the packages the FMU imports (numpy) in the recorded site-packages;

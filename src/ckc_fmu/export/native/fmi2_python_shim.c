@@ -9,7 +9,8 @@
  *
  *   1. looks for the Python C API in the process (Py_IsInitialized in the global scope). If
  *      the host is itself a Python process, nothing is loaded: the host's interpreter is used,
- *      exactly as without the shim;
+ *      exactly as without the shim (when it is the FMU's Python version; another version is
+ *      refused with fmi2Fatal naming both);
  *   2. otherwise dlopen()s the build-time libpython with RTLD_NOW | RTLD_GLOBAL, so that the
  *      interpreter's C extension modules (math, numpy, ...), which do not link libpython
  *      either, resolve their symbols; then initialises the interpreter from an isolated
@@ -28,7 +29,8 @@
  *   CKC_EXECUTABLE     the interpreter's sys.executable (UTF-8)
  *   CKC_SITE_DIRS      a NULL-terminated list of site directories (UTF-8)
  * Compiled with the Python headers of that interpreter (for the PyConfig layout) but not
- * linked against libpython: every Python function is looked up with dlsym.
+ * linked against libpython: every Python function is looked up with dlsym. With CKC_STANDALONE
+ * (ckc_fmu.export.standalone) step 2 starts the FMU's own runtime instead (python_shim_loader.h).
  */
 #include "python_shim_loader.h"
 
