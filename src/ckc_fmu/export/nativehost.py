@@ -18,7 +18,10 @@ starts the interpreter from an isolated configuration naming the build-time exec
 (so a virtual environment is found through ``pyvenv.cfg``), adds the recorded
 site-packages directories, releases the GIL and forwards every ``fmi2*`` call to
 pythonfmu's binary. In a host that already is a Python process the shim loads nothing and
-uses the host's interpreter, so Python hosts behave exactly as before.
+uses the host's interpreter, so Python hosts behave exactly as before; a host running another
+Python version (major.minor) is refused at instantiation with a message naming both.
+:mod:`ckc_fmu.export.standalone` compiles the same shim with its own configuration header
+(:func:`compile_shim`'s ``config``) to start the FMU's own runtime instead.
 
 The target machine therefore needs the same Python (same path, same minor version, shared
 libpython) and the packages the FMU imports (numpy) in the recorded site-packages;
@@ -202,9 +205,10 @@ def config_header(rt: PythonRuntime) -> str:
 
 
 def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = None,
-                 source: str = SHIM_SOURCE) -> Path:
+                 source: str = SHIM_SOURCE, config: str | None = None) -> Path:
     """Compile the loader shim ``source`` (a file of native/) for runtime rt (default: this
-    interpreter) into file out.
+    interpreter) into file out; ``config`` is the text of its ``ckc_shim_config.h`` (default
+    :func:`config_header` of rt; a standalone build passes its own).
 
     Raises NativeHostError when there is no compiler, no libpython, no headers, or the
     compilation fails.
@@ -221,7 +225,8 @@ def compile_shim(out: Path, rt: PythonRuntime | None = None, cc: str | None = No
     native = resources.files("ckc_fmu.export").joinpath("native")
     with tempfile.TemporaryDirectory(prefix="ckc_shim_") as tmp:
         tmpd = Path(tmp)
-        (tmpd / "ckc_shim_config.h").write_text(config_header(rt), encoding="ascii")
+        (tmpd / "ckc_shim_config.h").write_text(config if config is not None else config_header(rt),
+                                                encoding="ascii")
         for name in (source, SHIM_LOADER):
             (tmpd / name).write_text(native.joinpath(name).read_text(encoding="utf-8"), encoding="utf-8")
         c_file = tmpd / source
