@@ -219,6 +219,53 @@ def test_reused_instances_give_the_same_bits_as_fresh_ones(tmp_path):
     assert cols == fresh.columns and np.array_equal(data, fresh.data)
 
 
+def test_an_fmi3_sweep_is_bit_identical_to_run_fmi3(tmp_path):
+    """--fmi 3 sweeps the FMI 3.0 builds: on one worker process the second run resets the
+    pooled FMI 3 instances (fmi3Reset); each run's results.csv is the bytes of 'ckc-fmu run
+    --fmi 3 --set' with its values, and its row says FMI 3.0."""
+    pytest.importorskip("pythonfmu3")
+    f = write(tmp_path, name="fmi3", stop=0.1, params='"controller.kp1" = [2300.0, 2500.0]')
+    r = run_cli("sweep", str(f), "--fmi", "3", "--workers", "1", "--out", str(tmp_path / "out"), "--keep-results",
+                "--no-plots", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = rows_by_run(tmp_path / "out" / "runs.csv")
+    assert [rows[i]["status"] for i in (0, 1)] == ["ok", "ok"] and {rows[i]["fmi"] for i in rows} == {"3.0"}
+    assert rows[0]["worker"] == rows[1]["worker"]  # one process: run 1 ran on the reset instances
+    for run, kp1 in ((0, 2300.0), (1, 2500.0)):
+        out = tmp_path / f"run{run}"
+        r = run_cli("run", str(LINE), "--fmi", "3", "--stop", "0.1", "--set", f"controller.kp1={kp1!r}",
+                    "--out", str(out), "--no-plots", "--quiet")
+        assert r.returncode == 0, r.stderr
+        kept = (tmp_path / "out" / "runs" / f"{run:05d}" / "results.csv").read_bytes()
+        assert kept == (out / "results.csv").read_bytes(), run
+
+
+def test_reused_fmi3_instances_give_the_same_bits_as_fresh_ones(tmp_path):
+    """As for FMI 2.0: an FMI 3.0 run B after run A on pooled instances (fmi3Reset, not a new
+    instance) equals run B on fresh instances, to the last bit."""
+    import functools
+
+    pytest.importorskip("pythonfmu3")
+    from ckc_fmu.cosim.fmi.v3 import Fmu3Slave
+    from ckc_fmu.cosim.master import simulate
+    from ckc_fmu.sweep import execute, worker
+
+    resolve3 = functools.partial(resolve_model, fmi=3)
+    s = spec.load(write(tmp_path, params=MIXED), resolve3)
+    prep = execute.prepare(s, [0, 1], resolve3)
+    blobs = {d: p.read_bytes() for d, p in prep.files.items()}
+    try:
+        worker.run_one(1, prep.scenarios[1], blobs, prep.digests, True)        # A: diverges
+        row, (cols, data) = worker.run_one(0, prep.scenarios[0], blobs, prep.digests, True)  # B, reused
+        pooled = list(worker._POOL.values())
+        assert row["status"] == "ok" and len(pooled) == 3
+        assert all(sl.runs == 2 and type(sl.slave) is Fmu3Slave for sl in pooled)
+    finally:
+        worker.shutdown()
+    fresh = simulate(prep.scenarios[0], realtime=False)
+    assert cols == fresh.columns and np.array_equal(data, fresh.data)
+
+
 def test_resume_runs_only_what_is_missing(mixed_sweep, tmp_path):
     _, out, f = mixed_sweep
     shutil.copy(out / "runs.csv", tmp_path / "runs.csv")
@@ -341,3 +388,63 @@ def test_an_unreachable_scheduler_is_named_not_a_hang(tmp_path):
     assert time.monotonic() - t0 < 60
     r = run_cli("sweep", str(f), "--scheduler", "localhost", "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "--scheduler 'localhost'" in r.stderr
+
+
+# ------------------------------------------------------------------------------------------
+# plots: axes with the parameters' units, outlined histogram bars
+
+def _figures_drawn(monkeypatch) -> list:
+    """The matplotlib figures plot_sweep saves (captured at savefig)."""
+    from matplotlib.figure import Figure
+
+    seen, save = [], Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (seen.append(self), save(self, *a, **k))[1])
+    return seen
+
+
+def test_the_heat_map_and_scatter_axes_carry_the_parameters_units(tmp_path, monkeypatch):
+    from ckc_fmu.core import interfaces
+    from ckc_fmu.sweep.plots import plot_sweep, units_of
+
+    fmus = {"controller": resolve_model("CartesianPD", "test"), "plant": resolve_model("CkcPlant", "test")}
+    units = units_of(["controller.kp1", "controller.sample_period", "plant.m1", "controller.gain_schedule"], fmus)
+    table = interfaces.get("CartesianPD")
+    assert units == {"controller.kp1": table["kp1"].unit, "controller.sample_period": table["sample_period"].unit,
+                     "plant.m1": interfaces.get("CkcPlant")["m1"].unit, "controller.gain_schedule": ""}
+    assert units["controller.kp1"] == "N/m" and units["controller.sample_period"] == "s"   # the report's units
+    sweep = load(write(tmp_path, params='"controller.kp1" = [1200.0, 2400.0]\n"controller.sample_period" = '
+                                        '[0.001, 0.02]'))
+    rows = [{"run": i, "status": "ok" if i < 3 else "diverged", "controller.kp1": kp, "controller.sample_period": T,
+             "max_path_deviation_mm": 1.0 + i if i < 3 else float("nan"), "velocity_ratio": 0.99}
+            for i, (kp, T) in enumerate([(1200.0, 0.001), (1200.0, 0.02), (2400.0, 0.001), (2400.0, 0.02)])]
+    seen = _figures_drawn(monkeypatch)
+    assert [p.name for p in plot_sweep(sweep, rows, tmp_path, units)] == ["sweep_heatmap.png"]
+    ax = seen[0].axes[0]
+    assert ax.get_xlabel() == "controller.sample_period [s]" and ax.get_ylabel() == "controller.kp1 [N/m]"
+    assert [t.get_text() for t in ax.texts].count("div.") == 1
+
+
+def test_histograms_have_outlined_bars_and_units(tmp_path, monkeypatch):
+    from matplotlib.colors import to_rgba
+
+    from ckc_fmu.sweep.plots import plot_sweep
+
+    p = tmp_path / "r.toml"
+    p.write_text(f'scenario = "{LINE}"\nname = "r"\n[experiment]\nstop = 0.3\n[sweep]\nmode = "random"\nsamples = 20\n'
+                 '[sweep.parameters]\n"plant.m1" = { uniform = [0.5, 0.7] }\n')
+    sweep = load(p)
+    rng = np.random.default_rng(3)
+    rows = [{"run": i, "status": "ok", "plant.m1": float(m), "max_path_deviation_mm": float(2 * m),
+             "rms_path_deviation_mm": float(1.5 * m), "velocity_ratio": float(0.98 + 0.01 * m)}
+            for i, m in enumerate(rng.uniform(0.5, 0.7, 20))]
+    seen = _figures_drawn(monkeypatch)
+    written = plot_sweep(sweep, rows, tmp_path, {"plant.m1": "kg"})
+    assert [w.name for w in written] == ["sweep_scatter.png", "sweep_histograms.png"]
+    assert seen[0].axes[0].get_xlabel() == "plant.m1 [kg]"
+    hist = seen[1].axes
+    assert [a.get_xlabel() for a in hist] == ["max path deviation [mm]", "rms path deviation [mm]",
+                                              "velocity ratio [1] (actual / desired speed)"]
+    for a in hist:
+        bars = a.patches
+        assert bars and sum(b.get_height() for b in bars) == 20
+        assert all(b.get_linewidth() > 0 and b.get_edgecolor() != to_rgba("C0") for b in bars)

@@ -82,6 +82,9 @@ def check_connection(ck: Checker, c: Connection, by_name: Mapping[str, Component
         raise ck.fail(key, f"{src} is {s.type} but {tgt} is {t.type}", "variables of the same type")
     if s.type != "Real":
         raise ck.fail(key, f"{src} is {s.type}", "Real variables (the master exchanges Reals only)")
+    if c.target[1] in by_name[c.target[0]].from_set:  # the value came from the command line: blame it
+        raise InputError(f"--set {tgt}: {tgt} is an input fed by the connection from {src} ({ck.file}: {key}), "
+                         f"it cannot be set; expected a parameter of {by_name[c.target[0]].model}")
     if any(n == c.target[1] for n, _ in by_name[c.target[0]].parameters):
         raise ck.fail(key, f"input {tgt} is connected and also given a value in "
                       f"components.{c.target[0]}.parameters", "one or the other")

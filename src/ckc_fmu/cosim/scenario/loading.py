@@ -12,7 +12,7 @@ import tomllib
 from ...bundled import scenario_files
 from ...core.errors import InputError
 from .checker import Checker
-from .checks import (check_connection, check_experiment, check_guard, check_inputs_fed, check_name, check_record,
+from .checks import (did_you_mean, check_connection, check_experiment, check_guard, check_inputs_fed, check_name, check_record,
                      check_roles, check_value)
 from .description import Describe, describe_fmu
 from .model import Component, ComponentSpec, Scenario, ScenarioSpec, Value
@@ -108,14 +108,17 @@ def from_dict(data: Mapping, file: Optional[Path], overrides: Overrides = Overri
 
 def find_scenario(text: Union[str, Path]) -> Path:
     """The scenario a command-line argument names: an existing file as given; else, for a bare
-    name (no folder, no suffix, e.g. ``line``), the bundled ``<name>.toml``
+    name (no folder, no suffix, e.g. ``line``; a folder of that name here does not count), the
+    bundled ``<name>.toml``
     (:func:`ckc_fmu.bundled.scenario_files`), an InputError listing the bundled names if there
     is none; anything else as given (the loader then reports it missing)."""
     path = Path(text)
-    if path.exists() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
+    # a folder of that name (the output of an earlier 'run NAME --out NAME') is not the file meant
+    if path.is_file() or path.suffix or len(path.parts) != 1 or "/" in str(text) or "\\" in str(text):
         return path
     bundled = scenario_files()
     if path.name in bundled:
         return bundled[path.name]
-    raise InputError(f"{text}: no such scenario file, and no bundled scenario of that name; expected a "
+    raise InputError(f"{text}: no such scenario file, and no bundled scenario of that name"
+                     f"{did_you_mean(path.name, list(bundled))}; expected a "
                      f"file, or one of the bundled scenarios: {', '.join(bundled) or '(none)'}")
