@@ -14,6 +14,7 @@ terminates every FMU (a HardwarePlant writes zero forces), keeps every recorded 
 """
 from __future__ import annotations
 
+import json
 import math
 import queue
 import threading
@@ -28,7 +29,7 @@ from . import page
 #: batches pushed per second of wall time (the page redraws at this rate)
 RATE = 25.0
 #: rows at most in one batch (thinned evenly, the newest always kept)
-MAX_BATCH = 120
+MAX_BATCH = 60
 #: batches a page may fall behind before it is dropped
 BACKLOG = 250
 #: [s] at most this long at the end for the pages to receive the last rows and the end
@@ -47,6 +48,9 @@ class LiveFeed:
     def __init__(self, columns, roles, robot, trajectory, static: dict) -> None:
         # (made by :func:`feed_for` from a scenario)
         self.columns, self.roles, self.robot, self.trajectory = tuple(columns), roles, robot, trajectory
+        from ..metrics import extended
+
+        self.curve = extended(trajectory)   # made once: each batch measures its deviation to it
         self.static = static
         self.observer = None
         self.sent = 0                 # rows of the observer already pushed
@@ -108,10 +112,11 @@ class LiveFeed:
         return self._html
 
     def subscribe(self) -> queue.Queue:
+        """A new page's queue of encoded messages (bytes; None at the end), starting with every row so far."""
         q: queue.Queue = queue.Queue(maxsize=BACKLOG + 1)
         with self._lock:
             if self._history:
-                q.put(_merged(self._history))
+                q.put(_encode(_merged(self._history)))
             self._subs.append(q)
         return q
 
@@ -147,21 +152,26 @@ class LiveFeed:
             idx = np.append(idx, n - 1)
         rows = obs.rows[idx]   # a copy: the master goes on writing its array
         self.sent = n
-        msg = {"rows": page.series(self.columns, rows, self.roles, self.robot, self.trajectory),
+        msg = {"rows": page.series(self.columns, rows, self.roles, self.robot, self.trajectory, self.curve),
                "values": [page._list(rows[:, k]) for k in range(1, rows.shape[1])],
                "status": f"running: t = {rows[-1, 0]:.3f} s"}
         self.batches += 1
         self._broadcast(msg)
 
     def _broadcast(self, msg: dict) -> None:
+        data = _encode(msg)  # once for every page
         with self._lock:
             if "rows" in msg:
                 self._history.append(msg)
             for q in list(self._subs):
                 try:
-                    q.put_nowait(msg)
+                    q.put_nowait(data)
                 except queue.Full:  # a page that stopped reading: dropped, never waited for
                     self._subs.remove(q)
+
+
+def _encode(msg: dict) -> bytes:
+    return json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
 
 
 def _merged(batches: list[dict]) -> dict:

@@ -40,7 +40,10 @@ def _col(columns: Sequence[str], data: np.ndarray, roles: Mapping, role, name: s
 
 def _list(a) -> list:
     """A JSON list of floats (non-finite values as null, which Plotly draws as gaps)."""
-    return [v if math.isfinite(v) else None for v in np.asarray(a, dtype=float).tolist()]
+    a = np.asarray(a, dtype=float)
+    if np.isfinite(a).all():
+        return a.tolist()
+    return [v if math.isfinite(v) else None for v in a.tolist()]
 
 
 def _nested(a, digits: int) -> list:
@@ -51,19 +54,22 @@ def _nested(a, digits: int) -> list:
     return out.tolist()
 
 
-def series(columns: Sequence[str], data: np.ndarray, roles: Mapping, robot, trajectory) -> dict:
+def series(columns: Sequence[str], data: np.ndarray, roles: Mapping, robot, trajectory, curve=None) -> dict:
     """What the page draws of recorded rows ``data`` (rows, columns) [SI], as JSON-able lists.
 
     Works on any slice of rows (the live page gets them in batches): every value of a row
     depends on that row only. Keys: t [s]; x, y (gripper) and xd, yd (set-point) [mm]; dev
     (distance to the desired curve) and err (to the set-point) [mm]; vx, vy, vxd, vyd [mm/s];
     F1, F2 [N]; grip (n, 2), bodies (n, 2, 2) [mm] and stroke (n, 2) [1] of the mechanism.
-    Series whose columns the run did not record are left out."""
+    Series whose columns the run did not record are left out. ``curve``: the trajectory the
+    deviation is measured to (:func:`ckc_fmu.analysis.metrics.extended`; made here if not given:
+    a caller that asks for many batches makes it once)."""
     t = data[:, 0]
     out: dict = {"t": _list(t)}
     x, y, l1, l2, l1d, l2d = (_col(columns, data, roles, PLANT, n) for n in ("x", "y", "l1", "l2", "l1_dot", "l2_dot"))
     out["x"], out["y"] = _list(x / MM), _list(y / MM)
-    out["dev"] = _list(np.asarray(extended(trajectory).distance_to_curve(x, y)) / MM)
+    curve = extended(trajectory) if curve is None else curve
+    out["dev"] = _list(np.asarray(curve.distance_to_curve(x, y)) / MM)
     xd, yd = (_col(columns, data, roles, PATH, n) for n in SETPOINT)
     if xd is not None and yd is not None:
         out["xd"], out["yd"] = _list(xd / MM), _list(yd / MM)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hmac
 import ipaddress
-import json
 import secrets
 import threading
 from http import HTTPStatus
@@ -36,7 +35,7 @@ class PageServer:
     """Serves ``pages`` (path -> a callable returning the HTML) and, with ``feed``, a live run.
 
     feed : an object with ``subscribe() -> queue`` and ``unsubscribe(queue)`` (each queue
-    yields JSON-able messages, None at the end) and ``stop(reason) -> str``."""
+    yields messages as encoded JSON bytes, None at the end) and ``stop(reason) -> str``."""
 
     def __init__(self, pages: dict[str, Callable[[], str]], host: str = LOOPBACK, port: int = 0,
                  feed=None) -> None:
@@ -138,8 +137,7 @@ class _Handler(BaseHTTPRequestHandler):
                 msg = q.get()
                 if msg is None:
                     break
-                self.wfile.write(b"data: " + json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
-                                 + b"\n\n")
+                self.wfile.write(b"data: " + msg + b"\n\n")  # (encoded once by the feed for every page)
                 self.wfile.flush()
         except OSError:  # the page was closed: never the run's concern
             pass

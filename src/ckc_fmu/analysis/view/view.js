@@ -10,7 +10,8 @@
   const CFG = {responsive: true, displaylogo: false};
   const TIME_PLOTS = ["dev", "vel", "force", "free"];
   const FONT = {size: 12};
-  const state = {row: 0, follow: true, updates: 0, firstUpdate: null, lastUpdate: null, playing: false};
+  const state = {row: 0, follow: true, updates: 0, firstUpdate: null, lastUpdate: null, playing: false,
+                 ended: false};
 
   const len = () => R.t.length;
   // a series the run records (a live page starts with every series empty)
@@ -324,18 +325,24 @@
       }
       if (msg.status) $("status").textContent = msg.status;
       if (msg.done) {
+        state.ended = true;
         es.close();
         $("stop").disabled = true;
         if (msg.metrics) table($("metrics"), msg.metrics);
       }
     };
-    es.onerror = () => { $("status").textContent = "the run's server is gone (the run ended)"; es.close(); };
+    es.onerror = () => {
+      if (!state.ended) $("status").textContent = "the run's server is gone (the run ended)";
+      es.close();
+    };
     const stop = $("stop");
     stop.hidden = false;
     stop.addEventListener("click", () => {
       stop.disabled = true;
       $("status").textContent = "stopping…";
-      fetch("stop" + q, {method: "POST"}).then((r) => r.text()).then((t) => { $("status").textContent = t; });
+      // (the end of the run may come first on the event stream: then it stays said)
+      fetch("stop" + q, {method: "POST"}).then((r) => r.text())
+        .then((t) => { if (!state.ended) $("status").textContent = t; });
     });
   }
 
