@@ -211,24 +211,24 @@ def _live(scenario, args: argparse.Namespace):
     port = getattr(args, "live", None)
     if port is None:
         return None
-    from ..analysis.view.live import feed_for
-    from ..analysis.view.server import PageServer
+    from ..analysis.view import live
     from ..core.errors import InputError
 
     if not 0 <= port <= 65535:
         raise InputError(f"--live {port}: expected a port 0..65535 (0: a free one)")
-    feed = feed_for(scenario)
-    feed.html()
-    feed.server = PageServer({"/": feed.html}, host=args.live_host, port=port, feed=feed).start()
-    print(f"ckc-fmu run: live page at {feed.server.url}", file=sys.stderr, flush=True)
-    if feed.server.token:
+    try:
+        feed = live.start(scenario, args.live_host, port)
+    except InputError as exc:
+        raise InputError(f"--live {port} --live-host {args.live_host}: {exc}") from None
+    print(f"ckc-fmu run: live page at {feed.url}", file=sys.stderr, flush=True)
+    if feed.token:
         print("  (bound to a non-loopback address: the URL carries the page's token; whoever has it can stop "
               "the run)", file=sys.stderr, flush=True)
     if not args.no_browser:
         import webbrowser
 
         try:
-            webbrowser.open(feed.server.url)
+            webbrowser.open(feed.url)
         except Exception:
             pass
     return feed
@@ -248,7 +248,6 @@ def _live_end(feed, out: Path, exc: Optional[BaseException]) -> None:
         pass
     status = "run completed" if exc is None else f"run ended: {message(exc)}"
     feed.finish(status, rows)
-    feed.server.close()
 
 
 def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progress, renderer, finish,

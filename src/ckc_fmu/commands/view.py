@@ -67,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
               f"self-contained)")
         return 0
     pages, kind = pages_for(folder, resolve_model)
-    server = PageServer(pages, host=args.host, port=args.port).start()
+    try:
+        server = PageServer(pages, host=args.host, port=args.port).start()
+    except InputError as exc:
+        raise InputError(f"--port {args.port} --host {args.host}: {exc}") from None
     print(f"ckc-fmu view: the {kind} page of {folder} at {server.url}  (Ctrl-C ends it)", flush=True)
     if server.token:
         print("  bound to a non-loopback address: the URL carries the page's token; share it only with "

@@ -1,21 +1,30 @@
 """A running master's rows for live pages (``ckc-fmu run --live``), and the pages' Stop.
 
-The master records into its observer's preallocated array (``rows``, ``n``); this feed reads
-that array from its own thread at :data:`RATE` batches per second, so the master does no
-work for the pages: no copy, no call per step. Each batch is the rows recorded since the
-last one, thinned to at most :data:`MAX_BATCH` rows (always keeping the newest, and at the
-end every last row), turned into page series (:func:`.page.series`) once and queued for
-every page watching (a slow or closed page never holds the run back: its queue is dropped).
+Two processes, so that watching costs the master (and a real-time loop's deadlines) as
+little as possible:
 
-Stop: :meth:`LiveFeed.guarding` wraps the master's divergence guard (called once per
-recorded row); after a page asked to stop, it raises :class:`StoppedFromView` (a RunError,
-as a divergence is), so the run ends the way the guard ends it: the master stops stepping,
-terminates every FMU (a HardwarePlant writes zero forces), keeps every recorded row, exit 1.
+* in the run's process, :class:`LiveRun`: a thread wakes :data:`RATE` times a second, copies
+  the rows the master recorded since its last wake from the observer's preallocated array
+  (``rows``, ``n``), thinned to at most :data:`MAX_BATCH` (the newest always kept, every last
+  row at the end), and writes them as raw float64 bytes to a pipe: microseconds of the GIL,
+  no work per step in the loop;
+* in a page-server process (spawned before the run starts, niced), :class:`PageFeed`: turns
+  each batch into page series (:func:`.page.series`), encodes it once, queues it for every
+  page watching (a slow or closed page is dropped, never waited for) and serves the pages
+  (:mod:`.server`).
+
+Stop: a page's POST /stop reaches the run's process over a second pipe; :meth:`LiveRun.guarding`
+wraps the master's divergence guard (called once per recorded row) and raises
+:class:`StoppedFromView` (a RunError, as a divergence is) at the next recorded row, so the run
+ends the way the guard ends it: the master stops stepping, terminates every FMU (a
+HardwarePlant writes zero forces), keeps every recorded row, exit 1.
 """
 from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+import os
 import queue
 import threading
 import time
@@ -23,7 +32,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ...core.errors import RunError
+from ...core.errors import InputError, RunError
 from . import page
 
 #: batches pushed per second of wall time (the page redraws at this rate)
@@ -34,79 +43,202 @@ MAX_BATCH = 60
 BACKLOG = 250
 #: [s] at most this long at the end for the pages to receive the last rows and the end
 LINGER = 3.0
+#: [s] at most this long for the page server to start
+START_TIMEOUT = 60.0
 
 
 class StoppedFromView(RunError):
     """A live page's Stop: the run ended like a divergence, its rows kept."""
 
 
-class LiveFeed:
-    """Rows of one run for its live pages. ``static``: the page data that does not change
-    (see :func:`.page.static_part` and :func:`live_page`); ``columns``, ``roles``, ``robot``,
-    ``trajectory``: as for :func:`.page.series`."""
+# ---------------------------------------------------------------------------------------------
+# the run's side
 
-    def __init__(self, columns, roles, robot, trajectory, static: dict) -> None:
-        # (made by :func:`feed_for` from a scenario)
-        self.columns, self.roles, self.robot, self.trajectory = tuple(columns), roles, robot, trajectory
-        from ..metrics import extended
+class LiveRun:
+    """The live pages of one run, from the run's process (see the module docstring).
 
-        self.curve = extended(trajectory)   # made once: each batch measures its deviation to it
-        self.static = static
+    Made by :func:`start` before the run; the master calls :meth:`guarding` and :meth:`attach`
+    (``simulate(..., watch=live)``); :meth:`finish` after the run. ``url`` and ``token`` are
+    the page server's."""
+
+    def __init__(self, proc, rows_out, control_in, url: str, token: Optional[str]) -> None:
+        self.proc, self.rows_out, self.control_in = proc, rows_out, control_in
+        self.url, self.token = url, token
         self.observer = None
-        self.sent = 0                 # rows of the observer already pushed
+        self.sent = 0
         self.stop_reason: Optional[str] = None
-        self.stopped_at: Optional[float] = None
-        self._subs: list[queue.Queue] = []
-        self._history: list[dict] = []  # every batch so far: a page opened late starts from them
-        self._lock = threading.Lock()
         self._done = threading.Event()
         self._thread: Optional[threading.Thread] = None
-        self.batches = 0
-        self._html: Optional[str] = None
-
-    # -- the master's side -----------------------------------------------------------------
-    def attach(self, observer) -> None:
-        """Start feeding from ``observer`` (the master's, with ``rows`` and ``n``)."""
-        self.observer = observer
-        self._thread = threading.Thread(target=self._pump, name="ckc-live", daemon=True)
-        self._thread.start()
+        self._lock = threading.Lock()
 
     def guarding(self, guard: Optional[Callable]) -> Callable:
         """The master's per-row guard, with the pages' Stop checked first."""
         def check(t: float, row) -> None:
             if self.stop_reason is not None:
-                self.stopped_at = t
                 raise StoppedFromView(f"{self.stop_reason} at t = {t:.6g} s")
             if guard is not None:
                 guard(t, row)
         return check
 
+    def attach(self, observer) -> None:
+        """Start feeding the pages from ``observer`` (the master's, with ``rows`` and ``n``)."""
+        self.observer = observer
+        self._thread = threading.Thread(target=self._pump, name="ckc-live", daemon=True)
+        self._thread.start()
+
     def finish(self, status: str, metrics: Optional[list] = None) -> None:
-        """The run is over: push the rows not yet sent (the last one included), then the end."""
+        """The run is over: the rows not yet sent (the last one included), then the end; waits
+        (at most :data:`LINGER` s) for the pages to have it, then stops the page server."""
         self._done.set()
         if self._thread is not None:
             self._thread.join()
-        self._push_new()
-        self._broadcast({"done": True, "status": status, "metrics": metrics})
-        with self._lock:
-            for q in self._subs:
-                try:
-                    q.put_nowait(None)
-                except queue.Full:
-                    pass
-        # the pages' writers unsubscribe once they have sent the end (a dead page: given up at once
-        # by its writer; a slow one: given up after a moment, the run's outputs are already written)
-        deadline = time.monotonic() + LINGER
-        while time.monotonic() < deadline:
-            with self._lock:
-                if not self._subs:
-                    break
-            time.sleep(0.02)
+        try:
+            self._push_new()
+            self.rows_out.send_bytes(b"E" + json.dumps({"done": True, "status": status, "metrics": metrics},
+                                                       allow_nan=False).encode())
+        except (OSError, ValueError):  # the page server is gone: nothing to tell
+            pass
+        self.proc.join(LINGER + 2.0)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(2.0)
+        self.rows_out.close()
+        self.control_in.close()
 
-    # -- the pages' side -------------------------------------------------------------------
+    def _pump(self) -> None:
+        period = 1.0 / RATE
+        while not self._done.wait(period):
+            try:
+                self._push_new()
+                while self.control_in.poll():
+                    msg = self.control_in.recv()
+                    if msg[0] == "stop" and self.stop_reason is None:
+                        self.stop_reason = msg[1]
+            except (OSError, EOFError, ValueError):  # the page server died: the run goes on unwatched
+                return
+
+    def _push_new(self) -> None:
+        with self._lock:
+            obs = self.observer
+            if obs is None:
+                return
+            n = obs.n
+            if n <= self.sent:
+                return
+            stride = max(1, math.ceil((n - self.sent) / MAX_BATCH))
+            idx = np.arange(self.sent, n, stride)
+            if idx[-1] != n - 1:
+                idx = np.append(idx, n - 1)
+            rows = obs.rows[idx]   # a copy: the master goes on writing its array
+            self.sent = n
+        self.rows_out.send_bytes(b"R" + rows.tobytes())
+
+
+def start(scenario, host: str, port: int) -> LiveRun:
+    """Spawn the page server of a validated scenario about to run (its robot and path drawn
+    with its own parameters, as ``view`` draws the finished run); InputError if it cannot
+    serve (the port in use, an address not of this machine)."""
+    static, columns, roles, robot, trajectory = _page_of(scenario)
+    ctx = multiprocessing.get_context("spawn")
+    rows_in, rows_out = ctx.Pipe(duplex=False)
+    control_in, control_out = ctx.Pipe(duplex=False)
+    ready_in, ready_out = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_serve, name="ckc-fmu live page",
+                       args=(rows_in, control_out, ready_out, static, columns, roles, robot, trajectory, host, port),
+                       daemon=True)
+    proc.start()
+    rows_in.close()
+    control_out.close()
+    ready_out.close()
+    if not ready_in.poll(START_TIMEOUT):
+        proc.terminate()
+        raise RunError(f"the live page server did not start within {START_TIMEOUT:g} s")
+    try:
+        said = ready_in.recv()
+    except EOFError:
+        said = ("error", "the live page server ended before it started")
+    ready_in.close()
+    if said[0] != "ready":
+        proc.join(5.0)
+        raise InputError(said[1])
+    return LiveRun(proc, rows_out, control_in, said[1], said[2])
+
+
+def _page_of(scenario):
+    """(static page data, columns, roles, robot, trajectory) of a scenario about to run."""
+    from pathlib import Path
+
+    from ...core.roles import ROLES
+    from ..rundir import robot_and_path
+
+    columns = ("time",) + tuple(f"{i}.{v}" for i, v in scenario.record)
+    components = {c.name: {"model": c.model, "parameters": c.parameter_values()} for c in scenario.components}
+    roles = {r: getattr(scenario.metrics, r) for r in ROLES}
+    robot, trajectory = robot_and_path(Path(scenario.file or scenario.name), components, roles)
+    ex = scenario.experiment
+    static = {"title": f"{scenario.name} (live: {ex.start:g} .. {ex.stop:g} s"
+                       f"{', real time' if ex.realtime else ''})",
+              "live": True, "source": str(scenario.file or scenario.name), "metrics": [], "window": None,
+              "columns": list(columns[1:]), "values": [[] for _ in columns[1:]],
+              "rows": page.series(columns, np.empty((0, len(columns))), roles, robot, trajectory)}
+    static.update(page.static_part(robot, trajectory, roles))
+    return static, columns, roles, robot, trajectory
+
+
+# ---------------------------------------------------------------------------------------------
+# the page server's side
+
+def _serve(rows_in, control_out, ready_out, static, columns, roles, robot, trajectory, host, port) -> None:
+    """The page-server process: serve the pages, feed them every batch, until the run's end."""
+    from .server import PageServer
+
+    try:
+        os.nice(5)  # the run's process wins the CPU over its pages
+    except OSError:
+        pass
+    feed = PageFeed(columns, roles, robot, trajectory, static, control_out)
+    try:
+        server = PageServer({"/": feed.html}, host=host, port=port, feed=feed).start()
+    except InputError as exc:
+        ready_out.send(("error", str(exc)))
+        return
+    feed.html()  # made before the run starts stepping
+    ready_out.send(("ready", server.url, server.token))
+    ready_out.close()
+    width = len(columns)
+    try:
+        while True:
+            try:
+                data = rows_in.recv_bytes()
+            except (EOFError, OSError):  # the run's process is gone
+                feed.end({"done": True, "status": "the run's process ended"})
+                break
+            if data[:1] == b"R":
+                feed.batch(np.frombuffer(data, dtype=np.float64, offset=1).reshape(-1, width))
+            else:
+                feed.end(json.loads(data[1:]))
+                break
+    finally:
+        server.close()
+
+
+class PageFeed:
+    """Rows of one run for its live pages, in the page-server process (see the module docstring)."""
+
+    def __init__(self, columns, roles, robot, trajectory, static: dict, control_out) -> None:
+        from ..metrics import extended
+
+        self.columns, self.roles, self.robot, self.trajectory = tuple(columns), roles, robot, trajectory
+        self.curve = extended(trajectory)   # made once: each batch measures its deviation to it
+        self.static, self.control_out = static, control_out
+        self.ended = False
+        self._subs: list[queue.Queue] = []
+        self._history: list[dict] = []  # every batch so far: a page opened late starts from them
+        self._lock = threading.Lock()
+        self._html: Optional[str] = None
+
     def html(self) -> str:
-        """The live page (it starts empty and asks for the rows so far on its event stream);
-        made once, before the run starts, so that serving it costs the running master nothing."""
+        """The live page (it starts empty and asks for the rows so far on its event stream)."""
         if self._html is None:
             self._html = page.html(self.static)
         return self._html
@@ -117,7 +249,10 @@ class LiveFeed:
         with self._lock:
             if self._history:
                 q.put(_encode(_merged(self._history)))
-            self._subs.append(q)
+            if self.ended:
+                q.put(None)
+            else:
+                self._subs.append(q)
         return q
 
     def unsubscribe(self, q: queue.Queue) -> None:
@@ -126,37 +261,38 @@ class LiveFeed:
                 self._subs.remove(q)
 
     def stop(self, reason: str) -> str:
-        """A page's Stop: the run stops at its next recorded row (said back to the page)."""
-        if self._done.is_set():
+        """A page's Stop, passed to the run's process: the run stops at its next recorded row."""
+        if self.ended:
             return "the run had already ended"
-        if self.stop_reason is None:
-            self.stop_reason = reason
+        try:
+            self.control_out.send(("stop", reason))
+        except OSError:
+            return "the run's process is gone"
         return "stopping: the run ends at its next recorded row, every row is kept"
 
-    # -- the feed --------------------------------------------------------------------------
-    def _pump(self) -> None:
-        period = 1.0 / RATE
-        while not self._done.wait(period):
-            self._push_new()
-
-    def _push_new(self) -> None:
-        obs = self.observer
-        if obs is None:
-            return
-        n = obs.n
-        if n <= self.sent:
-            return
-        stride = max(1, math.ceil((n - self.sent) / MAX_BATCH))
-        idx = np.arange(self.sent, n, stride)
-        if idx[-1] != n - 1:
-            idx = np.append(idx, n - 1)
-        rows = obs.rows[idx]   # a copy: the master goes on writing its array
-        self.sent = n
+    def batch(self, rows: np.ndarray) -> None:
         msg = {"rows": page.series(self.columns, rows, self.roles, self.robot, self.trajectory, self.curve),
                "values": [page._list(rows[:, k]) for k in range(1, rows.shape[1])],
                "status": f"running: t = {rows[-1, 0]:.3f} s"}
-        self.batches += 1
         self._broadcast(msg)
+
+    def end(self, msg: dict) -> None:
+        self._broadcast(msg)
+        with self._lock:
+            self.ended = True
+            for q in self._subs:
+                try:
+                    q.put_nowait(None)
+                except queue.Full:
+                    pass
+        # the pages' writers unsubscribe once they have sent the end (a page that stopped
+        # reading is given up after a moment: the run's outputs are written already)
+        deadline = time.monotonic() + LINGER
+        while time.monotonic() < deadline:
+            with self._lock:
+                if not self._subs:
+                    break
+            time.sleep(0.02)
 
     def _broadcast(self, msg: dict) -> None:
         data = _encode(msg)  # once for every page
@@ -186,25 +322,3 @@ def _merged(batches: list[dict]) -> dict:
                 values.append([])
             values[k].extend(v)
     return {"rows": rows, "values": values, "status": batches[-1]["status"]}
-
-
-def feed_for(scenario) -> LiveFeed:
-    """The feed of a validated scenario about to run: its recorded columns, its roles, and the
-    robot and path drawn with its own parameters (as ``view`` draws the finished run)."""
-    from pathlib import Path
-
-    from ...core.roles import ROLES
-    from ..rundir import robot_and_path
-
-    columns = ("time",) + tuple(f"{i}.{v}" for i, v in scenario.record)
-    components = {c.name: {"model": c.model, "parameters": c.parameter_values()} for c in scenario.components}
-    roles = {r: getattr(scenario.metrics, r) for r in ROLES}
-    robot, trajectory = robot_and_path(Path(scenario.file or scenario.name), components, roles)
-    ex = scenario.experiment
-    static = {"title": f"{scenario.name} (live: {ex.start:g} .. {ex.stop:g} s"
-                       f"{', real time' if ex.realtime else ''})",
-              "live": True, "source": str(scenario.file or scenario.name), "metrics": [], "window": None,
-              "columns": list(columns[1:]), "values": [[] for _ in columns[1:]],
-              "rows": page.series(columns, np.empty((0, len(columns))), roles, robot, trajectory)}
-    static.update(page.static_part(robot, trajectory, roles))
-    return LiveFeed(columns, roles, robot, trajectory, static)

@@ -45,7 +45,7 @@ class PageServer:
         try:
             self.httpd = ThreadingHTTPServer((host, port), handler)
         except OSError as exc:
-            raise InputError(f"--port {port}: cannot serve the page on {host}:{port} ({exc.strerror or exc})") from None
+            raise InputError(f"cannot serve the page on {host}:{port} ({exc.strerror or exc})") from None
         self.httpd.daemon_threads = True
         self.thread: Optional[threading.Thread] = None
 
