@@ -292,10 +292,10 @@ def main() -> int:
     from ckc_fmu.cosim.fmi import LogSink
 
     from ckc_fmu.analysis import reference
-    from ckc_fmu.export.fmubuild import resolve_model
-    from ckc_fmu.export.fmubuild import build_all
+    from ckc_fmu.export.build.versions import resolve_model
+    from ckc_fmu.export.build.v2 import BUILDER
 
-    build_all()
+    BUILDER.build_all()
     build_floor()
     ov = scenario.Overrides(stop=args.stop)
     line = scenario.load(ROOT / "scenarios" / "line.toml", ov, resolve_model=resolve_model)

@@ -149,7 +149,7 @@ def main() -> int:
     ap.add_argument("--stop", type=float, default=5.0, help="simulated time per run [s] (default 5)")
     ap.add_argument("--repeat", type=int, default=5, help="runs for the in-sweep overhead (median)")
     args = ap.parse_args()
-    from ckc_fmu.export.fmubuild import resolve_model
+    from ckc_fmu.export.build.versions import resolve_model
     from ckc_fmu.sweep import execute, spec
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,6 +1,6 @@
 """FMI 2.0 glue of the ckc-fmu adapters: a pythonfmu slave driven by an interface table.
 
-This file is not imported from the source tree. The build (``ckc_fmu.export.fmubuild``) copies it
+This file is not imported from the source tree. The build (``ckc_fmu.export.build.v2``) copies it
 into each FMU's vendored core package (``ckc_core_<hash>/fmu_glue.py``) next to the core
 modules and the version-neutral half of the glue (``fmu_table.py``, :class:`TableLogic`:
 variables from the table, errors, state), which it imports relatively; the FMU scripts

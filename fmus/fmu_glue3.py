@@ -1,6 +1,6 @@
 """FMI 3.0 glue of the ckc-fmu adapters: a pythonfmu3 instance driven by an interface table.
 
-The FMI 3 counterpart of ``fmu_glue.py``. The FMI 3 build (``ckc_fmu.export.fmi3build``)
+The FMI 3 counterpart of ``fmu_glue.py``. The FMI 3 build (``ckc_fmu.export.build.v3``)
 vendors this file as the package's ``fmu_glue.py``, so the adapters' ``from fmu_glue import
 TableSlave`` picks it up unchanged; the version-neutral logic is ``fmu_table.TableLogic``.
 

@@ -1,6 +1,6 @@
 """The FMI-version-neutral half of the adapters' glue: an FMU instance driven by an interface table.
 
-Copied by the build (``ckc_fmu.export.fmubuild``) into each FMU's vendored core package next
+Copied by the build (``ckc_fmu.export.build``) into each FMU's vendored core package next
 to the version's glue, which imports it relatively: ``fmu_glue.py`` (FMI 2.0, pythonfmu) and
 ``fmu_glue3.py`` (FMI 3.0, pythonfmu3) each mix :class:`TableLogic` into their library's
 slave class and add only what differs between the versions (variable classes, status

@@ -31,7 +31,7 @@ def pytest_configure(config):
     """Point the default build folder and the FMU cache at temporary folders before any test
     module is imported (so nothing computed at import sees the user's)."""
     from ckc_fmu.cosim.fmucache import CACHE_VARIABLE
-    from ckc_fmu.export.fmubuild import BUILD_DIR_VARIABLE
+    from ckc_fmu.export.build.folder import BUILD_DIR_VARIABLE
 
     base = Path(tempfile.mkdtemp(prefix="ckc_fmu_tests_"))
     for name, sub in ((BUILD_DIR_VARIABLE, "build_dir"), (CACHE_VARIABLE, "fmu_cache")):
@@ -205,9 +205,9 @@ def fresh_python(tmp_path_factory):
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
     """Build every registered FMU once per test session into a temporary folder; name -> .fmu path."""
-    from ckc_fmu.export.fmubuild import build_all
+    from ckc_fmu.export.build.v2 import BUILDER
 
-    return build_all(tmp_path_factory.mktemp("fmus"))
+    return BUILDER.build_all(tmp_path_factory.mktemp("fmus"))
 
 
 def free_port() -> int:
@@ -226,6 +226,6 @@ def built_fmus3(tmp_path_factory):
     """The FMI 3.0 builds (co-simulation and model exchange) once per session; name -> .fmu path
     (skipped without pythonfmu3, the optional ``fmi3`` extra)."""
     pytest.importorskip("pythonfmu3")
-    from ckc_fmu.export.fmi3build import build_all
+    from ckc_fmu.export.build.v3 import BUILDER
 
-    return build_all(tmp_path_factory.mktemp("fmus3"))
+    return BUILDER.build_all(tmp_path_factory.mktemp("fmus3"))

@@ -19,7 +19,9 @@ LIBRARIES = ("pythonfmu", "pythonfmu3")
 
 
 def _ignore(folder, names):
-    return [n for n in names if n in ("__pycache__", "build") or n.endswith(".pyc")]
+    """Caches and build folders (fmus/build, a library's C++ build), not the package export/build."""
+    return [n for n in names if n == "__pycache__" or n.endswith(".pyc")
+            or n == "build" and not (Path(folder) / n / "__init__.py").is_file()]
 
 
 def copy_tree(dest: Path, libraries: bool = False) -> Path:
@@ -29,7 +31,7 @@ def copy_tree(dest: Path, libraries: bool = False) -> Path:
     shutil.copytree(ROOT / "src" / "ckc_fmu", dest / "src" / "ckc_fmu", ignore=_ignore)
     shutil.copytree(ROOT / "fmus", dest / "fmus", ignore=_ignore)
     if libraries:
-        from ckc_fmu.export.fmubuild import installed_package
+        from ckc_fmu.export.build.inputs import installed_package
 
         for name in LIBRARIES:
             package = installed_package(name)
@@ -53,15 +55,16 @@ def env_for(tree: Path) -> dict:
 CHECK = r'''
 import json, sys
 from pathlib import Path
-from ckc_fmu.export import buildinputs, fmi3build, fmubuild
-buildinputs.RACY_NS = 0  # the edits below are recent by design: trust their stats
+from ckc_fmu.export.build import stamp, v2, v3
+stamp.RACY_NS = 0  # the edits below are recent by design: trust their stats
 build, edits, first = Path(sys.argv[1]), json.loads(sys.argv[2]), json.loads(sys.argv[3])
-fmubuild.build_all(build, names=first)
+v2.BUILDER.build_all(build, names=first)
 def stale():
-    out = [f"2/{n}" for n, t in fmubuild.REGISTRY.items() if not fmubuild.is_up_to_date(t, build / f"{n}.fmu")]
-    if (build / "fmi3").is_dir():
-        out += [f"3/{n}" for n, t in fmi3build.interfaces().items()
-                if not fmi3build.is_up_to_date(t, build / "fmi3" / f"{n}.fmu")]
+    out = []
+    for b in (v2.BUILDER, v3.BUILDER):
+        if b.folder(build).is_dir():
+            out += [f"{b.fmi}/{n}" for n, t in b.tables().items()
+                    if not b.is_up_to_date(t, b.folder(build) / f"{n}.fmu")]
     return sorted(out)
 result = {"before": stale()}
 for name in edits:
@@ -87,13 +90,15 @@ def stale_while_edited(tree: Path, build: Path, edits=(), build_first=()) -> dic
 # ------------------------------------------------------------------------------------------
 # the independent reading: which FMU carries a file (or is made by code) of the tree
 
-#: the modules (in src/ckc_fmu) each FMI version's build runs, read from the builders' imports
-#: by hand: their edits rebuild every FMU of that version
+#: the modules (in src/ckc_fmu) whose code makes or checks each FMI version's FMUs, read from the
+#: builders' imports by hand (not the build folder and its lock, the version table, the docs):
+#: their edits rebuild every FMU of that version
+_SHARED = {"export/build/builder.py", "export/build/staging.py", "export/build/stamp.py", "export/build/inputs.py",
+           "export/build/description.py", "export/build/validation.py", "export/archive.py",
+           "export/nativehost.py", "export/native/python_shim_loader.h"}
 BUILDERS = {
-    "2": {"export/fmubuild.py", "export/archive.py", "export/buildinputs.py", "export/nativehost.py",
-          "export/native/fmi2_python_shim.c", "export/native/python_shim_loader.h"},
-    "3": {"export/fmi3build.py", "export/fmubuild.py", "export/archive.py", "export/buildinputs.py",
-          "export/nativehost.py", "export/native/fmi3_python_shim.c", "export/native/python_shim_loader.h"},
+    "2": _SHARED | {"export/build/v2.py", "export/native/fmi2_python_shim.c"},
+    "3": _SHARED | {"export/build/v3.py", "export/native/fmi3_python_shim.c"},
 }
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 
 from conftest import ROOT, run_cli
 

@@ -5,6 +5,7 @@ The expected FMUs come from the built archives themselves (which FMU carries the
 the builders' own code, which version's build runs it: ``source_trees.BUILDERS``), never from
 the list of inputs under test. The sources edited are copies (``source_trees.copy_tree``).
 """
+import dataclasses
 import shutil
 import sys
 from pathlib import Path
@@ -12,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from ckc_fmu.core import interfaces
-from ckc_fmu.export import buildinputs, fmi3build, fmubuild, nativehost
+from ckc_fmu.export import nativehost
+from ckc_fmu.export.build import inputs, stamp, staging, v2, v3
 from source_trees import archives, copy_tree, made_from, stale_while_edited
 
 pytest.importorskip("pythonfmu3")
@@ -30,9 +32,9 @@ def _build_folder(dest: Path, fmus2: dict, fmus3: dict | None = None) -> Path:
     for path in fmus2.values():
         shutil.copy(path, dest)
     if fmus3:
-        (dest / fmi3build.SUBDIR).mkdir()
+        (dest / v3.SUBDIR).mkdir()
         for path in fmus3.values():
-            shutil.copy(path, dest / fmi3build.SUBDIR)
+            shutil.copy(path, dest / v3.SUBDIR)
     return dest
 
 
@@ -97,19 +99,20 @@ def test_values_that_are_not_files_rebuild_every_fmu_of_their_version(built_fmus
     build = _build_folder(tmp_path / "build", built_fmus, built_fmus3)
 
     def stale() -> set[str]:
-        out = {f"2/{n}" for n, t in interfaces.REGISTRY.items() if not fmubuild.is_up_to_date(t, build / f"{n}.fmu")}
-        return out | {f"3/{n}" for n, t in fmi3build.interfaces().items()
-                      if not fmi3build.is_up_to_date(t, build / "fmi3" / f"{n}.fmu")}
+        return {f"{b.fmi}/{n}" for b in (v2.BUILDER, v3.BUILDER) for n, t in b.tables().items()
+                if not b.is_up_to_date(t, b.folder(build) / f"{n}.fmu")}
 
     if nativehost.find_compiler() is None:
         pytest.skip("no C compiler: the FMUs carry no shim")
-    every = {f"2/{n}" for n in interfaces.REGISTRY} | {f"3/{n}" for n in fmi3build.interfaces()}
+    every = {f"2/{n}" for n in interfaces.REGISTRY} | {f"3/{n}" for n in v3.interfaces()}
     assert stale() == set()
     with monkeypatch.context() as m:
-        m.setattr(fmubuild, "__version__", "9.9.9")
-        assert stale() == {f"2/{n}" for n in interfaces.REGISTRY}
-        m.setattr(fmi3build, "__version__", "9.9.9")
+        m.setattr(inputs, "__version__", "9.9.9")
         assert stale() == every
+    with monkeypatch.context() as m:  # another table
+        changed = dataclasses.replace(interfaces.PATH_GENERATOR, version="9.9.9")
+        m.setitem(interfaces.REGISTRY, "PathGenerator", changed)
+        assert stale() == {"2/PathGenerator", "3/PathGenerator"}
     with monkeypatch.context() as m:
         m.setenv("CC", f"{nativehost.find_compiler()} -O3")  # another compiler command
         assert stale() == every
@@ -127,23 +130,23 @@ def test_values_that_are_not_files_rebuild_every_fmu_of_their_version(built_fmus
 def test_fmi3_builds_are_stamped_and_checked_by_stats(built_fmus3, tmp_path, monkeypatch):
     """The FMI 3.0 check hashes once, then answers from its stamp (no hashing) until an input changes."""
     tree = copy_tree(tmp_path / "tree")
-    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
-    monkeypatch.setattr(fmubuild, "FMU_SOURCES", tree / "fmus")
-    monkeypatch.setattr(buildinputs, "RACY_NS", 0)
-    folder = tmp_path / "build" / fmi3build.SUBDIR
+    monkeypatch.setattr(staging, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
+    monkeypatch.setattr(staging, "FMU_SOURCES", tree / "fmus")
+    monkeypatch.setattr(stamp, "RACY_NS", 0)
+    folder = tmp_path / "build" / v3.SUBDIR
     folder.mkdir(parents=True)
     shutil.copy(built_fmus3["CkcPlantME"], folder)
     table = interfaces.MODEL_EXCHANGE["CkcPlantME"]
     target = folder / "CkcPlantME.fmu"
     hashed = []
-    real = buildinputs.digest
-    monkeypatch.setattr(buildinputs, "digest", lambda inputs: hashed.append(1) or real(inputs))
-    assert fmi3build.build_one(table, folder.parent) == (target, False) and len(hashed) == 1
+    real = stamp.digest
+    monkeypatch.setattr(stamp, "digest", lambda inputs: hashed.append(1) or real(inputs))
+    assert v3.BUILDER.build_one(table, folder.parent) == (target, False) and len(hashed) == 1
     assert (folder / ".CkcPlantME.fmu.stamp.json").is_file()
-    assert fmi3build.build_one(table, folder.parent) == (target, False) and len(hashed) == 1  # stats only
-    glue3 = tree / "fmus" / fmi3build.GLUE3
+    assert v3.BUILDER.build_one(table, folder.parent) == (target, False) and len(hashed) == 1  # stats only
+    glue3 = tree / "fmus" / v3.GLUE3
     glue3.write_text(glue3.read_text() + "\n")
-    assert not fmi3build.is_up_to_date(table, target) and len(hashed) == 2
+    assert not v3.BUILDER.is_up_to_date(table, target) and len(hashed) == 2
 
 
 def test_a_build_folder_that_takes_no_stamp_still_answers_exactly(built_fmus, tmp_path, monkeypatch):
@@ -154,7 +157,7 @@ def test_a_build_folder_that_takes_no_stamp_still_answers_exactly(built_fmus, tm
     def read_only(*args, **kwargs):
         raise PermissionError("read-only file system")
 
-    monkeypatch.setattr(buildinputs.os, "replace", read_only)
-    assert fmubuild.is_up_to_date(interfaces.PATH_GENERATOR, target)
-    assert fmubuild.build_one(interfaces.PATH_GENERATOR, tmp_path) == (target, False)
+    monkeypatch.setattr(stamp.os, "replace", read_only)
+    assert v2.BUILDER.is_up_to_date(interfaces.PATH_GENERATOR, target)
+    assert v2.BUILDER.build_one(interfaces.PATH_GENERATOR, tmp_path) == (target, False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["PathGenerator.fmu"]  # no stamp, no leftovers

@@ -8,7 +8,8 @@ from lxml import etree
 
 from ckc_fmu.core import interfaces
 from ckc_fmu.cosim.scenario import describe_fmu
-from ckc_fmu.export import fmi3build, fmubuild
+from ckc_fmu.export.build import v3
+from ckc_fmu.export.build.validation import validate_dir
 
 pytest.importorskip("pythonfmu3")
 
@@ -16,8 +17,8 @@ pytest.importorskip("pythonfmu3")
 def test_fmi3_builds_validate_with_zero_problems(built_fmus3):
     assert set(built_fmus3) == set(interfaces.REGISTRY) | set(interfaces.MODEL_EXCHANGE)
     folder = next(iter(built_fmus3.values())).parent
-    assert folder.name == fmi3build.SUBDIR
-    assert fmubuild.validate_dir(folder) == {f"{n}.fmu": [] for n in built_fmus3}
+    assert folder.name == v3.SUBDIR
+    assert validate_dir(folder) == {f"{n}.fmu": [] for n in built_fmus3}
     for name, path in built_fmus3.items():
         md = read_model_description(str(path))
         assert md.fmiVersion == "3.0" and md.modelName == name
@@ -144,8 +145,8 @@ def test_a_build_after_loading_fmi3_fmus_in_the_process_keeps_its_binaries(built
     import sys
 
     code = (f"from fmpy import simulate_fmu; simulate_fmu({str(built_fmus3['PathGenerator'])!r}, stop_time=0.01)\n"
-            "from ckc_fmu.export import fmi3build; from ckc_fmu.core.interfaces import REGISTRY\n"
-            f"print(fmi3build.build_one(REGISTRY['PathGenerator'], {str(tmp_path)!r}, force=True)[0])\n")
+            "from ckc_fmu.export.build.v3 import BUILDER; from ckc_fmu.core.interfaces import REGISTRY\n"
+            f"print(BUILDER.build_one(REGISTRY['PathGenerator'], {str(tmp_path)!r}, force=True)[0])\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     path = r.stdout.strip().splitlines()[-1]

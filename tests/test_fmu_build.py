@@ -12,7 +12,10 @@ from fmpy import read_model_description
 from lxml import etree
 
 from ckc_fmu import __version__, bundled
-from ckc_fmu.export import buildinputs, fmubuild
+from ckc_fmu.export.build import docs, inputs, stamp, staging, validation, versions
+from ckc_fmu.export.build.folder import BUILD_DIR_VARIABLE, default_build_dir
+from ckc_fmu.export.build.builder import Builder
+from ckc_fmu.export.build.v2 import BUILDER
 
 from ckc_fmu.core import interfaces
 from ckc_fmu.core.errors import InputError, RunError
@@ -23,7 +26,7 @@ from source_trees import copy_tree
 def test_built_fmus_validate_with_zero_problems(built_fmus):
     assert set(built_fmus) == {"CkcPlant", "CartesianPD", "PathGenerator"} | set(interfaces.REGISTRY)
     folder = next(iter(built_fmus.values())).parent
-    assert fmubuild.validate_dir(folder) == {f"{n}.fmu": [] for n in built_fmus}
+    assert validation.validate_dir(folder) == {f"{n}.fmu": [] for n in built_fmus}
 
 
 def test_cli_validate_lists_problems_and_exits_nonzero(built_fmus, cli, tmp_path):
@@ -97,7 +100,7 @@ def test_controller_outputs_are_direct_feedthrough_plant_and_path_are_not(built_
 def test_fmus_are_self_contained_with_unique_module_names(built_fmus):
     packages, scripts = set(), set()
     for name, path in built_fmus.items():
-        info = fmubuild.read_build_info(path)
+        info = inputs.read_build_info(path)
         assert info["model"] == name and info["core_package"].startswith("ckc_core_")
         packages.add(info["core_package"])
         scripts.add(info["script_module"])
@@ -120,16 +123,16 @@ def test_rebuild_is_skipped_when_nothing_changed(built_fmus, tmp_path):
         shutil.copy(path, tmp_path)
     before = {p.name: p.read_bytes() for p in tmp_path.glob("*.fmu")}
     for name, table in interfaces.REGISTRY.items():
-        path, built = fmubuild.build_one(table, tmp_path)
+        path, built = BUILDER.build_one(table, tmp_path)
         assert not built and path.read_bytes() == before[path.name]
     # a changed input (here the model version in the table) rebuilds that FMU only
     changed = dataclasses.replace(interfaces.CKC_PLANT, version="9.9.9")
-    path, built = fmubuild.build_one(changed, tmp_path)
+    path, built = BUILDER.build_one(changed, tmp_path)
     assert built and read_model_description(str(path)).version == "9.9.9"
-    assert fmubuild.read_build_info(path)["hash"] != fmubuild.read_build_info(built_fmus["CkcPlant"])["hash"]
-    path, built = fmubuild.build_one(interfaces.CKC_PLANT, tmp_path, force=False)
+    assert inputs.read_build_info(path)["hash"] != inputs.read_build_info(built_fmus["CkcPlant"])["hash"]
+    path, built = BUILDER.build_one(interfaces.CKC_PLANT, tmp_path, force=False)
     assert built  # the stored hash no longer matches the real table
-    path, built = fmubuild.build_one(interfaces.CKC_PLANT, tmp_path, force=True)
+    path, built = BUILDER.build_one(interfaces.CKC_PLANT, tmp_path, force=True)
     assert built
 
 
@@ -146,69 +149,69 @@ def test_cli_build(cli, tmp_path):
 
 def test_up_to_date_check_reads_stats_only_and_stays_exact(built_fmus, tmp_path, monkeypatch):
     tree = copy_tree(tmp_path / "tree")  # sources to touch: a copy, never the repository
-    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
-    monkeypatch.setattr(fmubuild, "FMU_SOURCES", tree / "fmus")
-    monkeypatch.setattr(buildinputs, "RACY_NS", 0)  # the copies are fresh files: trust their stats
+    monkeypatch.setattr(staging, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
+    monkeypatch.setattr(staging, "FMU_SOURCES", tree / "fmus")
+    monkeypatch.setattr(stamp, "RACY_NS", 0)  # the copies are fresh files: trust their stats
     out = tmp_path / "out"
     out.mkdir()
     shutil.copy(built_fmus["CkcPlant"], out)
     target = out / "CkcPlant.fmu"
-    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # exact check, then stamped
-    real_digest = buildinputs.digest
+    assert BUILDER.build_one(interfaces.CKC_PLANT, out) == (target, False)  # exact check, then stamped
+    real_digest = stamp.digest
 
     def no_hashing(inputs):
         raise AssertionError("the stamp should have answered")
 
-    monkeypatch.setattr(buildinputs, "digest", no_hashing)
-    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # stats only
+    monkeypatch.setattr(stamp, "digest", no_hashing)
+    assert BUILDER.build_one(interfaces.CKC_PLANT, out) == (target, False)  # stats only
     # an input touched but not changed: the stamp no longer answers, the hash does (no rebuild)
     vendored = tree / "src" / "ckc_fmu" / "core" / "dynamics.py"
     st = vendored.stat()
     os.utime(vendored, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
     with pytest.raises(AssertionError, match="stamp"):
-        fmubuild.build_one(interfaces.CKC_PLANT, out)
-    monkeypatch.setattr(buildinputs, "digest", real_digest)
+        BUILDER.build_one(interfaces.CKC_PLANT, out)
+    monkeypatch.setattr(stamp, "digest", real_digest)
     before = target.read_bytes()
-    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)
+    assert BUILDER.build_one(interfaces.CKC_PLANT, out) == (target, False)
     assert target.read_bytes() == before
-    monkeypatch.setattr(buildinputs, "digest", no_hashing)
-    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)  # re-stamped
+    monkeypatch.setattr(stamp, "digest", no_hashing)
+    assert BUILDER.build_one(interfaces.CKC_PLANT, out) == (target, False)  # re-stamped
     # a changed table is never taken for the stamped one
     changed = dataclasses.replace(interfaces.CKC_PLANT, version="9.9.9")
     with pytest.raises(AssertionError, match="stamp"):
-        fmubuild.build_one(changed, out)
+        BUILDER.build_one(changed, out)
     # an input changed just before the stamp's stats were taken is checked by its hash: a second
     # change of the same size within the file system's timestamp resolution would not show
-    monkeypatch.setattr(buildinputs, "RACY_NS", 10 ** 18)
+    monkeypatch.setattr(stamp, "RACY_NS", 10 ** 18)
     with pytest.raises(AssertionError, match="stamp"):
-        fmubuild.build_one(interfaces.CKC_PLANT, out)
-    monkeypatch.setattr(buildinputs, "RACY_NS", 0)
-    assert fmubuild.build_one(interfaces.CKC_PLANT, out) == (target, False)
+        BUILDER.build_one(interfaces.CKC_PLANT, out)
+    monkeypatch.setattr(stamp, "RACY_NS", 0)
+    assert BUILDER.build_one(interfaces.CKC_PLANT, out) == (target, False)
     # a stamp made from another source tree never answers for this one
     other = copy_tree(tmp_path / "other")
-    monkeypatch.setattr(fmubuild, "PACKAGE_DIR", other / "src" / "ckc_fmu")
-    monkeypatch.setattr(fmubuild, "FMU_SOURCES", other / "fmus")
+    monkeypatch.setattr(staging, "PACKAGE_DIR", other / "src" / "ckc_fmu")
+    monkeypatch.setattr(staging, "FMU_SOURCES", other / "fmus")
     with pytest.raises(AssertionError, match="stamp"):
-        fmubuild.build_one(interfaces.CKC_PLANT, out)
+        BUILDER.build_one(interfaces.CKC_PLANT, out)
 
 
 def test_default_build_dir_in_a_clone_installed_and_chosen(monkeypatch, tmp_path):
-    monkeypatch.delenv(fmubuild.BUILD_DIR_VARIABLE, raising=False)
-    assert fmubuild.FMU_SOURCES == ROOT / "fmus"  # the tests run from a clone
-    assert fmubuild.default_build_dir() == ROOT / "fmus" / "build"
+    monkeypatch.delenv(BUILD_DIR_VARIABLE, raising=False)
+    assert staging.FMU_SOURCES == ROOT / "fmus"  # the tests run from a clone
+    assert default_build_dir() == ROOT / "fmus" / "build"
     # installed from a wheel: the per-user cache (XDG), never the package folder
     monkeypatch.setattr(bundled, "in_clone", lambda: False)
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert fmubuild.default_build_dir() == tmp_path / "xdg" / "ckc-fmu" / __version__ / "fmus"
+    assert default_build_dir() == tmp_path / "xdg" / "ckc-fmu" / __version__ / "fmus"
     for unset in ("", "relative/cache"):  # unset, empty or relative (invalid per XDG): ~/.cache
         monkeypatch.setenv("XDG_CACHE_HOME", unset)
-        assert fmubuild.default_build_dir() == tmp_path / "home" / ".cache" / "ckc-fmu" / __version__ / "fmus"
+        assert default_build_dir() == tmp_path / "home" / ".cache" / "ckc-fmu" / __version__ / "fmus"
     # $CKC_FMU_BUILD_DIR wins, installed or in a clone
-    monkeypatch.setenv(fmubuild.BUILD_DIR_VARIABLE, str(tmp_path / "mine"))
-    assert fmubuild.default_build_dir() == tmp_path / "mine"
+    monkeypatch.setenv(BUILD_DIR_VARIABLE, str(tmp_path / "mine"))
+    assert default_build_dir() == tmp_path / "mine"
     monkeypatch.setattr(bundled, "in_clone", lambda: True)
-    assert fmubuild.default_build_dir() == tmp_path / "mine"
+    assert default_build_dir() == tmp_path / "mine"
 
 
 def _listing(folder: Path) -> list:
@@ -220,10 +223,10 @@ def test_the_tests_build_and_cache_in_temporary_folders(hermetic_dirs, cli, tmp_
     a run through the command line builds and caches there, not in the clone or the home folder."""
     from ckc_fmu.cosim import fmucache
 
-    build, cache = hermetic_dirs[fmubuild.BUILD_DIR_VARIABLE], hermetic_dirs[fmucache.CACHE_VARIABLE]
+    build, cache = hermetic_dirs[BUILD_DIR_VARIABLE], hermetic_dirs[fmucache.CACHE_VARIABLE]
     for folder in (build, cache):
         assert not folder.is_relative_to(ROOT) and not folder.is_relative_to(Path.home())
-    assert fmubuild.default_build_dir() == build and fmucache.root() == cache
+    assert default_build_dir() == build and fmucache.root() == cache
     in_clone, in_home = _listing(ROOT / "fmus" / "build"), _listing(bundled.user_cache_dir())
     r = cli("run", str(ROOT / "scenarios" / "line.toml"), "--stop", "0.05", "--no-plots", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr[-2000:]
@@ -233,40 +236,40 @@ def test_the_tests_build_and_cache_in_temporary_folders(hermetic_dirs, cli, tmp_
 
 
 def test_resolve_model_builds_into_the_default_dir_under_a_lock(built_fmus, monkeypatch, tmp_path):
-    monkeypatch.setenv(fmubuild.BUILD_DIR_VARIABLE, str(tmp_path))
+    monkeypatch.setenv(BUILD_DIR_VARIABLE, str(tmp_path))
     shutil.copy(built_fmus["PathGenerator"], tmp_path)
     before = (tmp_path / "PathGenerator.fmu").read_bytes()
-    assert fmubuild.resolve_model("PathGenerator", "s.toml: components.path.fmu") == tmp_path / "PathGenerator.fmu"
+    assert versions.resolve_model("PathGenerator", "s.toml: components.path.fmu") == tmp_path / "PathGenerator.fmu"
     assert (tmp_path / "PathGenerator.fmu").read_bytes() == before  # up to date: kept, not rebuilt
     assert (tmp_path / ".build.lock").is_file()
     with pytest.raises(InputError) as err:
-        fmubuild.resolve_model("Nope", "s.toml: components.path.fmu")
+        versions.resolve_model("Nope", "s.toml: components.path.fmu")
     assert str(err.value).startswith("s.toml: components.path.fmu: unknown FMU model 'Nope'")
     assert all(name in str(err.value) for name in interfaces.REGISTRY)
 
 
 def test_resolve_model_reports_a_failed_build_as_a_run_failure(monkeypatch, tmp_path):
-    monkeypatch.setenv(fmubuild.BUILD_DIR_VARIABLE, str(tmp_path))
+    monkeypatch.setenv(BUILD_DIR_VARIABLE, str(tmp_path))
 
-    def broken(interface, out_dir=None, force=False):
+    def broken(self, interface, out_dir=None, force=False):
         raise OSError("disk full")
 
-    monkeypatch.setattr(fmubuild, "build_one", broken)
+    monkeypatch.setattr(Builder, "build_one", broken)
     with pytest.raises(RunError, match=r"^s.toml: components.plant.fmu: building FMU CkcPlant failed: disk full$"):
-        fmubuild.resolve_model("CkcPlant", "s.toml: components.plant.fmu")
+        versions.resolve_model("CkcPlant", "s.toml: components.plant.fmu")
 
-    def refused(interface, out_dir=None, force=False):
+    def refused(self, interface, out_dir=None, force=False):
         raise RunError("CkcPlant: the built FMU is not valid")
 
-    monkeypatch.setattr(fmubuild, "build_one", refused)  # the project's own errors pass unchanged
+    monkeypatch.setattr(Builder, "build_one", refused)  # the project's own errors pass unchanged
     with pytest.raises(RunError, match=r"^CkcPlant: the built FMU is not valid$"):
-        fmubuild.resolve_model("CkcPlant", "s.toml: components.plant.fmu")
+        versions.resolve_model("CkcPlant", "s.toml: components.plant.fmu")
 
 
 def test_build_refuses_vendored_imports_outside_stdlib_and_numpy(tmp_path):
     with pytest.raises(RunError, match="scipy"):
-        fmubuild._check_imports(tmp_path / "x.py", "import math\nfrom scipy.integrate import quad\n")
-    fmubuild._check_imports(tmp_path / "x.py", "import math\nimport numpy as np\nfrom .errors import CkcError\n")
+        staging.check_imports(tmp_path / "x.py", "import math\nfrom scipy.integrate import quad\n")
+    staging.check_imports(tmp_path / "x.py", "import math\nimport numpy as np\nfrom .errors import CkcError\n")
 
 
 def test_interface_tables_are_consistent():
@@ -291,8 +294,8 @@ def test_interface_tables_are_consistent():
 
 
 def test_docs_port_tables_are_generated_from_the_interface_tables():
-    text = fmubuild.DOCS.read_text()
-    assert fmubuild.render_docs(text) == text, "run: python -c 'from ckc_fmu.export.fmubuild import update_docs; update_docs()'"
+    text = docs.DOCS.read_text()
+    assert docs.render_docs(text) == text, "run: python -c 'from ckc_fmu.export.build.docs import update_docs; update_docs()'"
     for name in ("CkcPlant", "CartesianPD", "PathGenerator"):
         assert interfaces.markdown(interfaces.get(name)) in text
 
@@ -307,11 +310,11 @@ def test_a_build_after_loading_fmus_in_this_process_uses_the_installed_pythonfmu
     s = Fmu2Slave("plant", built_fmus["CkcPlant"], guid)
     s.instantiate(LogSink(level=5))
     try:
-        assert any(m.startswith(fmubuild.CORE_PREFIX) for m in sys.modules)
-        path, built = fmubuild.build_one(interfaces.CKC_PLANT, tmp_path, force=True)
+        assert any(m.startswith(staging.CORE_PREFIX) for m in sys.modules)
+        path, built = BUILDER.build_one(interfaces.CKC_PLANT, tmp_path, force=True)
     finally:
         s.free()
     assert built
     with zipfile.ZipFile(path) as zf:
         assert "binaries/linux64/CkcPlant.so" in zf.namelist()
-    assert fmubuild.validate_fmu(path, interfaces.CKC_PLANT) == []
+    assert validation.validate_fmu(path, interfaces.CKC_PLANT) == []

@@ -23,10 +23,10 @@ ROWS = [  # (x_d, y_d, vx_d, vy_d, l1, l2): home and configurations away from it
 
 @pytest.fixture(scope="module")
 def pd_fmu(tmp_path_factory):
-    from ckc_fmu.export.fmubuild import build_one
+    from ckc_fmu.export.build.v2 import BUILDER
     from ckc_fmu.core.interfaces import CARTESIAN_PD
 
-    path, _ = build_one(CARTESIAN_PD, tmp_path_factory.mktemp("fmu_schedule"))
+    path, _ = BUILDER.build_one(CARTESIAN_PD, tmp_path_factory.mktemp("fmu_schedule"))
     return path
 
 

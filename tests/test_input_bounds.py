@@ -25,7 +25,7 @@ from ckc_fmu.core import bounds
 from ckc_fmu.core.errors import InputError
 from ckc_fmu.cosim import scenario
 from ckc_fmu.cosim.scenario import Overrides
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 
 ROOT = Path(__file__).resolve().parents[1]
 LINE = ROOT / "scenarios" / "line.toml"

@@ -12,7 +12,7 @@ import pytest
 from ckc_fmu.cosim import master, scenario
 
 from ckc_fmu.analysis import reference
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 from ckc_fmu.core.errors import INVALID_PARAMETER, InputError, RunError, RunFailed
 from ckc_fmu.cosim.fmi import LogSink, Slave
 from ckc_fmu.cosim.fmi.v2 import Fmu2Slave

@@ -135,7 +135,7 @@ def test_a_mistyped_option_scenario_or_sweep_name_is_offered_the_close_one(tmp_p
 def test_an_unknown_set_parameter_is_offered_the_close_one_and_only_parameters_are_listed(tmp_path):
     from fmpy import read_model_description
 
-    from ckc_fmu.export.fmubuild import resolve_model
+    from ckc_fmu.export.build.versions import resolve_model
 
     md = read_model_description(str(resolve_model("CartesianPD", "test")))
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
@@ -409,7 +409,7 @@ def _on_a_terminal(args, cwd: Path, env: dict) -> tuple[int, str, str]:
 
 
 def test_the_first_run_says_which_fmus_it_builds_on_a_terminal_and_later_runs_do_not(tmp_path):
-    from ckc_fmu.export.fmubuild import BUILD_DIR_VARIABLE
+    from ckc_fmu.export.build.folder import BUILD_DIR_VARIABLE
 
     env = {**ENV, BUILD_DIR_VARIABLE: str(tmp_path / "build")}
     args = ("run", "line", "--out", tmp_path / "X", "--no-plots", "--stop", 0.2)

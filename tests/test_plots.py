@@ -12,7 +12,7 @@ from ckc_fmu.analysis import plots
 from ckc_fmu.analysis.metrics import from_result
 from ckc_fmu.cosim.master import simulate
 from ckc_fmu.cosim.scenario import Overrides, load
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 
 
 @pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods() or not sys.platform.startswith("linux"),

@@ -35,7 +35,7 @@ def main_job(tmp_path_factory):
 def line_reference():
     """The monolithic reference (plain Python/scipy, no FMI) of the whole line scenario."""
     from ckc_fmu.analysis import reference
-    from ckc_fmu.export.fmubuild import resolve_model
+    from ckc_fmu.export.build.versions import resolve_model
     from ckc_fmu.cosim import scenario
 
     s = scenario.load(SCENARIOS / "line.toml", resolve_model=resolve_model)

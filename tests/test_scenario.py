@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 from ckc_fmu.cosim import scenario
 from ckc_fmu.core.errors import InputError
 from ckc_fmu.cosim.scenario import Overrides, parse_value
@@ -63,9 +63,9 @@ def test_set_values_are_toml_scalars(text, value):
 
 def test_replacing_a_component_fmu_is_one_line(tmp_path):
     """A path to an .fmu (relative to the scenario file) instead of a model name."""
-    from ckc_fmu.export.fmubuild import build_all
+    from ckc_fmu.export.build.v2 import BUILDER
 
-    fmu = build_all(names=["CkcPlant"])["CkcPlant"]
+    fmu = BUILDER.build_all(names=["CkcPlant"])["CkcPlant"]
     (tmp_path / "fmus").mkdir()
     shutil.copy(fmu, tmp_path / "fmus" / "MyPlant.fmu")
     text = LINE.read_text()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 from ckc_fmu.core.errors import InputError
 from ckc_fmu.cosim import scenario
 from ckc_fmu.cosim.scenario import Overrides

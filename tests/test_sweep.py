@@ -17,7 +17,7 @@ import pytest
 
 from conftest import ROOT, run_cli
 
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 from ckc_fmu.core.errors import InputError
 from ckc_fmu.sweep import spec, table as T
 

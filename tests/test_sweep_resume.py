@@ -20,7 +20,7 @@ import pytest
 from conftest import ROOT, run_cli
 
 from ckc_fmu.core.errors import InputError
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 from ckc_fmu.sweep import spec, table as T
 from ckc_fmu.sweep.table import RunTable
 
@@ -238,7 +238,7 @@ def test_cli_garbage_in_the_middle_exits_2_naming_the_line(base, tmp_path):
 _WRITER = """
 import sys
 from pathlib import Path
-from ckc_fmu.export.fmubuild import resolve_model
+from ckc_fmu.export.build.versions import resolve_model
 from ckc_fmu.sweep import spec
 from ckc_fmu.sweep.table import RunTable
 out = Path(sys.argv[2])

@@ -44,7 +44,7 @@ def writable(path: Path, option: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     from ..analysis import animate, rundir
-    from ..export.fmubuild import resolve_model
+    from ..export.build.versions import resolve_model
 
     out = Path(args.out) if args.out else Path(args.run_dir) / "animation.gif"
     if args.trail is not None and not args.trail >= 0:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-#: where FMUs go without --out (ckc_fmu.export.fmubuild.default_build_dir)
+#: where FMUs go without --out (ckc_fmu.export.build.folder.default_build_dir)
 BUILD_DIR_HELP = ("CKC_FMU_BUILD_DIR if set, else <repo>/fmus/build in a clone, else "
                   "${XDG_CACHE_HOME:-~/.cache}/ckc-fmu/<version>/fmus")
 
@@ -30,43 +30,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     ap.set_defaults(func=run)
 
 
-def _builders(versions: tuple[int, ...]) -> list[tuple[int, dict, object]]:
-    """(version, tables, build_one) per FMI version asked for (pythonfmu3 checked first)."""
-    from ..export import fmubuild
-
-    out = []
-    if 2 in versions:
-        out.append((2, fmubuild.REGISTRY, fmubuild.build_one))
-    if 3 in versions:
-        from ..export import fmi3build
-
-        fmi3build.require_pythonfmu3()
-        out.append((3, fmi3build.interfaces(), fmi3build.build_one))
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..export.fmubuild import default_build_dir
     from ..core.errors import InputError
-    from .common import output_dir, parse_fmi
+    from ..export.build.folder import default_build_dir
+    from ..export.build.versions import parse_fmi, select
+    from .common import output_dir
 
-    builders = _builders(parse_fmi(args.fmi))
+    builders = select(parse_fmi(args.fmi))
     out = output_dir(args.out or default_build_dir(), "--out")
-    known = {n: None for _v, tables, _b in builders for n in tables}
+    known = {n: None for b in builders for n in b.tables()}
     names = args.only or list(known)
     unknown = [n for n in names if n not in known]
     if unknown:
         raise InputError(f"--only {' '.join(unknown)}: unknown FMU; known: {', '.join(known)}")
     where = {}  # folder -> FMUs built or kept there (FMI 3 in out/fmi3)
-    for version, tables, build_one in builders:
+    for b in builders:
+        tables = b.tables()
         for name in (n for n in names if n in tables):
-            path, built = build_one(tables[name], out, args.force)
+            path, built = b.build_one(tables[name], out, args.force)
             print(f"{'built     ' if built else 'up to date'}  {path}")
             where[path.parent.resolve()] = where.get(path.parent.resolve(), 0) + 1
             if args.standalone:  # its standalone form, in a folder of its own
                 from ..export.standalone import make_standalone
 
-                path, built = make_standalone(path, fmi=version, force=args.force)
+                path, built = make_standalone(path, fmi=b.fmi, force=args.force)
                 print(f"{'built     ' if built else 'up to date'}  {path}")
                 where[path.parent.resolve()] = where.get(path.parent.resolve(), 0) + 1
     print(", ".join(f"{n} FMU(s) in {folder}" for folder, n in where.items()) or f"0 FMU(s) in {out.resolve()}")

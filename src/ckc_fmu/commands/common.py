@@ -70,14 +70,6 @@ def scenario_overrides(args, extra_sets: tuple = ()) -> Overrides:
                      sets=Overrides.parse_sets(args.set) + tuple(extra_sets))
 
 
-def parse_fmi(text: str, option: str = "--fmi") -> tuple[int, ...]:
-    """'2', '3' or '2,3' -> the FMI major versions (sorted, each once); InputError otherwise."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if not parts or any(p not in ("2", "3") for p in parts):
-        raise InputError(f"{option} {text}: unsupported FMI version; expected 2, 3 or 2,3")
-    return tuple(sorted({int(p) for p in parts}))
-
-
 def add_fmi_option(ap) -> None:
     """--fmi VERSION of run and sweep: which builds the model names of a scenario resolve to."""
     ap.add_argument("--fmi", metavar="VERSION", default="2",
@@ -88,10 +80,9 @@ def add_fmi_option(ap) -> None:
 def fmi_version(args) -> int:
     """--fmi (:func:`add_fmi_option`): 2 or 3 (one version: the model names resolve to one build);
     InputError otherwise."""
-    versions = parse_fmi(getattr(args, "fmi", "2"))
-    if len(versions) != 1:
-        raise InputError(f"--fmi {args.fmi}: a run uses one FMI version for its model names; expected 2 or 3")
-    return versions[0]
+    from ..export.build.versions import parse_one
+
+    return parse_one(getattr(args, "fmi", "2"), "--fmi", "a run uses one FMI version for its model names")
 
 
 def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, fmus=None,
@@ -104,7 +95,7 @@ def load_scenario(text: str, overrides: Overrides = Overrides(), fmi: int = 2, f
     import functools
 
     from ..cosim.scenario import find_scenario, load
-    from ..export.fmubuild import resolve_model
+    from ..export.build.versions import resolve_model
 
     from ..cosim.master import check_run
 
@@ -127,9 +118,11 @@ def announcing(resolve, fmi: int = 2, stream=None):
     terminal, which FMU it is about to build: the few seconds of a first run are not silent."""
     import sys
 
+    from ..export.build.versions import stale_build
+
     def resolve_and_say(name: str, where: str) -> Path:
         out = stream if stream is not None else sys.stderr
-        target = _to_build(name, fmi)
+        target = stale_build(name, fmi)
         if target is not None and isatty(out):
             out.write(f"ckc-fmu: building {target.name} into {target.parent} (once: later runs reuse it "
                       "until its sources change)\n")
@@ -137,26 +130,6 @@ def announcing(resolve, fmi: int = 2, stream=None):
         return resolve(name, where)
 
     return resolve_and_say
-
-
-def _to_build(name: str, fmi: int):
-    """The default build folder's FMU of model ``name`` when it is missing or stale, else None
-    (None too when that cannot be told: the resolver then reports what is wrong)."""
-    from ..export import fmubuild
-
-    try:
-        if fmi == 3:
-            from ..export import fmi3build as builder
-
-            tables, folder = builder.interfaces(), builder.build_dir()
-        else:
-            builder, tables, folder = fmubuild, fmubuild.REGISTRY, fmubuild.default_build_dir()
-        if name not in tables:
-            return None
-        target = folder / f"{name}.fmu"
-        return None if builder.is_up_to_date(tables[name], target) else target
-    except Exception:  # noqa: BLE001 - only a message depends on it
-        return None
 
 
 def isatty(stream) -> bool:
@@ -172,23 +145,19 @@ def from_folder(folder: Path, name: str, where: str, fmi: int = 2) -> Path:
     ``fmi3/`` for FMI 3, as ``ckc-fmu build --out DIR`` writes them), never built here;
     InputError naming --fmus when it is not there or is not the build of the installed
     sources (stale)."""
-    from ..export import fmubuild
+    from ..export.build.versions import build_command, builder
 
-    if fmi == 3:
-        from ..export import fmi3build as builder
-
-        tables, sub, flag = builder.interfaces(), folder / builder.SUBDIR, " --fmi 3"
-    else:
-        builder, tables, sub, flag = fmubuild, fmubuild.REGISTRY, folder, ""
+    b = builder(fmi)
+    tables = b.tables()
     if name not in tables:
         raise InputError(f"{where}: unknown FMU model {name!r}; expected a built model name "
                          f"({', '.join(sorted(tables))}) or a path ending in .fmu")
-    path = sub / f"{name}.fmu"
-    again = f"ckc-fmu build{flag} --out {folder}"
+    path = b.folder(folder) / f"{name}.fmu"
+    again = build_command(fmi, folder)
     if not path.is_file():
         raise InputError(f"--fmus {folder}: no {path.relative_to(folder)} there ({where} names model {name}); "
                          f"build it with '{again}'")
-    if not builder.is_up_to_date(tables[name], path):
+    if not b.is_up_to_date(tables[name], path):
         raise InputError(f"--fmus {folder}: {path} is not the build of this ckc-fmu's sources (an older "
                          f"build?); rebuild it with '{again}'")
     return path

@@ -44,7 +44,7 @@ def labels_of(text, folders) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from ..analysis import compare, rundir
-    from ..export.fmubuild import resolve_model
+    from ..export.build.versions import resolve_model
 
     if len(args.run_dirs) < 2:
         raise InputError(f"{args.run_dirs[0]}: compare needs at least two run folders")

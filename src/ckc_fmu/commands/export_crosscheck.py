@@ -35,27 +35,27 @@ def run(args: argparse.Namespace) -> int:
     from ..core.interfaces import MODEL_EXCHANGE
     from ..cosim.master import simulate
     from ..cosim.scenario import Overrides
+    from ..export.build.folder import default_build_dir
+    from ..export.build.versions import parse_fmi, select
     from ..export.crosscheck import LEFT_OUT, Entry, export
-    from ..export.fmubuild import default_build_dir
-    from .build import _builders
-    from .common import load_scenario, output_dir, parse_fmi
+    from .common import load_scenario, output_dir
 
-    builders = _builders(parse_fmi(args.fmi) if args.fmi is not None else _buildable())
+    builders = select(parse_fmi(args.fmi) if args.fmi is not None else _buildable())
     root = output_dir(args.dir, "DIR")
     scenario = load_scenario(args.scenario, Overrides(stop=args.stop))
     entries = []
-    for version, tables, build_one in builders:
-        for name, table in tables.items():
+    for b in builders:
+        for name, table in b.tables().items():
             if name in LEFT_OUT:
-                print(f"left out   {name} (FMI {version}.0): {LEFT_OUT[name]}")
+                print(f"left out   {name} (FMI {b.version}): {LEFT_OUT[name]}")
                 continue
-            path, _built = build_one(table, default_build_dir())
+            path, _built = b.build_one(table, default_build_dir())
             if args.standalone:
                 from ..export.standalone import make_standalone
 
-                path, _built = make_standalone(path, fmi=version)
+                path, _built = make_standalone(path, fmi=b.fmi)
             kind = "me" if name in MODEL_EXCHANGE else "cs"
-            entries.append(Entry(name, f"{version}.0", kind, path))
+            entries.append(Entry(name, b.version, kind, path))
     result = simulate(scenario)
     for folder in export(root, entries, scenario, result):
         print(f"wrote      {folder}")
@@ -64,16 +64,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _buildable() -> tuple[int, ...]:
-    """The FMI versions that can be built here: 2, and 3 when pythonfmu3 is installed (else a
-    note on stderr saying how to add it)."""
+    """The FMI versions that can be built here (each other one left out with a note on stderr
+    saying how to add it)."""
     import sys
 
-    from ..core.errors import InputError
-    from ..export.fmi3build import require_pythonfmu3
+    from ..export.build.versions import BUILDERS, buildable
 
-    try:
-        require_pythonfmu3()
-    except InputError as exc:
-        print(f"ckc-fmu export-crosscheck: note: FMI 3.0 left out ({exc}; then --fmi 2,3)", file=sys.stderr)
-        return (2,)
-    return (2, 3)
+    versions, missing = buildable()
+    every = ",".join(str(v) for v in BUILDERS)
+    for fmi, why in missing.items():
+        print(f"ckc-fmu export-crosscheck: note: FMI {BUILDERS[fmi].version} left out ({why}; then --fmi {every})",
+              file=sys.stderr)
+    return versions

@@ -333,7 +333,7 @@ def _animation(args, folder) -> list[Path]:
     if not getattr(args, "animate", False):
         return []
     from ..analysis.animate import animate_run
-    from ..export.fmubuild import resolve_model
+    from ..export.build.versions import resolve_model
 
     folder.write("animation.gif", lambda p: animate_run(folder.path, p, resolve_model))
     return [folder.path / name for name in folder.commit(last="animation.gif")]

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep import execute as X
     from ..sweep.spec import describe, load
     from ..sweep.table import RunTable
-    from ..export.fmubuild import resolve_model
+    from ..export.build.versions import resolve_model
 
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected at least 1")

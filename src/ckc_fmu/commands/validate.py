@@ -51,7 +51,7 @@ def _fmus(directory) -> tuple[Path, list[Path]]:
     """The folder (default: the build folder) and its ``*.fmu`` files, the FMI 2 builds then
     the FMI 3 ones of its ``fmi3/``; InputError if there are none, naming the build to run."""
     from ..core.errors import InputError
-    from ..export.fmubuild import default_build_dir
+    from ..export.build.folder import default_build_dir
 
     given = directory is not None
     directory = Path(directory or default_build_dir())
@@ -68,7 +68,7 @@ def _fmus(directory) -> tuple[Path, list[Path]]:
 def fmu_problems(path: Path) -> list[str]:
     """The problems of one FMU (empty when valid): the archive, the validation, the binaries."""
     from ..cosim.fmucache import ArchiveError, check_archive
-    from ..export.fmubuild import validate_fmu
+    from ..export.build.validation import validate_fmu
 
     try:
         check_archive(path)

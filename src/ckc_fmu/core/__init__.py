@@ -1,6 +1,6 @@
 """The pure core: the report's model, control law and paths as plain Python.
 
-Vendored into every FMU by the build (``ckc_fmu.export.fmubuild``), so every module here
+Vendored into every FMU by the build (``ckc_fmu.export.build``), so every module here
 imports only the standard library, numpy (lazily) and its siblings, relatively; nothing in
 this package may import from the layers above it (cosim, analysis, export, hardware,
 commands).

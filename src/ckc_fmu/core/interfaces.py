@@ -2,7 +2,7 @@
 start value and description, in one place (the role of Reference-FMUs' ``config.h``).
 
 The FMU adapters under ``fmus/`` declare their variables from these tables, the build
-(:mod:`ckc_fmu.export.fmubuild`) writes units, descriptions and the model structure into each
+(:mod:`ckc_fmu.export.build`) writes units, descriptions and the model structure into each
 ``modelDescription.xml`` from them, and the docs (``docs/fmus.md``) list them.
 
 This module is plain data: it imports only the pure core (it is vendored into every FMU).
@@ -388,7 +388,7 @@ HARDWARE_PLANT = register(make_interface(
 
 
 # --------------------------------------------------------------------------------------------
-# model exchange (FMI 3.0 only: built with pythonfmu3 by ckc_fmu.export.fmi3build)
+# model exchange (FMI 3.0 only: built with pythonfmu3 by ckc_fmu.export.build.v3)
 
 def _der(name: str, unit: str, depends: tuple[str, ...], text: str) -> Variable:
     return Variable(name, "output", "continuous", "Real", unit, None, text, depends)

@@ -1,7 +1,7 @@
 """Everything that makes files for other tools: FMU builds, the native-host shim, standalone
 FMUs, SSP archives and the closed-loop container FMU.
 
-* :mod:`.fmubuild`    builds and validates the FMUs from the interface tables
+* :mod:`.build`       builds and validates the FMUs from the interface tables (one builder per FMI version)
 * :mod:`.nativehost`  makes pythonfmu binaries loadable by non-Python FMI hosts
 * :mod:`.standalone`  standalone FMUs: each carries the Python runtime its code needs
   (``standalone_trace.py`` is its import tracer, run as a script, never imported)

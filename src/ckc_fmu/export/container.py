@@ -60,7 +60,7 @@ def export_container(scenario, out: Union[str, Path], model_name: Optional[str] 
                                         ModelVariable, Unit, Unknown)
 
     from ..cosim.master import plan_order
-    from .fmubuild import validate_fmu
+    from .build.validation import validate_fmu
 
     out = Path(out)
     ex = scenario.experiment

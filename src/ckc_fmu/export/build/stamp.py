@@ -4,9 +4,9 @@ check a few stat calls.
 A build's **inputs** (:class:`BuildInputs`) are files, each named by a source tree and a path
 inside it (so two trees with the same contents give the same hash), and values that are not
 files (the interface table, the ckc-fmu version, the interpreter the native shim loads, the
-compiler). Each FMI version's builder names them in one function
-(:func:`ckc_fmu.export.fmubuild.build_inputs`, :func:`ckc_fmu.export.fmi3build.build_inputs`);
-the hash and the stamp both derive from that list, nothing else names an input.
+compiler). One function names them for every FMI version (:func:`.inputs.build_inputs`, from
+the version's :class:`.builder.Builder`); the hash and the stamp both derive from that list,
+nothing else names an input.
 
 * :func:`digest`: sha256 over every value and the bytes of every file (exact).
 * The **stamp** (``.<Model>.fmu.stamp.json`` beside the FMU) records the hash, the folder of
