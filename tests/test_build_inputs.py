@@ -14,7 +14,7 @@ import pytest
 
 from ckc_fmu.core import interfaces
 from ckc_fmu.export import nativehost
-from ckc_fmu.export.build import inputs, stamp, staging, v2, v3
+from ckc_fmu.export.build import inputs, stamp, staging, v2, v3, versions
 from source_trees import archives, copy_tree, made_from, stale_while_edited
 
 pytest.importorskip("pythonfmu3")
@@ -127,26 +127,29 @@ def test_values_that_are_not_files_rebuild_every_fmu_of_their_version(built_fmus
     assert stale() == set()
 
 
-def test_fmi3_builds_are_stamped_and_checked_by_stats(built_fmus3, tmp_path, monkeypatch):
-    """The FMI 3.0 check hashes once, then answers from its stamp (no hashing) until an input changes."""
+@pytest.mark.parametrize("fmi, model", [(2, "CkcPlant"), (3, "CkcPlant"), (3, "CkcPlantME")])
+def test_every_version_is_stamped_and_checked_by_stats(fmi, model, built_fmus, built_fmus3, tmp_path, monkeypatch):
+    """Each builder of the table checks its builds the same way: by the hash once, then from its
+    stamp (no hashing) until an input (here its own glue) changes."""
+    b = versions.BUILDERS[fmi]
     tree = copy_tree(tmp_path / "tree")
     monkeypatch.setattr(staging, "PACKAGE_DIR", tree / "src" / "ckc_fmu")
     monkeypatch.setattr(staging, "FMU_SOURCES", tree / "fmus")
     monkeypatch.setattr(stamp, "RACY_NS", 0)
-    folder = tmp_path / "build" / v3.SUBDIR
+    folder = b.folder(tmp_path / "build")
     folder.mkdir(parents=True)
-    shutil.copy(built_fmus3["CkcPlantME"], folder)
-    table = interfaces.MODEL_EXCHANGE["CkcPlantME"]
-    target = folder / "CkcPlantME.fmu"
+    shutil.copy({2: built_fmus, 3: built_fmus3}[fmi][model], folder)
+    table = b.tables()[model]
+    target = folder / f"{model}.fmu"
     hashed = []
     real = stamp.digest
     monkeypatch.setattr(stamp, "digest", lambda inputs: hashed.append(1) or real(inputs))
-    assert v3.BUILDER.build_one(table, folder.parent) == (target, False) and len(hashed) == 1
-    assert (folder / ".CkcPlantME.fmu.stamp.json").is_file()
-    assert v3.BUILDER.build_one(table, folder.parent) == (target, False) and len(hashed) == 1  # stats only
-    glue3 = tree / "fmus" / v3.GLUE3
-    glue3.write_text(glue3.read_text() + "\n")
-    assert not v3.BUILDER.is_up_to_date(table, target) and len(hashed) == 2
+    assert b.build_one(table, tmp_path / "build") == (target, False) and len(hashed) == 1
+    assert (folder / f".{model}.fmu.stamp.json").is_file()
+    assert b.build_one(table, tmp_path / "build") == (target, False) and len(hashed) == 1  # stats only
+    glue = tree / "fmus" / b.glue
+    glue.write_text(glue.read_text() + "\n")
+    assert not b.is_up_to_date(table, target) and len(hashed) == 2
 
 
 def test_a_build_folder_that_takes_no_stamp_still_answers_exactly(built_fmus, tmp_path, monkeypatch):

@@ -145,6 +145,20 @@ def test_cli_build(cli, tmp_path):
     assert r.returncode == 0 and "up to date" in r.stdout
     r = cli("build", "--out", str(tmp_path), "--only", "Nope")
     assert r.returncode == 2 and "unknown FMU" in r.stderr
+    r = cli("build", "--out", str(tmp_path), "--fmi", "4")
+    assert r.returncode == 2 and "--fmi 4: unsupported FMI version; expected 2, 3 or 2,3" in r.stderr
+
+
+def test_cli_build_of_both_versions_keeps_what_is_up_to_date(cli, tmp_path):
+    """A second ``build --fmi 2,3`` builds nothing: each version's FMU answers from its stamp."""
+    pytest.importorskip("pythonfmu3")
+    args = ("build", "--out", str(tmp_path), "--only", "PathGenerator", "--fmi", "2,3")
+    first, again = cli(*args), cli(*args)
+    assert first.returncode == 0 and again.returncode == 0, first.stderr + again.stderr
+    fmus = [tmp_path / "PathGenerator.fmu", tmp_path / "fmi3" / "PathGenerator.fmu"]
+    assert [line.split()[0] for line in first.stdout.splitlines()[:2]] == ["built", "built"]
+    assert again.stdout.splitlines()[:2] == [f"up to date  {p}" for p in fmus]
+    assert all(p.with_name(f".{p.name}.stamp.json").is_file() for p in fmus)
 
 
 def test_up_to_date_check_reads_stats_only_and_stays_exact(built_fmus, tmp_path, monkeypatch):
