@@ -82,6 +82,6 @@ def load(scenario: Path):
     """The validated scenario (its [metrics] name the instances that play path, controller and
     plant); model names resolve to the FMUs in the default build folder, built if missing."""
     from ckc_fmu.cosim.scenario import load as load_scenario
-    from ckc_fmu.export.fmubuild import build_all
+    from ckc_fmu.export.build.v2 import BUILDER
 
-    return load_scenario(scenario, resolve_model=lambda name, where: build_all(names=[name])[name])
+    return load_scenario(scenario, resolve_model=lambda name, where: BUILDER.build_all(names=[name])[name])

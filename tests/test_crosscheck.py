@@ -50,6 +50,8 @@ def test_layout_passes_fmpys_vendor_repo_validation(vendor):
     for folder in folders:
         assert validate_test_fmu(str(folder)) == [], folder
         assert (folder / "ReadMe.md").is_file() and (folder / f"{folder.name}_ref.opt").is_file()
+        library = {"2.0": "pythonfmu", "3.0": "pythonfmu3"}[folder.relative_to(root / "fmus").parts[0]]
+        assert f"({library}) on " in (folder / "ReadMe.md").read_text()  # the library that built it
 
 
 def test_inputs_are_the_line_studys_signals_and_references_agree(vendor):

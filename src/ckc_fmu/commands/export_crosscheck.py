@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
                 path, _built = make_standalone(path, fmi=b.fmi)
             kind = "me" if name in MODEL_EXCHANGE else "cs"
-            entries.append(Entry(name, b.version, kind, path))
+            entries.append(Entry(name, b.version, kind, path, b.library))
     result = simulate(scenario)
     for folder in export(root, entries, scenario, result):
         print(f"wrote      {folder}")

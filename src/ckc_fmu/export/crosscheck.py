@@ -51,12 +51,14 @@ INPUTS_OF = {"CkcPlantME": "CkcPlant"}
 
 @dataclass(frozen=True)
 class Entry:
-    """One FMU to lay out: model name, FMI version ("2.0" | "3.0"), kind ("cs" | "me"), file."""
+    """One FMU to lay out: model name, FMI version ("2.0" | "3.0"), kind ("cs" | "me"), file, and
+    the FMI library that built it ("pythonfmu" | "pythonfmu3")."""
 
     model: str
     fmi: str
     kind: str
     fmu: Path
+    library: str
 
     def folder(self, root: Path) -> Path:
         return Path(root) / "fmus" / self.fmi / self.kind / PLATFORMS[self.fmi] / TOOL / __version__ / self.model
@@ -112,7 +114,7 @@ def _readme(entry: Entry, inputs: Optional[Mapping], stop: float, step: float, s
     fed = (f"the inputs {', '.join(n for n in inputs if n != 'time')} recorded in the {scenario_name!r} "
            f"study (ckc-fmu run), sampled every {SAMPLE:g} s" if inputs else "no inputs")
     return (f"# {entry.model} (FMI {entry.fmi}, {'model exchange' if entry.kind == 'me' else 'co-simulation'})\n\n"
-            f"Exported by ckc-fmu {__version__} (pythonfmu{'3' if entry.fmi == '3.0' else ''}) on "
+            f"Exported by ckc-fmu {__version__} ({entry.library}) on "
             f"{platform.system()} {platform.machine()}, Python {platform.python_version()}. "
             + ("The FMU is standalone: it carries the Python runtime its code needs, the importing Linux "
                "machine needs no Python (see the FMU's documentation/standalone.txt).\n\n"
