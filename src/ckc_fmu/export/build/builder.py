@@ -17,7 +17,8 @@ description completed from the table). :meth:`Builder.build_one` runs the steps 
    stamp it.
 
 Each version's module (:mod:`.v2`, :mod:`.v3`) defines its ``BUILDER``; :mod:`.versions` keeps
-the table of them.
+the table of them. A variant of a version's build (another folder, one more post-build step)
+is ``dataclasses.replace(builder, subdir=..., steps=(*builder.steps, step), modules=...)``.
 """
 from __future__ import annotations
 
@@ -40,6 +41,12 @@ from .folder import default_build_dir
 from .inputs import BUILD_INFO, build_inputs, recorded_hash
 from .staging import Staged, stage
 from .validation import validate_fmu
+
+#: the modules (paths in the package folder) of the build steps every version runs: with the
+#: version's own module, the ``modules`` of its builder (inputs of all its FMUs)
+SHARED_MODULES = ("export/build/builder.py", "export/build/staging.py", "export/build/stamp.py",
+                  "export/build/inputs.py", "export/build/description.py", "export/build/validation.py",
+                  "export/archive.py")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,16 +17,14 @@ from pathlib import Path
 from ...core.errors import RunError
 from ...core.interfaces import REGISTRY, Interface
 from ..archive import xml_value
-from .builder import Builder, Step
+from .builder import SHARED_MODULES, Builder, Step
 from .description import default_experiment, described_root, unit_definitions
 from .inputs import installed_package
 from .staging import CORE_PREFIX, Staged
 
 LIBRARY = "pythonfmu"
 #: the modules of this build (paths in the package folder): inputs of every FMI 2.0 FMU
-MODULES = ("export/build/builder.py", "export/build/staging.py", "export/build/stamp.py",
-           "export/build/inputs.py", "export/build/description.py", "export/build/validation.py",
-           "export/build/v2.py", "export/archive.py")
+MODULES = (*SHARED_MODULES, "export/build/v2.py")
 
 
 def complete_model_description(xml: bytes, interface: Interface) -> bytes:

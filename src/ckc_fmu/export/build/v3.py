@@ -32,7 +32,7 @@ from ...core.errors import RunError
 from ...core.fmitypes import fmi3_element
 from ...core.interfaces import DERIVATIVES, MODEL_EXCHANGE, REGISTRY, Interface
 from ..archive import xml_value
-from .builder import Builder, Step
+from .builder import SHARED_MODULES, Builder, Step
 from .description import default_experiment, described_root, unit_definitions
 from .inputs import installed_package
 from .staging import CORE_PREFIX, Staged
@@ -43,9 +43,7 @@ GLUE3 = "fmu_glue3.py"
 SUBDIR = "fmi3"
 INSTALL_HINT = "FMI 3.0 needs pythonfmu3: pip install 'ckc-fmu[fmi3]' (or pip install pythonfmu3)"
 #: the modules of this build (paths in the package folder): inputs of every FMI 3.0 FMU
-MODULES = ("export/build/builder.py", "export/build/staging.py", "export/build/stamp.py",
-           "export/build/inputs.py", "export/build/description.py", "export/build/validation.py",
-           "export/build/v3.py", "export/archive.py")
+MODULES = (*SHARED_MODULES, "export/build/v3.py")
 
 
 def interfaces() -> dict[str, Interface]:
