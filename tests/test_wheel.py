@@ -126,7 +126,10 @@ def test_wheel_carries_the_package_the_adapters_and_the_scenarios(wheel):
     for f in [*(ROOT / "sweeps").glob("*.toml"), ROOT / "sweeps" / "README.md"]:
         assert f"ckc_fmu/_bundled/sweeps/{f.name}" in names
     assert "ckc_fmu/export/native/fmi2_python_shim.c" in names
-    assert not [n for n in names if n.endswith(".fmu") or "/build/" in n or n.startswith(("fmus/", "scenarios/"))]
+    package = "ckc_fmu/export/build/"  # the package of the builds, not a build folder
+    assert not [n for n in names if n.endswith(".fmu") or "/build/" in n and not n.startswith(package)
+                or n.startswith(("fmus/", "scenarios/"))]
+    assert all(n.endswith(".py") for n in names if n.startswith(package))  # no stamps, locks, caches
 
 
 def test_build_and_validate_from_an_empty_folder(user, tmp_path):
