@@ -183,7 +183,7 @@ def c_master(repeat: int, fmusim_option: str | None, stop: float = 20.0) -> None
         return
 
     from ckc_fmu.cosim import scenario
-    from ckc_fmu.export.fmubuild import resolve_model
+    from ckc_fmu.export.build.versions import resolve_model
 
     fmusim, why = fmusim_path(fmusim_option)
     compile_package()
@@ -280,9 +280,9 @@ def main() -> int:
     args = ap.parse_args()
     c_repeat = args.c_master_repeat or 2 * args.repeat + 1
     if args.c_master_only:
-        from ckc_fmu.export.fmubuild import build_all
+        from ckc_fmu.export.build.v2 import BUILDER
 
-        build_all()
+        BUILDER.build_all()
         c_master(c_repeat, args.fmusim)
         return 0
 

@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.what == "build":
         from ckc_fmu.cosim import scenario
-        from ckc_fmu.export.fmubuild import resolve_model
+        from ckc_fmu.export.build.versions import resolve_model
 
         s = scenario.load(a.scenario, scenario.Overrides(stop=a.stop), resolve_model=resolve_model)
         print(build_container(s, Path(a.out)))
