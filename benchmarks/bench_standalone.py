@@ -53,7 +53,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=15, help="interleaved runs per case (default 15)")
     args = ap.parse_args()
     from ckc_fmu.export import nativehost
-    from ckc_fmu.export.fmubuild import build_all
+    from ckc_fmu.export.build.v2 import BUILDER
     from ckc_fmu.export.standalone import make_standalone
 
     cc = nativehost.find_compiler()
@@ -61,7 +61,7 @@ def main() -> int:
         tmp = Path(tmp)
         host = tmp / "fmi2_host"
         subprocess.run([*cc.split(), "-std=c99", "-O1", str(HOST), "-o", str(host), "-ldl"], check=True)
-        plain = build_all(tmp / "build", names=MODELS)
+        plain = BUILDER.build_all(tmp / "build", names=MODELS)
         alone = {n: make_standalone(p, fmi=2)[0] for n, p in plain.items()}
         print(f"Python {sys.version.split()[0]}, load average {os.getloadavg()[0]:.2f} (2 cores shared)")
         print(f"{'FMU':14} {'plain MB':>8} {'alone MB':>8} | {'warm plain':>10} {'warm alone':>10} {'ratio':>5} | "
