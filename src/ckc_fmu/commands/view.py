@@ -52,7 +52,7 @@ def pages_for(folder: Path, resolve_model=None) -> tuple[dict, str]:
 
 def run(args: argparse.Namespace) -> int:
     from ..analysis.view.server import PageServer
-    from ..export.fmubuild import resolve_model
+    from ..export.build.versions import resolve_model
 
     folder = Path(args.run_dir)
     if not folder.is_dir():
