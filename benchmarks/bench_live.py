@@ -61,14 +61,17 @@ def _watch_with_reader(url: str, done: threading.Event, out: dict) -> None:
                 out["stats"] = {"updates": n, "first": 1e3 * first, "last": 1e3 * last}
 
 
-def one(live: bool, stop: float, realtime: bool, browser: bool) -> dict:
+def one(live: bool, stop: float, realtime: bool, browser: bool, extra: list) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "ckc_fmu", "run", "line", "--stop", str(stop), "--no-plots", "--out", tmp]
         if realtime:
             cmd.append("--realtime")
+        cmd += extra
         if live:
             cmd += ["--live", "--no-browser"]
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        niceness = os.nice(0)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=(lambda: os.nice(-niceness)) if niceness else None)
         watched: dict = {}
         done = threading.Event()
         watcher = None
@@ -104,7 +107,13 @@ def main() -> int:
                     help="what watches the live run: a page in chromium (default; a plain event-stream reader "
                          "without chromium or Playwright) or the reader (the server's own cost, no browser "
                          "competing for the CPUs)")
+    ap.add_argument("--run-arg", action="append", default=[], metavar="ARG",
+                    help="one more 'ckc-fmu run' argument for both modes, e.g. --run-arg=--rt-priority=50 (repeatable)")
+    ap.add_argument("--nice-browser", type=int, default=0, metavar="N",
+                    help="start the watching browser at this niceness (default 0: as the run)")
     args = ap.parse_args()
+    if args.nice_browser:
+        os.nice(args.nice_browser)  # (the runs are started with their niceness restored below)
     try:
         import playwright  # noqa: F401
         browser = os.path.exists(CHROMIUM) and args.watcher == "browser"
@@ -115,7 +124,7 @@ def main() -> int:
     rows: dict = {False: [], True: []}
     for k in range(args.repeat):
         for live in ((False, True) if k % 2 == 0 else (True, False)):
-            r = one(live, args.stop, args.realtime, browser)
+            r = one(live, args.stop, args.realtime, browser, args.run_arg)
             rows[live].append(r)
             print(f"  round {k + 1} {'live ' if live else 'plain'}: stepping {r['wall']:.3f} s"
                   + (f", misses {r['misses']}" if r["misses"] is not None else "")

@@ -3,11 +3,12 @@
 Two processes, so that watching costs the master (and a real-time loop's deadlines) as
 little as possible:
 
-* in the run's process, :class:`LiveRun`: a thread wakes :data:`RATE` times a second, copies
-  the rows the master recorded since its last wake from the observer's preallocated array
-  (``rows``, ``n``), thinned to at most :data:`MAX_BATCH` (the newest always kept, every last
-  row at the end), and writes them as raw float64 bytes to a pipe: microseconds of the GIL,
-  no work per step in the loop;
+* in the run's process, :class:`LiveRun`: at most :data:`RATE` times a second the master's
+  per-row guard copies the rows recorded since the last batch from the observer's
+  preallocated array (``rows``, ``n``), thinned (the newest always kept, every last row at
+  the end), and writes them as raw float64 bytes to a pipe in one non-blocking write: a few
+  microseconds in the master's own thread (no second thread contending for the GIL with a
+  real-time loop), a clock read per recorded row otherwise;
 * in a page-server process (spawned before the run starts, niced), :class:`PageFeed`: turns
   each batch into page series (:func:`.page.series`), encodes it once, queues it for every
   page watching (a slow or closed page is dropped, never waited for) and serves the pages
@@ -26,6 +27,8 @@ import math
 import multiprocessing
 import os
 import queue
+import select
+import struct
 import threading
 import time
 from typing import Callable, Optional
@@ -37,8 +40,9 @@ from . import page
 
 #: batches pushed per second of wall time (the page redraws at this rate)
 RATE = 25.0
-#: rows at most in one batch (thinned evenly, the newest always kept)
-MAX_BATCH = 60
+#: rows at most in one batch (thinned evenly, the newest always kept): 500 rows a second
+#: drawn, whatever the step, so that a long run's page stays light
+MAX_BATCH = 20
 #: batches a page may fall behind before it is dropped
 BACKLOG = 250
 #: [s] at most this long at the end for the pages to receive the last rows and the end
@@ -59,21 +63,37 @@ class LiveRun:
 
     Made by :func:`start` before the run; the master calls :meth:`guarding` and :meth:`attach`
     (``simulate(..., watch=live)``); :meth:`finish` after the run. ``url`` and ``token`` are
-    the page server's."""
+    the page server's.
 
-    def __init__(self, proc, rows_out, control_in, url: str, token: Optional[str]) -> None:
+    Everything happens in the master's own thread, in the per-row guard: no second thread
+    contends for the GIL with a real-time loop. At most :data:`RATE` times a second the guard
+    writes the rows recorded since the last batch, thinned, to the pipe in one non-blocking
+    write of at most PIPE_BUF bytes (atomic: whole or not at all); when the page server is
+    behind and the pipe full, the batch waits for the next time, never the master."""
+
+    def __init__(self, proc, rows_out, control_in, url: str, token: Optional[str], width: int) -> None:
         self.proc, self.rows_out, self.control_in = proc, rows_out, control_in
         self.url, self.token = url, token
+        self.fd = rows_out.fileno()
+        os.set_blocking(self.fd, False)
+        #: rows per batch: as many as fit in one atomic pipe write, at most MAX_BATCH
+        self.batch_rows = max(1, min(MAX_BATCH, (select.PIPE_BUF - _HEAD.size) // (8 * width)))
         self.observer = None
         self.sent = 0
         self.stop_reason: Optional[str] = None
-        self._done = threading.Event()
-        self._thread: Optional[threading.Thread] = None
-        self._lock = threading.Lock()
+        self.next_send = 0.0
 
     def guarding(self, guard: Optional[Callable]) -> Callable:
-        """The master's per-row guard, with the pages' Stop checked first."""
+        """The master's per-row guard, with the pages' batch (at most RATE times a second)
+        and their Stop."""
+        period, clock = 1.0 / RATE, time.perf_counter
+
         def check(t: float, row) -> None:
+            now = clock()
+            if now >= self.next_send:
+                self.next_send = now + period
+                self._push_new()
+                self._read_control()
             if self.stop_reason is not None:
                 raise StoppedFromView(f"{self.stop_reason} at t = {t:.6g} s")
             if guard is not None:
@@ -81,21 +101,18 @@ class LiveRun:
         return check
 
     def attach(self, observer) -> None:
-        """Start feeding the pages from ``observer`` (the master's, with ``rows`` and ``n``)."""
+        """Feed the pages from ``observer`` (the master's, with ``rows`` and ``n``)."""
         self.observer = observer
-        self._thread = threading.Thread(target=self._pump, name="ckc-live", daemon=True)
-        self._thread.start()
 
     def finish(self, status: str, metrics: Optional[list] = None) -> None:
         """The run is over: the rows not yet sent (the last one included), then the end; waits
         (at most :data:`LINGER` s) for the pages to have it, then stops the page server."""
-        self._done.set()
-        if self._thread is not None:
-            self._thread.join()
         try:
-            self._push_new()
-            self.rows_out.send_bytes(b"E" + json.dumps({"done": True, "status": status, "metrics": metrics},
-                                                       allow_nan=False).encode())
+            os.set_blocking(self.fd, True)
+            while self._push_new():
+                pass
+            end = json.dumps({"done": True, "status": status, "metrics": metrics}, allow_nan=False).encode()
+            os.write(self.fd, _HEAD.pack(b"E", len(end)) + end)
         except (OSError, ValueError):  # the page server is gone: nothing to tell
             pass
         self.proc.join(LINGER + 2.0)
@@ -105,33 +122,41 @@ class LiveRun:
         self.rows_out.close()
         self.control_in.close()
 
-    def _pump(self) -> None:
-        period = 1.0 / RATE
-        while not self._done.wait(period):
-            try:
-                self._push_new()
-                while self.control_in.poll():
-                    msg = self.control_in.recv()
-                    if msg[0] == "stop" and self.stop_reason is None:
-                        self.stop_reason = msg[1]
-            except (OSError, EOFError, ValueError):  # the page server died: the run goes on unwatched
-                return
+    def _read_control(self) -> None:
+        try:
+            while self.control_in.poll():
+                msg = self.control_in.recv()
+                if msg[0] == "stop" and self.stop_reason is None:
+                    self.stop_reason = msg[1]
+        except (OSError, EOFError):  # the page server died: the run goes on unwatched
+            pass
 
-    def _push_new(self) -> None:
-        with self._lock:
-            obs = self.observer
-            if obs is None:
-                return
-            n = obs.n
-            if n <= self.sent:
-                return
-            stride = max(1, math.ceil((n - self.sent) / MAX_BATCH))
-            idx = np.arange(self.sent, n, stride)
-            if idx[-1] != n - 1:
-                idx = np.append(idx, n - 1)
-            rows = obs.rows[idx]   # a copy: the master goes on writing its array
-            self.sent = n
-        self.rows_out.send_bytes(b"R" + rows.tobytes())
+    def _push_new(self) -> bool:
+        """Write the rows since the last batch (thinned; the newest kept); whether rows are left."""
+        obs = self.observer
+        if obs is None:
+            return False
+        n = obs.n
+        if n <= self.sent:
+            return False
+        stride = max(1, math.ceil((n - self.sent) / self.batch_rows))
+        idx = np.arange(self.sent, n, stride)
+        if idx[-1] != n - 1:
+            idx = np.append(idx, n - 1)
+        payload = obs.rows[idx].tobytes()
+        try:
+            os.write(self.fd, _HEAD.pack(b"R", len(payload)) + payload)
+        except BlockingIOError:  # the page server is behind: these rows go with the next batch
+            return False
+        except OSError:  # the page server is gone
+            self.observer = None
+            return False
+        self.sent = n
+        return False
+
+
+#: a frame on the rows pipe: kind (b"R" rows as float64, b"E" the end as JSON), payload length
+_HEAD = struct.Struct("<cI")
 
 
 def start(scenario, host: str, port: int) -> LiveRun:
@@ -161,7 +186,7 @@ def start(scenario, host: str, port: int) -> LiveRun:
     if said[0] != "ready":
         proc.join(5.0)
         raise InputError(said[1])
-    return LiveRun(proc, rows_out, control_in, said[1], said[2])
+    return LiveRun(proc, rows_out, control_in, said[1], said[2], len(columns))
 
 
 def _page_of(scenario):
@@ -207,19 +232,35 @@ def _serve(rows_in, control_out, ready_out, static, columns, roles, robot, traje
     ready_out.close()
     width = len(columns)
     try:
-        while True:
-            try:
-                data = rows_in.recv_bytes()
-            except (EOFError, OSError):  # the run's process is gone
-                feed.end({"done": True, "status": "the run's process ended"})
-                break
-            if data[:1] == b"R":
-                feed.batch(np.frombuffer(data, dtype=np.float64, offset=1).reshape(-1, width))
+        for kind, payload in _frames(rows_in.fileno()):
+            if kind == b"R":
+                feed.batch(np.frombuffer(payload, dtype=np.float64).reshape(-1, width))
             else:
-                feed.end(json.loads(data[1:]))
+                feed.end(json.loads(payload))
                 break
+        else:  # the run's process is gone
+            feed.end({"done": True, "status": "the run's process ended"})
     finally:
         server.close()
+
+
+def _frames(fd: int):
+    """The frames written to the rows pipe, in order, until it closes."""
+    buf = b""
+    while True:
+        while len(buf) >= _HEAD.size:
+            kind, size = _HEAD.unpack_from(buf)
+            if len(buf) < _HEAD.size + size:
+                break
+            yield kind, buf[_HEAD.size:_HEAD.size + size]
+            buf = buf[_HEAD.size + size:]
+        try:
+            data = os.read(fd, 1 << 16)
+        except OSError:
+            return
+        if not data:
+            return
+        buf += data
 
 
 class PageFeed:

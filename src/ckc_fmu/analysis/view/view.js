@@ -77,9 +77,9 @@
   }
 
   function baseLayout(title, ytitle) {
-    return {title: {text: title, font: {size: 14}}, font: FONT, margin: {l: 60, r: 15, t: 40, b: 45},
+    return {title: {text: title, font: {size: 14}}, font: FONT, margin: {l: 60, r: 15, t: 40, b: 80},
             xaxis: {title: {text: "time [s]"}}, yaxis: {title: {text: ytitle}},
-            legend: {orientation: "h", y: -0.22}, shapes: windowShape(), hovermode: "x unified"};
+            legend: {orientation: "h", y: -0.32}, shapes: windowShape(), hovermode: "x unified"};
   }
 
   // ------------------------------------------------------------------ the plots
@@ -87,7 +87,7 @@
     const specs = SPECS[id].filter((s) => has(s.x) && has(s.y));
     live[id] = specs;
     const layout = Object.assign(baseLayout(title, ytitle), extra || {});
-    layout.legend = {orientation: "h", y: -0.22};
+    layout.legend = {orientation: "h", y: id === "vel" ? -0.2 : -0.32};
     return Plotly.newPlot(id, specs.map(trace), layout, CFG);
   }
 
@@ -116,7 +116,8 @@
        line: {color: "#37474f", width: 5}, hoverinfo: "skip"},
       {x: D.curve[0], y: D.curve[1], name: "desired curve", mode: "lines", line: {color: "#9e9e9e", width: 1.5},
        hoverinfo: "skip"},
-      {x: R.x.slice(0, i + 1), y: R.y.slice(0, i + 1), name: "travelled", mode: "lines",
+      {x: R.x.slice(Math.max(0, i + 1 - TRAIL), i + 1), y: R.y.slice(Math.max(0, i + 1 - TRAIL), i + 1),
+       name: "travelled", mode: "lines",
        line: {color: "#ef9a9a", width: 1}, hoverinfo: "skip"},
       {x: [p[0][0], b[0][0]], y: [p[0][1], b[0][1]], name: "actuator 1 body", mode: "lines",
        line: {color: "#546e7a", width: 12}, hoverinfo: "skip"},
@@ -133,6 +134,7 @@
     ];
   }
   const MOVING = [2, 3, 4, 5, 6, 7, 8];
+  const TRAIL = 1500;   // rows of the travelled trace drawn behind the gripper
 
   function drawMech() {
     const layout = {title: {text: "the mechanism at the cursor (to scale)", font: {size: 14}}, font: FONT,
@@ -188,12 +190,14 @@
     $("readout").textContent = readout(i);
     const tr = mechTraces(i);
     Plotly.restyle("mech", {x: MOVING.map((k) => tr[k].x), y: MOVING.map((k) => tr[k].y)}, MOVING);
-    const xyMarks = document.getElementById("xy").data.length - 1;
-    Plotly.restyle("xy", {x: [[R.x[i], has("xd") ? R.xd[i] : null]], y: [[R.y[i], has("yd") ? R.yd[i] : null]]},
-                   [xyMarks]);
+    // (a restyle redraws the whole plot: the x-y plot's markers and the time plots' cursor
+    // lines follow a live run at most 5 times a second)
     const now = performance.now();
     if (!fromUser && D.live && now - lastCursorLines < 200) return;
     lastCursorLines = now;
+    const xyMarks = document.getElementById("xy").data.length - 1;
+    Plotly.restyle("xy", {x: [[R.x[i], has("xd") ? R.xd[i] : null]], y: [[R.y[i], has("yd") ? R.yd[i] : null]]},
+                   [xyMarks]);
     const t = R.t[i];
     for (const id of TIME_PLOTS) {
       const gd = document.getElementById(id);
@@ -261,7 +265,13 @@
   }
 
   // ------------------------------------------------------------------ live updates
-  function append(msg) {
+  // a live page: the mechanism and the readout follow every batch; the plots, whose redraw
+  // grows with their points, are extended with what came at most every PLOT_PERIOD ms
+  const PLOT_PERIOD = 200;
+  let plotBacklog = [];
+  let lastPlots = 0;
+
+  function append(msg, flush) {
     const b = msg.rows;
     const n0 = len();
     for (const k of Object.keys(b)) {
@@ -269,6 +279,20 @@
       Array.prototype.push.apply(R[k], b[k]);
     }
     (msg.values || []).forEach((v, k) => { Array.prototype.push.apply(D.values[k], v); });
+    plotBacklog.push(msg);
+    const now = performance.now();
+    if (flush || now - lastPlots >= PLOT_PERIOD) {
+      lastPlots = now;
+      extendPlots(merge(plotBacklog));
+      plotBacklog = [];
+    }
+    if (state.follow || n0 === 0) setRow(len() - 1, false);
+    else $("time").max = String(len() - 1);
+  }
+
+  function extendPlots(msg) {
+    const b = msg.rows;
+    if (!b.t || !b.t.length) return;
     const grow = (id, specs) => {
       if (!specs || !specs.length) return;
       const off = id === "xy" ? 1 : 0;
@@ -280,8 +304,6 @@
       Plotly.extendTraces("free", {x: live.freeCols.map(() => b.t), y: live.freeCols.map((k) => msg.values[k])},
                           live.freeCols.map((_, j) => j));
     }
-    if (state.follow || n0 === 0) setRow(len() - 1, false);
-    else $("time").max = String(len() - 1);
   }
 
   // batches received wait here and are drawn together at the next animation frame: receiving
@@ -301,6 +323,7 @@
   }
 
   function merge(msgs) {
+    if (msgs.length === 0) return {rows: {}, values: []};
     if (msgs.length === 1) return msgs[0];
     const rows = {}, values = [];
     for (const m of msgs) {
@@ -327,6 +350,8 @@
       if (msg.done) {
         state.ended = true;
         es.close();
+        // the last rows: drawn everywhere (after any batch still waiting for its frame)
+        requestAnimationFrame(() => requestAnimationFrame(() => append({rows: {}, values: []}, true)));
         $("stop").disabled = true;
         if (msg.metrics) table($("metrics"), msg.metrics);
       }
