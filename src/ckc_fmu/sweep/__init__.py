@@ -5,4 +5,5 @@
 * :mod:`.table`    runs.csv (appended as runs finish) and runs.parquet
 * :mod:`.execute`  the driver: validation, LocalCluster or an existing cluster, progress
 * :mod:`.plots`    metric against a parameter, heat maps, scatter and histograms
+* :mod:`.view`     a sweep folder's page in the browser (``ckc-fmu view SWEEP_DIR``)
 """
