@@ -141,7 +141,7 @@ def test_applying_twice_keeps_pythonfmus_binary(built_fmus, tmp_path):
 def test_c_string_literals_round_trip_through_the_compiler(tmp_path):
     text = 'dir with "quotes", back\\slash, tri??graph and ünïcode/ß'
     src = tmp_path / "s.c"
-    src.write_text("#include <stdio.h>\nint main(void){fputs(" + nativehost._c_string(text) + ",stdout);return 0;}\n")
+    src.write_text("#include <stdio.h>\nint main(void){fputs(" + nativehost.c_string(text) + ",stdout);return 0;}\n")
     exe = tmp_path / "s"
     subprocess.run([*CC.split(), str(src), "-o", str(exe)], check=True, capture_output=True)
     assert subprocess.run([str(exe)], capture_output=True).stdout.decode("utf-8") == text

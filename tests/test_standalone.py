@@ -34,6 +34,7 @@ import pytest
 from ckc_fmu.cosim import scenario as scen
 from ckc_fmu.cosim.master import simulate
 from ckc_fmu.export import nativehost, standalone
+from ckc_fmu.export.standalone.record import INFO, LICENSES, RECORD
 
 from export_helpers import CLEAN_ENV, compile_host, extract, rows, scenario_with_built_fmus
 
@@ -232,9 +233,9 @@ def test_standalone_fmu_contents_record_and_licences(standalone_fmus, tmp_path):
         info = standalone.read_info(fmu)
         with zipfile.ZipFile(fmu) as z:
             names = set(z.namelist())
-            record = z.read(standalone.RECORD).decode()
-            psf = z.read(standalone.LICENSES + "CPython-LICENSE.txt").decode()
-            mit = z.read(standalone.LICENSES + "pythonfmu-LICENSE").decode()
+            record = z.read(RECORD).decode()
+            psf = z.read(LICENSES + "CPython-LICENSE.txt").decode()
+            mit = z.read(LICENSES + "pythonfmu-LICENSE").decode()
             runtime = f"binaries/linux64/python{sys.version_info.major}.{sys.version_info.minor}/"
             assert runtime + RUNTIME.soname in names
             assert runtime + info["stdlib_zip"] in names
@@ -375,7 +376,7 @@ def test_export_fmu_standalone_runs_the_closed_loop_without_python(cli, built_fm
     assert p.returncode == 0, p.stderr
     unzipped, md = extract(tmp_path / "robot.fmu", tmp_path / "robot")
     for name in MODELS:  # the container keeps its nested FMUs unzipped in resources/<name>/
-        assert (unzipped / "resources" / name / standalone.INFO).is_file(), name
+        assert (unzipped / "resources" / name / INFO).is_file(), name
     vr = {v.name: v.valueReference for v in md.modelVariables}
     n = len(res.time) - 1
     args = [str(host), str(unzipped / "binaries" / "linux64" / "container_fmu.so"), (unzipped / "resources").as_uri(),

@@ -1,6 +1,6 @@
-"""What a pythonfmu FMU's Python code imports: run by :mod:`ckc_fmu.export.standalone` as a
+"""What a pythonfmu FMU's Python code imports: run by :mod:`ckc_fmu.export.standalone.imports` as a
 script (never imported) with the build interpreter in isolated mode without site
-(``python -I -S standalone_trace.py MODE RESOURCES OUT``), so that only the standard library
+(``python -I -S tracer.py MODE RESOURCES OUT``), so that only the standard library
 and the FMU's own ``resources/`` folder are importable, as in the standalone runtime.
 
 ``static``: :mod:`modulefinder` over every module in ``resources/`` (the FMU's script, its
