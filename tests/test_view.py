@@ -256,6 +256,8 @@ def test_live_page_follows_a_real_time_run_and_its_stop_ends_it_with_zero_forces
     assert 3.0 < t_stop < 19.9  # (the page opens when the browser has read plotly.js: on a busy machine late)
     assert data[-1, 0] == pytest.approx(t_stop, abs=1e-9)          # every row up to the stop
     assert np.allclose(np.diff(data[:, 0]), 1e-3, atol=1e-9) and data[0, 0] == 0.0
+    # the page had rows all along, thinned (at most 20 a batch, 25 batches a second), never more than recorded
+    assert 150 * t_stop < page_rows <= data.shape[0], (page_rows, t_stop)
     # the page's last sample is the last recorded row (the free plot shows plant.y)
     assert last[0] == pytest.approx(data[-1, 0], abs=1e-12)
     assert last[1] == pytest.approx(data[-1, head.index("plant.y")], abs=1e-12)
