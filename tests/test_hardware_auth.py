@@ -18,7 +18,7 @@ from conftest import ROOT, run_cli
 from ckc_fmu.hardware import auth, protocol as P
 from ckc_fmu.hardware.client import AuthenticationFailed, LinkError, RobotClient
 from ckc_fmu.hardware.emulator import make_emulator
-from ckc_fmu.hardware.server import ServerConfig
+from ckc_fmu.hardware.config import ServerConfig
 from test_hardware_server import _raw, client, handshake, run_steps, serving, wait_for
 
 KEY = b"a-test-key-of-32-bytes-0123456789"

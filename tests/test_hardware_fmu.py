@@ -11,7 +11,8 @@ import pytest
 
 from ckc_fmu.core.dynamics import gravity
 from ckc_fmu.hardware.emulator import make_emulator
-from ckc_fmu.hardware.server import RobotServer, ServerConfig
+from ckc_fmu.hardware.config import ServerConfig
+from ckc_fmu.hardware.server import RobotServer
 from ckc_fmu.core.params import REPORT
 from conftest import ROOT, free_port, run_cli
 from fmu_driver import FmuFailure, Instance

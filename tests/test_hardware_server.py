@@ -14,7 +14,8 @@ from ckc_fmu.hardware import auth, protocol as P
 from ckc_fmu.hardware.driver import DriverFault
 from ckc_fmu.hardware.client import LinkRefused, LinkTimeout, RobotClient, ServerFault, auto_retries
 from ckc_fmu.hardware.emulator import Emulator, make_emulator
-from ckc_fmu.hardware.server import RobotServer, ServerConfig
+from ckc_fmu.hardware.config import ServerConfig
+from ckc_fmu.hardware.server import RobotServer
 from ckc_fmu.core.params import REPORT
 
 
@@ -621,7 +622,7 @@ class ListLog:
 
 
 def test_refusal_log_writes_one_line_per_reason_and_source_then_the_count():
-    from ckc_fmu.hardware.server import REFUSAL_LINES, RefusalLog
+    from ckc_fmu.hardware.refusals import REFUSAL_LINES, RefusalLog
     now = [0.0]
     out = ListLog()
     refusals = RefusalLog(out, 10.0, lambda: now[0])

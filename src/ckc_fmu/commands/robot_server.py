@@ -161,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
     from ..hardware.envelope import describe
     from ..hardware.realtime import current_policy
     from ..hardware.driver import DriverFault
-    from ..hardware.server import RobotServer, ServerConfig
+    from ..hardware.config import ServerConfig
+    from ..hardware.server import RobotServer
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr,
                         format="robot-server: %(levelname)s: %(message)s")

@@ -4,14 +4,10 @@ The server is a single-threaded loop (``select`` with a short time-out), so that
 watchdog, the real-time physics of an emulator and the network are handled in one
 place without locks. Policies (``docs/protocol.md``):
 
-* **Handshake.** A HELLO gets a CHALLENGE (a fresh random session id and server nonce) and
-  leaves a *pending* handshake that holds nothing: not the robot, not the forces. Only the
-  CONFIRM that answers it (echoing the server nonce; with a key, tagged with the session key
-  that only the key's holder can derive from both nonces) opens the session, with the
-  sender's address as its peer; so a recorded HELLO replayed, even to a restarted server,
-  never holds the robot. A session replaces a previous one if that one is closed, tripped,
-  expired, faulted or from the same peer; otherwise the new peer gets ERROR ``busy``. A
-  repeated HELLO (CONFIRM) gets the same CHALLENGE (WELCOME) again.
+* **Handshake** (:mod:`.handshake`: HELLO, CHALLENGE, CONFIRM; a pending handshake holds
+  nothing). A session replaces a previous one if that one is closed, tripped, expired,
+  faulted or from the same peer; otherwise the new peer gets ERROR ``busy``. A repeated
+  HELLO (CONFIRM) gets the same CHALLENGE (WELCOME) again.
 * **Acceptance.** Every datagram that fails to decode is *malformed*; a COMMAND or BYE
   from another address or with another session id is *foreign*; a COMMAND for a step
   older than the last one is *stale*; a repeat of the last step is a *duplicate* (lock-
@@ -35,19 +31,16 @@ place without locks. Policies (``docs/protocol.md``):
   and the first one's is the session's step. Both are logged and checked against the
   backend's data-acquisition period and the watchdog (:func:`.protocol.step_notes`): a warning, never
   a refusal.
-* **Refusals in the log.** Every refused datagram (malformed, unauthenticated, replayed,
-  foreign; a HELLO refused busy, unsupported or a bad request) is counted, and logged as one
-  warning line per reason and source address per ``refusal_period`` (:class:`RefusalLog`):
-  later ones of the same kind are counted into the next line ("k more"), and at most
-  :data:`REFUSAL_LINES` lines per period are written in all, so that a flood cannot flood the
-  log. Stale datagrams (late copies from the session's own peer) are counted only.
+* **Refusals in the log.** Every refused datagram is counted, and logged at most once per
+  reason and source address per ``refusal_period`` (:class:`.refusals.RefusalLog`). Stale
+  datagrams (late copies from the session's own peer) are counted only.
 * **Authentication** (with a key). Every datagram carries an HMAC tag (:mod:`.auth`); one
   that does not verify is *unauthenticated*, one whose seq is not above the last accepted
   one of its session is *replayed*, and so is a HELLO nonce seen before. Both are dropped
   and counted; only a HELLO that fails gets an answer (ERROR ``auth_failed``, at most one
   per 10 ms), so that a wrong key is reported, not a time-out. Without a key the server binds
   loopback addresses only.
-* **Life cycle.** Constructing a :class:`RobotServer` (from a :class:`ServerConfig`, checked
+* **Life cycle.** Constructing a :class:`RobotServer` (from a :class:`.config.ServerConfig`, checked
   when it is made) binds nothing and opens nothing; :meth:`RobotServer.open` binds the socket
   and opens the driver, :meth:`RobotServer.close` (also the end of a ``with`` block and of
   :meth:`RobotServer.serve`) tells the peer, zeroes the forces and releases both.
@@ -59,212 +52,31 @@ place without locks. Policies (``docs/protocol.md``):
 """
 from __future__ import annotations
 
-import ipaddress
 import logging
 import math
 import random
 import select
 import socket
 import time
-from collections import deque
-from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 from ..core.kinematics import forward
-from . import auth
 from . import protocol as P
+from .config import ServerConfig
 from .driver import DriverFault, Reading, RobotDriver
 from .envelope import Envelope
+from .handshake import Handshakes, Pending
+from .refusals import RefusalLog
+from .session import Session
 
 log = logging.getLogger("ckc_fmu.hardware.server")
 
 VERDICTS = ("injected_drops", "malformed", "unauthenticated", "replayed", "foreign", "stale", "accepted")
 COUNTERS = P.COUNTER_FIELDS + ("received", "accepted", "commands", "sessions", "faults", "replies", "stops",
                                "saturated", "expired", "challenges")
-ANSWER_PERIOD = 0.01        # [s] at most one answer per this time to a HELLO that fails authentication
-NONCE_MEMORY = 4096         # HELLO nonces remembered against replays (per process: a restart forgets them)
-PENDING_MAX = 32            # pending handshakes kept (the oldest is forgotten first)
-REFUSAL_LINES = 20          # refusal log lines per refusal period at most, all reasons and sources together
 #: the verdicts that refuse a datagram and are logged (stale ones, late copies from the peer, are not)
 REFUSED = ("malformed", "unauthenticated", "replayed", "foreign")
 
-
-@dataclass(frozen=True)
-class ServerConfig:
-    """What a :class:`RobotServer` is told; checked when it is made (ValueError naming the value).
-
-    host, port : bind address (port 0 = an ephemeral port; see :attr:`RobotServer.address`);
-    without a ``key`` only a loopback host is accepted;
-    watchdog : the watchdog cap [s]: a HELLO may ask for a shorter time, never a longer one;
-    modes : timing modes offered (``'lockstep'``, ``'realtime'``);
-    drop_rate : fault injection, probability [0, 1) of dropping each received and each sent
-    datagram (seeded by ``seed``);
-    poll : longest wait of the loop while a real-time session runs [s] (the emulator also
-    catches up with the clock on every read and write, so this only bounds how much physics
-    one catch-up computes);
-    key : the pre-shared key (bytes, at least :data:`~.auth.MIN_KEY`) or None; never shown by ``repr``;
-    envelope : the safety :class:`~ckc_fmu.hardware.envelope.Envelope` (None: no limits);
-    refusal_period : [s] at most one log line per refusing reason and source address in this time.
-    """
-
-    host: str = "127.0.0.1"
-    port: int = 0
-    watchdog: float = 1.0
-    modes: tuple[str, ...] = ("lockstep", "realtime")
-    drop_rate: float = 0.0
-    seed: int = 0
-    poll: float = 5e-3
-    key: Optional[bytes] = field(default=None, repr=False)
-    envelope: Optional[Envelope] = None
-    refusal_period: float = 10.0
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.port, int) and 0 <= self.port < 65536):
-            raise ValueError(f"port must be an integer in 0..65535, got {self.port!r}")
-        for name in ("watchdog", "poll", "refusal_period"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0.0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be a positive time in s, got {v!r}")
-        if not (0.0 <= self.drop_rate < 1.0):
-            raise ValueError(f"drop rate must be in [0, 1), got {self.drop_rate!r}")
-        if not self.modes:
-            raise ValueError("modes: offer at least one timing mode ('lockstep', 'realtime')")
-        for m in self.modes:
-            P.mode_code(m)                      # ProtocolError (a ValueError) naming the mode
-        if self.key is not None and not (isinstance(self.key, bytes) and len(self.key) >= auth.MIN_KEY):
-            raise ValueError(f"key must be bytes of at least {auth.MIN_KEY}, got "
-                             f"{type(self.key).__name__} of {len(self.key) if isinstance(self.key, bytes) else '?'}")
-        if self.key is None and not is_loopback(self.host):
-            raise ValueError(f"--host {self.host}: without a key (--key-file) the robot server binds only loopback "
-                             f"addresses, since anyone who reaches the port could command forces")
-
-
-class RefusalLog:
-    """Log refused datagrams: one warning line per (reason, source host) per ``period`` [s].
-
-    The first refusal of a kind is logged at once; the later ones within the period are only
-    counted, and one line reports their number ("k more") once the period is over (by
-    :meth:`flush`, which the server calls on every pass of its loop, or :meth:`close`). At most
-    ``lines`` lines per period are written in all, a flood from many (spoofed) sources included:
-    the refusals beyond are counted and summed up in one line. Memory is bounded the same way:
-    only the kinds logged in the current period are kept.
-    """
-
-    def __init__(self, logger: logging.Logger, period: float, clock: Callable[[], float],
-                 lines: int = REFUSAL_LINES) -> None:
-        self.log, self.period, self.clock, self.lines = logger, float(period), clock, int(lines)
-        self._kinds: dict[tuple[str, str], list] = {}   # (reason, host) -> [logged until, refusals since]
-        self._window_end = -math.inf                     # the line budget's period
-        self._written = 0                                # lines of the budget's period
-        self._unlogged = 0                               # refusals beyond the budget
-        self._due = math.inf                             # the earliest time a count is to be reported
-
-    def note(self, reason: str, addr) -> None:
-        """One datagram from ``addr`` (host, port) refused for ``reason``."""
-        now = self.clock()
-        host = str(addr[0])
-        kind = self._kinds.get((reason, host))
-        if kind is not None and now < kind[0]:
-            kind[1] += 1
-            return
-        self._roll(now)
-        if self._written >= self.lines:
-            self._unlogged += 1
-            self._due = min(self._due, self._window_end)
-            return
-        self._written += 1
-        self._kinds[(reason, host)] = [now + self.period, 0]
-        self._due = min(self._due, now + self.period)
-        self.log.warning("refused a datagram from %s:%s: %s (one line per reason and source per %g s, the rest "
-                         "counted)", host, addr[1], reason, self.period)
-
-    def flush(self) -> None:
-        """Report the counts whose period is over (cheap when none is)."""
-        now = self.clock()
-        if now >= self._due:
-            self._roll(now)
-
-    def close(self) -> None:
-        """Report every count still held."""
-        self._roll(math.inf)
-
-    def _roll(self, now: float) -> None:
-        for key in [k for k, (until, _) in self._kinds.items() if now >= until]:
-            more = self._kinds.pop(key)[1]
-            if more:
-                self.log.warning("refused %d more datagram(s) from %s: %s (within %g s of the first)",
-                                 more, key[1], key[0], self.period)
-        if now >= self._window_end:
-            if self._unlogged:
-                self.log.warning("refused %d more datagram(s) of other kinds or sources in the last %g s "
-                                 "(more than %d refusal lines)", self._unlogged, self.period, self.lines)
-            self._unlogged = self._written = 0
-            self._window_end = now + self.period
-        self._due = min((until for until, _ in self._kinds.values()), default=math.inf)
-        if self._unlogged:
-            self._due = min(self._due, self._window_end)
-
-
-@dataclass
-class Pending:
-    """A handshake between CHALLENGE and CONFIRM: it holds nothing, and is forgotten after ``watchdog`` [s]."""
-
-    id: int
-    peer: tuple
-    hello: P.Hello
-    hello_seq: int
-    watchdog: float                     # granted [s]
-    server_nonce: bytes
-    key: Optional[bytes]                # the session key (None: unauthenticated link)
-    challenge: bytes
-    created: float                      # server clock [s]
-
-
-@dataclass
-class Session:
-    id: int
-    peer: tuple
-    mode: int
-    step: float
-    watchdog: float
-    hello_seq: int
-    hello_stamp: float
-    nonce: bytes = b""
-    key: Optional[bytes] = None         # the session key (None: unauthenticated link)
-    server_nonce: bytes = b""
-    last_seq: int = 0                   # the latest accepted client seq (authenticated links)
-    welcome: bytes = b""
-    last_k: int = -1
-    last_sample: Optional[P.Sample] = None
-    last_heard: float = math.nan        # server clock of the latest accepted datagram of the session [s]
-    started: bool = False
-    tripped: bool = False               # the watchdog tripped (before the first command: the session expired)
-    fault: str = ""
-    stop: Optional[tuple] = None        # the latched safety stop (code, axis, value, limit)
-    closed: bool = False
-
-    @property
-    def live(self) -> bool:
-        return not (self.closed or self.tripped or self.fault or self.stop)
-
-    @property
-    def flags(self) -> int:
-        f = P.Flag.REALTIME if self.mode == P.REALTIME else 0
-        if self.tripped:
-            f |= P.Flag.WATCHDOG
-        if self.fault:
-            f |= P.Flag.FAULT
-        if self.stop:
-            f |= P.Flag.STOPPED
-        return f
-
-
-def is_loopback(host: str) -> bool:
-    """True if ``host`` names (or resolves to) a loopback address."""
-    try:
-        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
-    except (OSError, ValueError):
-        return False
 
 
 class RobotServer:
@@ -292,7 +104,6 @@ class RobotServer:
             raise ValueError(f"backend {driver.name!r} offers none of the timing modes {config.modes}")
         self.drop_rate = float(config.drop_rate)
         self.rng = random.Random(config.seed)
-        self.sid_rng = random.Random()
         self.poll_period = float(config.poll)
         self.clock = clock
         self.key = config.key
@@ -301,9 +112,7 @@ class RobotServer:
         self.counters = {name: 0 for name in COUNTERS}
         self.forces = (0.0, 0.0)            # the forces last written to the driver [N]
         self.session: Optional[Session] = None
-        self._nonces: deque = deque(maxlen=NONCE_MEMORY)
-        self._pending: dict[int, Pending] = {}
-        self._answer_at = -math.inf
+        self.handshakes = Handshakes(self.key, clock, self._robot_time)
         self.sock: Optional[socket.socket] = None
         self._address: Optional[tuple] = None
         self._closed = False
@@ -426,7 +235,9 @@ class RobotServer:
         try:
             head = P.peek(data)
         except P.VersionError as exc:
-            self._answer_version(exc, data, addr)
+            answer = self.handshakes.version_answer(exc, data)
+            if answer is not None:
+                self._send(answer, addr)
             return "malformed"
         except P.ProtocolError as exc:
             log.debug("malformed datagram from %s: %s", addr, exc)
@@ -435,7 +246,7 @@ class RobotServer:
             return self._hello_datagram(data, addr)
         s = self.session
         if s is None or s.closed or head.session != s.id:
-            pending = self._pending.get(head.session)
+            pending = self.handshakes.get(head.session)
             return "foreign" if pending is None else self._confirm_datagram(pending, data, addr)
         try:
             head, msg = P.decode(data, s.key)
@@ -472,41 +283,13 @@ class RobotServer:
         try:
             head, hello = P.decode(data, self.key)
         except P.AuthError as exc:
-            self._answer_auth(exc, addr)
+            answer = self.handshakes.auth_answer(exc)
+            if answer is not None:
+                self._send(answer, addr)
             return "unauthenticated"
         except P.ProtocolError:
             return "malformed"
         return self._hello(head, hello, addr)
-
-    def _answer_allowed(self) -> bool:
-        now = self.clock()
-        if now < self._answer_at:
-            return False
-        self._answer_at = now + ANSWER_PERIOD
-        return True
-
-    def _answer_auth(self, exc: P.AuthError, addr) -> None:
-        if not self._answer_allowed():
-            return
-        if self.key is None:
-            text = "robot server has no key (started without --key-file): it cannot authenticate this HELLO"
-        elif exc.carried == P.AUTH_NONE:
-            text = "robot server requires authentication: give the client the server's key (key_file)"
-        else:
-            text = "HELLO does not authenticate with the robot server's key (the keys differ)"
-        self._send(P.encode_error(0, exc.header.seq, self._robot_time(), 0, P.ErrorCode.AUTH_FAILED, text, self.key),
-                   addr)
-
-    def _answer_version(self, exc: P.VersionError, data: bytes, addr) -> None:
-        if exc.header.type != P.MsgType.HELLO or exc.version >= P.VERSION or not self._answer_allowed():
-            return
-        # version 2 has this version's header layout: answer in the trailer kind of the HELLO (a
-        # version-2 client with a key expects a tag of the key, one without a CRC)
-        tagged = exc.version == 2 and len(data) > P.HEADER.size and data[P.HEADER.size - 4] == P.AUTH_HMAC
-        self._send(P.encode_legacy_error(exc.header.seq, P.ErrorCode.UNSUPPORTED,
-                                         f"robot server speaks protocol version {P.VERSION}, this client version "
-                                         f"{exc.version}: use the same ckc-fmu version on both sides",
-                                         version=exc.version, key=self.key if tagged else None), addr)
 
     def _refuse_hello(self, head: P.Header, addr, code: int, text: str) -> str:
         self.refusals.note(f"{P.ERROR_NAMES[code]} HELLO", addr)
@@ -518,14 +301,14 @@ class RobotServer:
         return self.watchdog if asked <= 0.0 else min(float(asked), self.watchdog)
 
     def _hello(self, head: P.Header, hello: P.Hello, addr) -> str:
-        for p in self._pending.values():
-            if p.peer == addr and p.hello.nonce == hello.nonce:
-                # a retransmitted HELLO (its CHALLENGE was lost or is late): the same CHALLENGE again,
-                # so that whichever copy arrives names the one handshake
-                self.counters["duplicate"] += 1
-                self._send(p.challenge, addr)
-                return "accepted"
-        if self.key is not None and hello.nonce in self._nonces:
+        p = self.handshakes.retransmitted(hello, addr)
+        if p is not None:
+            # a retransmitted HELLO (its CHALLENGE was lost or is late): the same CHALLENGE again,
+            # so that whichever copy arrives names the one handshake
+            self.counters["duplicate"] += 1
+            self._send(p.challenge, addr)
+            return "accepted"
+        if self.handshakes.replayed(hello):
             return "replayed"
         s = self.session
         if s is not None and s.live and s.peer != addr:
@@ -546,37 +329,16 @@ class RobotServer:
 
     def _challenge(self, head: P.Header, hello: P.Hello, addr) -> None:
         """Answer a HELLO with a CHALLENGE and remember the pending handshake (it holds nothing)."""
-        sid = self.sid_rng.randrange(1, 2 ** 32)
-        while sid in self._pending or (self.session is not None and sid == self.session.id):
-            sid = self.sid_rng.randrange(1, 2 ** 32)
-        server_nonce = auth.new_nonce()
-        key = None
-        if self.key is not None:
-            key = auth.session_key(self.key, hello.nonce, server_nonce, sid)
-            self._nonces.append(hello.nonce)
-        challenge = P.encode_challenge(sid, head.seq, self._robot_time(), hello.nonce, server_nonce, self.key)
-        while len(self._pending) >= PENDING_MAX:
-            del self._pending[next(iter(self._pending))]
-        self._pending[sid] = Pending(sid, addr, hello, head.seq, self.grant(hello.watchdog), server_nonce, key,
-                                     challenge, self.clock())
+        challenge = self.handshakes.challenge(head, hello, addr, self.grant(hello.watchdog),
+                                              None if self.session is None else self.session.id)
         self.counters["challenges"] += 1
         self._send(challenge, addr)
 
     def _confirm_datagram(self, p: Pending, data: bytes, addr) -> str:
         """The verdict on a datagram for a pending handshake: only its CONFIRM, from its peer, opens the session."""
-        try:
-            head, msg = P.decode(data, p.key)
-        except P.AuthError:
-            return "unauthenticated"
-        except P.ProtocolError:
-            return "malformed"
-        if head.type != P.MsgType.CONFIRM:
-            return "malformed" if head.type not in (P.MsgType.COMMAND, P.MsgType.BYE) else "foreign"
-        if addr != p.peer or msg.server_nonce != p.server_nonce:
-            return "foreign"                    # a blind guess at the handshake (without a key)
-        if p.key is not None and head.seq <= p.hello_seq:
-            return "replayed"
-        del self._pending[p.id]
+        verdict, head = self.handshakes.confirm(p, data, addr)
+        if head is None:
+            return verdict
         s = self.session
         if s is not None and s.live and s.peer != addr:
             self.refusals.note("busy CONFIRM", addr)
@@ -751,8 +513,7 @@ class RobotServer:
     def _watchdog(self) -> None:
         """Trip a session silent for longer than its watchdog time (started or not); forget stale handshakes."""
         now = self.clock()
-        for sid in [p.id for p in self._pending.values() if now - p.created > p.watchdog]:
-            del self._pending[sid]
+        self.handshakes.expire(now)
         s = self.session
         if s is None or not s.live:
             return
