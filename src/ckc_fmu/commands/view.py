@@ -11,6 +11,7 @@ cannot be written), one line naming what was wrong. The server runs until Ctrl-C
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -50,11 +51,29 @@ def pages_for(folder: Path, resolve_model=None) -> tuple[dict, str]:
     return {"/": lambda: page.html(data)}, "run"
 
 
+def _write(out: Path, text: str) -> None:
+    """Write the exported page whole (a temporary file beside it, then renamed): InputError
+    naming the file when it cannot be written; an earlier file of that name is kept then."""
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, out)
+    except OSError as exc:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise InputError(f"--export {out}: cannot be written ({exc.strerror or exc})") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from ..analysis.view.server import PageServer
     from ..export.build.versions import resolve_model
 
     folder = Path(args.run_dir)
+    if folder.is_file():
+        raise InputError(f"{folder}: not a run folder (a file; give the folder holding results.csv and "
+                         f"metrics.json, or runs.csv and sweep.json)")
     if not folder.is_dir():
         raise InputError(f"{folder}: not a run folder (no such folder)")
     if not 0 <= args.port <= 65535:
@@ -62,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     if args.export:
         out = output_file(Path(args.export), "--export")
         pages, kind = pages_for(folder, resolve_model)
-        out.write_text(pages["/"](), encoding="utf-8")
+        _write(out, pages["/"]())
         print(f"ckc-fmu view: wrote {out} ({out.stat().st_size / 1e6:.1f} MB, the {kind} page of {folder}, "
               f"self-contained)")
         return 0

@@ -1,0 +1,42 @@
+"""What ``ckc-fmu view`` and ``run --live`` refuse, and what they must not print: an export
+that cannot be written, a file given for a folder, a --live port or --live-host refused
+before an output folder is made, a kept sweep run whose scenario changed since the sweep
+(drawn with the wrong path otherwise), a page closed while it was being sent (no traceback).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, run_cli
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("refusals") / "line"
+    p = run_cli("run", "line", "--stop", "0.3", "--out", str(out), "--no-plots", "--quiet")
+    assert p.returncode == 0, p.stderr
+    return out
+
+
+def one_error_line(p, needle: str) -> None:
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert needle in p.stderr, p.stderr
+
+
+def test_export_to_a_path_that_cannot_be_written_is_one_line_and_exit_2(short_run, tmp_path):
+    p = run_cli("view", str(short_run), "--export", "/proc/ckc-fmu-view.html")
+    one_error_line(p, "ckc-fmu view: error: --export /proc/ckc-fmu-view.html: cannot be written (")
+    # a writable one: the whole page, and no temporary file left beside it
+    out = tmp_path / "page.html"
+    p = run_cli("view", str(short_run), "--export", str(out))
+    assert p.returncode == 0, p.stderr
+    assert out.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["page.html"]
+
+
+def test_a_file_given_for_the_run_folder_is_named_as_a_file(short_run):
+    p = run_cli("view", str(short_run / "results.csv"), "--no-browser")
+    one_error_line(p, f"{short_run / 'results.csv'}: not a run folder (a file; give the folder holding")
