@@ -40,3 +40,18 @@ def test_export_to_a_path_that_cannot_be_written_is_one_line_and_exit_2(short_ru
 def test_a_file_given_for_the_run_folder_is_named_as_a_file(short_run):
     p = run_cli("view", str(short_run / "results.csv"), "--no-browser")
     one_error_line(p, f"{short_run / 'results.csv'}: not a run folder (a file; give the folder holding")
+
+
+def test_live_port_out_of_range_is_refused_before_the_output_folder_is_made(tmp_path):
+    out = tmp_path / "never"
+    p = run_cli("run", "line", "--out", str(out), "--live", "99999", "--no-browser")
+    one_error_line(p, "ckc-fmu run: error: --live 99999: expected a port 0..65535")
+    assert not out.exists()
+    assert p.stdout == ""  # not even the run's header: nothing started
+
+
+def test_live_host_without_live_is_refused(tmp_path):
+    out = tmp_path / "never"
+    p = run_cli("run", "line", "--out", str(out), "--live-host", "0.0.0.0")
+    one_error_line(p, "ckc-fmu run: error: --live-host 0.0.0.0: only with --live")
+    assert not out.exists()

@@ -54,9 +54,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="watch the run in the browser while it goes on (the 'ckc-fmu view' page, fed live, "
                          "with a Stop button that ends the run as the divergence guard does); serves on PORT "
                          "(default: a free one) of --live-host; see docs/viewer.md")
-    ap.add_argument("--live-host", default="127.0.0.1", metavar="ADDR",
-                    help="address the live page is served on (default 127.0.0.1: this machine only; any other "
-                         "address needs the token printed with the page's URL)")
+    ap.add_argument("--live-host", metavar="ADDR",
+                    help="with --live: address the live page is served on (default 127.0.0.1: this machine only; "
+                         "any other address needs the token printed with the page's URL)")
     ap.add_argument("--no-browser", action="store_true", help="with --live: print the page's URL, open no browser")
     ap.add_argument("--animate", action="store_true",
                     help="also write animation.gif of the mechanism into the output folder (ckc-fmu animate)")
@@ -89,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    _check_live(args)
     _realtime_priority(args)
     if getattr(args, "with_server", None):
         from ..hardware.launch import ServerRun, run_with_server
@@ -101,6 +102,22 @@ def _run(args: argparse.Namespace) -> int:
             execute=lambda scenario, stop_server: execute(scenario, args, finish=stop_server)))
     return execute(load_scenario(args.scenario, scenario_overrides(args), common.fmi_version(args),
                                  getattr(args, "fmus", None), not getattr(args, "quiet", False)), args)
+
+
+def _check_live(args: argparse.Namespace) -> None:
+    """--live's port and --live-host, refused before anything starts or an output folder is made
+    (InputError); --live-host without --live would serve nothing."""
+    from ..core.errors import InputError
+
+    port = getattr(args, "live", None)
+    if port is None:
+        if getattr(args, "live_host", None) is not None:
+            raise InputError(f"--live-host {args.live_host}: only with --live (the live page it would serve)")
+        return
+    if not 0 <= port <= 65535:
+        raise InputError(f"--live {port}: expected a port 0..65535 (0: a free one)")
+    if getattr(args, "live_host", None) is None:
+        args.live_host = "127.0.0.1"
 
 
 def _realtime_priority(args: argparse.Namespace) -> None:
@@ -214,12 +231,11 @@ def _live(scenario, args: argparse.Namespace):
     from ..analysis.view import live
     from ..core.errors import InputError
 
-    if not 0 <= port <= 65535:
-        raise InputError(f"--live {port}: expected a port 0..65535 (0: a free one)")
+    host = getattr(args, "live_host", None) or "127.0.0.1"
     try:
-        feed = live.start(scenario, args.live_host, port)
+        feed = live.start(scenario, host, port)
     except InputError as exc:
-        raise InputError(f"--live {port} --live-host {args.live_host}: {exc}") from None
+        raise InputError(f"--live {port} --live-host {host}: {exc}") from None
     print(f"ckc-fmu run: live page at {feed.url}", file=sys.stderr, flush=True)
     if feed.token:
         print("  (bound to a non-loopback address: the URL carries the page's token; whoever has it can stop "
