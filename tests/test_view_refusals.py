@@ -5,6 +5,10 @@ before an output folder is made, a kept sweep run whose scenario changed since t
 """
 from __future__ import annotations
 
+import socket
+import struct
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -55,3 +59,34 @@ def test_live_host_without_live_is_refused(tmp_path):
     p = run_cli("run", "line", "--out", str(out), "--live-host", "0.0.0.0")
     one_error_line(p, "ckc-fmu run: error: --live-host 0.0.0.0: only with --live")
     assert not out.exists()
+
+
+def test_a_page_closed_while_it_is_sent_prints_no_traceback(capfd):
+    from ckc_fmu.analysis.view.server import PageServer
+
+    sent = threading.Event()
+    big = "x" * 20_000_000  # far more than the socket buffers: the server is still writing when reset
+
+    def page() -> str:
+        sent.set()
+        return big
+
+    server = PageServer({"/": page}).start()
+    try:
+        before = threading.active_count()
+        host, port = server.httpd.server_address[:2]
+        s = socket.create_connection((host, port))
+        s.sendall(b"GET / HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert sent.wait(30)
+        assert s.recv(1000).startswith(b"HTTP/1.1 200")
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close = reset
+        s.close()
+        for _ in range(300):  # the handler thread ends once its write failed
+            if threading.active_count() < before + 1:
+                break
+            time.sleep(0.05)
+        assert threading.active_count() < before + 1
+    finally:
+        server.close()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "ConnectionResetError" not in err and "BrokenPipeError" not in err, err

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hmac
 import ipaddress
 import secrets
+import sys
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -43,7 +44,7 @@ class PageServer:
         self.token: Optional[str] = None if is_loopback(host) else secrets.token_urlsafe(24)
         handler = type("Handler", (_Handler,), {"owner": self})
         try:
-            self.httpd = ThreadingHTTPServer((host, port), handler)
+            self.httpd = _Server((host, port), handler)
         except OSError as exc:
             raise InputError(f"cannot serve the page on {host}:{port} ({exc.strerror or exc})") from None
         self.httpd.daemon_threads = True
@@ -69,6 +70,16 @@ class PageServer:
             return True
         given = (query.get("token") or [""])[0]
         return hmac.compare_digest(given.encode(), self.token.encode())
+
+
+class _Server(ThreadingHTTPServer):
+    def handle_error(self, request, client_address) -> None:
+        """A page closed or reloaded while its answer was being written (ConnectionError: reset,
+        broken pipe) is the browser's business: no traceback on the run's console. Anything
+        else is reported as the standard library does."""
+        if isinstance(sys.exc_info()[1], ConnectionError):
+            return
+        super().handle_error(request, client_address)
 
 
 class _Handler(BaseHTTPRequestHandler):
