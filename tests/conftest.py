@@ -168,6 +168,7 @@ SLOW_TESTS = {
     "test_run_integrity::test_a_full_disk_is_one_line_exit_1_and_the_earlier_result_stays",
     "test_cli_linearize::test_linearize_bad_input_exits_2_without_traceback",
     "test_fmucache_integrity::test_concurrent_runs_repair_a_damaged_entry_once",
+    "test_view_refusals::test_a_kept_run_of_an_fmi3_sweep_opens_and_is_refused_once_its_scenario_changed",
 }
 
 

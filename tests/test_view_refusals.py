@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, run_cli
+from ckc_fmu.core.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -90,3 +91,36 @@ def test_a_page_closed_while_it_is_sent_prints_no_traceback(capfd):
         server.close()
     err = capfd.readouterr().err
     assert "Traceback" not in err and "ConnectionResetError" not in err and "BrokenPipeError" not in err, err
+
+
+# ------------------------------------------------------------------------------------------
+# a sweep's kept run: drawn with the sweep's own definition, or refused
+
+def test_a_kept_run_of_an_fmi3_sweep_opens_and_is_refused_once_its_scenario_changed(tmp_path):
+    from ckc_fmu.commands.view import pages_for
+    from ckc_fmu.export.build.versions import resolve_model
+
+    work = tmp_path / "work"
+    work.mkdir()
+    scenario = work / "line.toml"
+    scenario.write_text((ROOT / "scenarios" / "line.toml").read_text(encoding="utf-8"), encoding="utf-8")
+    (work / "s.toml").write_text('scenario = "line.toml"\nname = "s"\n[experiment]\nstop = 0.2\n[sweep]\n'
+                                 'mode = "grid"\n[sweep.parameters]\n"controller.kp1" = [1200.0, 2400.0]\n')
+    # started from work/ with a relative sweep file, as a user does; viewed from another folder
+    p = run_cli("sweep", "s.toml", "--fmi", "3", "--workers", "1", "--keep-results", "--quiet", "--no-plots",
+                cwd=work)
+    assert p.returncode == 0, p.stderr
+    folder = work / "results" / "s"
+    pages, kind = pages_for(folder, resolve_model)
+    assert kind == "sweep" and "/runs/1/" in pages
+    page = pages["/runs/1/"]()  # the FMI 3.0 builds it ran, found again: same base digest
+    assert "controller.kp1=2400.0" in page and "s.toml run 1" in page
+    # the path edited after the sweep: the kept run would be drawn along another curve
+    text = scenario.read_text(encoding="utf-8")
+    assert "length = 0.10, approach_time = 2.0" in text
+    scenario.write_text(text.replace("length = 0.10, approach_time = 2.0", "length = 0.20, approach_time = 0.5"),
+                        encoding="utf-8")
+    pages, _ = pages_for(folder, resolve_model)
+    with pytest.raises(InputError, match=r"its scenario .*line\.toml or experiment changed since the sweep ran: "
+                                         r"the base digest differs"):
+        pages["/runs/1/"]()

@@ -5,6 +5,7 @@ page, built when opened from the sweep's own definition: its scenario with that 
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -70,19 +71,39 @@ def pages(folder: Path, resolve_model=None) -> dict:
     return out
 
 
+def _sweep_file(folder: Path, definition: dict) -> Path | None:
+    """The sweep file sweep.json names: as recorded (absolute, or relative to the current folder),
+    else relative to the folder the sweep was started from (``results/<name>``: two levels up).
+    Which one it is matters not: :func:`kept_run` compares its definition and base digest."""
+    recorded = Path(definition.get("sweep_file") or "")
+    if not recorded.name:
+        return None
+    above = [] if recorded.is_absolute() else [p / recorded for p in folder.resolve().parents[:2]]
+    return next((p for p in (recorded, *above) if p.is_file()), None)
+
+
 def kept_run(folder: Path, definition: dict, run_id: int, where: Path, resolve_model) -> rundir.Run:
     """A run kept by the sweep, read back with the components its run had (the sweep's scenario
     with that run's parameter values); InputError if the sweep file is gone or changed."""
     from ..cosim import scenario as scen
     from . import spec
 
-    sweep_file = Path(definition.get("sweep_file", ""))
-    if not sweep_file.is_file():
-        raise InputError(f"{folder / 'sweep.json'}: its sweep file {sweep_file} is gone: the kept run "
-                         f"{run_id} cannot be drawn with its own parameters")
+    sweep_file = _sweep_file(folder, definition)
+    if sweep_file is None:
+        raise InputError(f"{folder / 'sweep.json'}: its sweep file {definition.get('sweep_file', '')} is gone: "
+                         f"the kept run {run_id} cannot be drawn with its own parameters")
+    if (definition.get("experiment") or {}).get("fmi") == "3.0" and resolve_model is not None:
+        resolve_model = functools.partial(resolve_model, fmi=3)  # the FMI 3.0 builds it ran (sweep --fmi 3)
     sweep = spec.load(sweep_file, resolve_model)
-    if sweep.definition().get("axes") != definition.get("axes") or run_id >= len(sweep.runs):
+    now = sweep.definition()
+    if now.get("axes") != definition.get("axes") or run_id >= len(sweep.runs):
         raise InputError(f"{sweep_file}: changed since the sweep ran (its axes differ from sweep.json)")
+    if now.get("base") != definition.get("base"):
+        what = ("its FMUs are not the files the sweep ran (rebuilt since)" if now.get("fmus") != definition.get("fmus")
+                else f"its scenario {sweep.scenario_file} or experiment changed since the sweep ran")
+        raise InputError(f"{sweep_file}: {what}: the base digest differs from {folder / 'sweep.json'}'s, so the "
+                         f"kept run {run_id} cannot be drawn with its own parameters (run the sweep again to see "
+                         f"its runs)")
     s = scen.load(sweep.scenario_file, sweep.run_overrides(run_id), resolve_model=resolve_model)
     components = {c.name: {"model": c.model, "parameters": c.parameter_values()} for c in s.components}
     roles = {r: getattr(s.metrics, r) for r in ROLES}
