@@ -31,6 +31,7 @@ from ..core.errors import InputError
 from ..core.interfaces import CKC_PLANT, PATH_GENERATOR
 from ..core.kinematics import forward
 from ..core.roles import CONTROLLER, GRIPPER, PATH, PLANT, ROLES
+from ..cosim.master import Result
 from ..cosim.scenario import Scenario
 from .models import column, component, controller_of, has_roles, parameter_values, robot_of, trajectory_of
 
@@ -69,14 +70,13 @@ class Plant:
 
 
 def simulate(scenario: Scenario, rtol: float = 1e-10, atol: float = 1e-13,
-             stop: Optional[float] = None, delay: bool = False) -> "Result":
+             stop: Optional[float] = None, delay: bool = False) -> Result:
     """Monolithic closed loop of the scenario's path, controller and plant [SI units].
 
     rtol, atol : solve_ivp tolerances (atol in m and m/s); stop : [s] overrides the stop time;
     delay : the controller sees the set-point and measurement of the previous communication
     point (one step of delay, what the Jacobi algorithm does); default: the same instant.
     """
-    from ..cosim.master import Result
 
     if not has_roles(scenario):
         raise InputError(f"{scenario.file}: the reference needs metrics.path, .controller and .plant")

@@ -324,7 +324,8 @@ def _write_outputs(scenario, args, folder, result, failure, extra: dict, rendere
         if result is not None and len(result.data) > 1 and not caught[0]:
             _animation(args, folder)  # a run stopped by the guard shows the arm falling away
         rows = 0 if result is None else result.data.shape[0]
-        raise RunError(f"{failure} (wrote {rows} recorded rows to {out / 'results.csv'})") from None
+        raise RunError(f"{failure} (wrote {rows} recorded row{'' if rows == 1 else 's'} to "
+                       f"{out / 'results.csv'})") from None
     info["wall_time_s"] = result.wall_time
     info["real_time_factor"] = (ex.stop - ex.start) / result.wall_time if result.wall_time > 0 else None
     m = None

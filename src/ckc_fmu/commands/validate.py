@@ -52,6 +52,7 @@ def _fmus(directory) -> tuple[Path, list[Path]]:
     the FMI 3 ones of its ``fmi3/``; InputError if there are none, naming the build to run."""
     from ..core.errors import InputError
     from ..export.build.folder import default_build_dir
+    from ..export.build.versions import BUILDERS
 
     given = directory is not None
     directory = Path(directory or default_build_dir())
@@ -59,9 +60,10 @@ def _fmus(directory) -> tuple[Path, list[Path]]:
     both = f"'{build}' (FMI 2.0) or '{build.replace('build', 'build --fmi 3', 1)}' (FMI 3.0, into fmi3/)"
     if not directory.is_dir():
         raise InputError(f"FMU folder {directory} does not exist (build the FMUs with {both})")
-    fmus = sorted(directory.glob("*.fmu")) + sorted((directory / "fmi3").glob("*.fmu"))
+    folders = list(dict.fromkeys(directory / b.subdir for b in BUILDERS.values()))  # each version's builds
+    fmus = [f for folder in folders for f in sorted(folder.glob("*.fmu"))]
     if not fmus:
-        raise InputError(f"no *.fmu files in {directory} or {directory / 'fmi3'} (build them with {both})")
+        raise InputError(f"no *.fmu files in {' or '.join(map(str, folders))} (build them with {both})")
     return directory, fmus
 
 
@@ -117,7 +119,10 @@ def binary_problems(path: Path) -> list[str]:
         md = read_model_description(str(path), validate=False)
     except Exception:  # noqa: BLE001 - reported by the validation
         return []
-    version = "3" if md.fmiVersion.startswith("3") else "2"
+    from ..core.fmitypes import major
+
+    version = str(major(md.fmiVersion))
+    # (FMI 3.0 names its binaries' folder by platform tuple, FMI 2.0 by fmpy's platform name)
     folder = f"binaries/{fmpy.platform_tuple if version == '3' else fmpy.platform}/"
     interfaces = {kind: x.modelIdentifier for kind, x in (("cs", md.coSimulation), ("me", md.modelExchange)) if x}
     with zipfile.ZipFile(path) as z:

@@ -35,6 +35,15 @@ def fmi3_element(table: str) -> str:
     return FMI3_ELEMENT[table]
 
 
+def major(fmi_version: str) -> int:
+    """The FMI major version of a model description's ``fmiVersion`` ("2.0" -> 2, "3.0" -> 3);
+    ValueError for a text that does not start with a version number."""
+    head = str(fmi_version).split(".", 1)[0].strip()
+    if not head.isdigit():
+        raise ValueError(f"fmiVersion {fmi_version!r} is not an FMI version")
+    return int(head)
+
+
 #: the names of the status values, in their order (fmi2Status and fmi3Status share 0..4:
 #: OK, Warning, Discard, Error, Fatal; Pending is FMI 2.0's only)
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")

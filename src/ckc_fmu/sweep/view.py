@@ -15,6 +15,7 @@ import numpy as np
 from ..analysis import rundir
 from ..analysis.view import page
 from ..core.errors import InputError
+from ..core.fmitypes import major
 from ..core.roles import ROLES
 from . import table as runs_table
 from .plots import LABELS, METRIC
@@ -92,8 +93,9 @@ def kept_run(folder: Path, definition: dict, run_id: int, where: Path, resolve_m
     if sweep_file is None:
         raise InputError(f"{folder / 'sweep.json'}: its sweep file {definition.get('sweep_file', '')} is gone: "
                          f"the kept run {run_id} cannot be drawn with its own parameters")
-    if (definition.get("experiment") or {}).get("fmi") == "3.0" and resolve_model is not None:
-        resolve_model = functools.partial(resolve_model, fmi=3)  # the FMI 3.0 builds it ran (sweep --fmi 3)
+    ran = (definition.get("experiment") or {}).get("fmi")
+    if ran and resolve_model is not None:  # the builds of the FMI version it ran (sweep --fmi 3)
+        resolve_model = functools.partial(resolve_model, fmi=major(ran.split(",")[0]))
     sweep = spec.load(sweep_file, resolve_model)
     now = sweep.definition()
     if now.get("axes") != definition.get("axes") or run_id >= len(sweep.runs):

@@ -23,6 +23,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
+from ...core.errors import InputError
 from ...core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
 from ...core.units import MM
 from ..animate import geometry
@@ -147,8 +148,11 @@ def _asset(name: str) -> str:
 
 def plotly_js() -> str:
     """Plotly's JavaScript, as the plotly Python package ships it (no network)."""
-    from plotly.offline import get_plotlyjs
-
+    try:
+        from plotly.offline import get_plotlyjs
+    except ImportError:  # a dependency of ckc-fmu: an environment that lost it
+        raise InputError("the run page needs the plotly package, which is not installed here "
+                         "(pip install plotly, or reinstall ckc-fmu)") from None
     return get_plotlyjs()
 
 

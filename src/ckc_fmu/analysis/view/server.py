@@ -121,7 +121,8 @@ class _Handler(BaseHTTPRequestHandler):
             return self._send(HTTPStatus.NOT_FOUND, b"not found\n")
         try:
             body = page().encode("utf-8")
-        except Exception as exc:  # a kept run that cannot be read: say so in the page's place
+        except Exception as exc:  # a kept run that cannot be read: say so in the page's place, and here
+            print(f"ckc-fmu view: cannot show {path}: {exc}", file=sys.stderr, flush=True)
             return self._send(HTTPStatus.INTERNAL_SERVER_ERROR, f"cannot show this run: {exc}\n".encode())
         self._send(HTTPStatus.OK, body, "text/html; charset=utf-8")
 

@@ -53,5 +53,5 @@ def _read_description(path: Path) -> dict:
             "variables": [[v.name, int(v.valueReference), table_type(v.type), v.causality or "local",
                            v.variability or "continuous", None if v.start is None else str(v.start),
                            deps.get(v.name)] for v in md.modelVariables
-                          if not (md.fmiVersion == "3.0" and v.causality == "independent")]}
+                          if v.causality != "independent"]}  # (FMI 3.0's time variable)
 

@@ -20,6 +20,7 @@ import zipfile
 from pathlib import Path
 from typing import Optional
 
+from ...core.fmitypes import major
 from .. import nativehost
 from . import imports, libraries, licenses, runtime, shim
 from .interpreter import StandaloneError, runtime_dir
@@ -156,7 +157,6 @@ def standalone_scenario(scenario, folder: Path, force: bool = False):
         if src not in made:
             taken = {p.name for p in made.values()}
             dest = folder / (src.name if src.name not in taken else f"{len(made)}/{src.name}")
-            fmi = 3 if str(c.fmi_version).startswith("3") else 2
-            made[src] = make_standalone(src, dest, fmi=fmi, force=force)[0]
+            made[src] = make_standalone(src, dest, fmi=major(c.fmi_version), force=force)[0]
         components.append(dataclasses.replace(c, fmu=made[src]))
     return dataclasses.replace(scenario, components=tuple(components))
