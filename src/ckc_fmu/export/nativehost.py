@@ -277,12 +277,6 @@ def _record(rt: PythonRuntime, mid: str, flavour: Flavour = FMI2) -> str:
             f"interpreter is used instead.\n")
 
 
-def make_native_loadable3(fmu_path: Path, *, strict: bool = False, cc: str | None = None) -> bool:
-    """:func:`make_native_loadable` for a pythonfmu3 (FMI 3.0) FMU: binaries/x86_64-linux, the
-    FMI 3.0 shim (``native/fmi3_python_shim.c``)."""
-    return make_native_loadable(fmu_path, strict=strict, cc=cc, flavour=FMI3)
-
-
 def make_native_loadable(fmu_path: Path, *, strict: bool = False, cc: str | None = None,
                          flavour: Flavour = FMI2) -> bool:
     """Rewrite the FMU at fmu_path so that non-Python FMI hosts can load it on Linux.

@@ -62,6 +62,23 @@ class Step:
     apply: Callable[[Path], object]
 
 
+def native_step(flavour: str) -> Step:
+    """The native-host shim step of one FMI version's builds (:mod:`ckc_fmu.export.nativehost`;
+    ``flavour`` names its :class:`~ckc_fmu.export.nativehost.Flavour`, ``"FMI2"`` or ``"FMI3"``):
+    the FMU loads in non-Python FMI hosts too (a warning when it cannot be made to)."""
+    def inputs() -> tuple[list[str], dict[str, str]]:
+        from .. import nativehost
+
+        return nativehost.shim_inputs(getattr(nativehost, flavour))
+
+    def apply(fmu: Path) -> None:
+        from .. import nativehost
+
+        nativehost.make_native_loadable(fmu, flavour=getattr(nativehost, flavour))
+
+    return Step(inputs, apply)
+
+
 @dataclasses.dataclass(frozen=True)
 class Builder:
     """How the FMUs of one FMI version are built.

@@ -17,7 +17,7 @@ from pathlib import Path
 from ...core.errors import RunError
 from ...core.interfaces import REGISTRY, Interface
 from ..archive import xml_value
-from .builder import SHARED_MODULES, Builder, Step
+from .builder import SHARED_MODULES, Builder, native_step
 from .description import default_experiment, described_root, unit_definitions
 from .inputs import installed_package
 from .staging import CORE_PREFIX, Staged
@@ -111,20 +111,8 @@ def run_pythonfmu(staged: Staged, tmp: Path, interface: Interface) -> tuple[Path
     return raw, script.stem
 
 
-def _shim_inputs() -> tuple[list[str], dict[str, str]]:
-    from ..nativehost import FMI2, shim_inputs
-
-    return shim_inputs(FMI2)
-
-
-def _make_native_loadable(fmu: Path) -> None:
-    from ..nativehost import make_native_loadable
-
-    make_native_loadable(fmu)  # loads in non-Python FMI hosts too (warns when it cannot)
-
-
 #: the native-host shim step of the FMI 2.0 builds (:mod:`ckc_fmu.export.nativehost`)
-NATIVE = Step(_shim_inputs, _make_native_loadable)
+NATIVE = native_step("FMI2")
 
 BUILDER = Builder(
     fmi=2, version="2.0", library=LIBRARY, install_hint="FMI 2.0 needs pythonfmu: pip install pythonfmu",

@@ -32,7 +32,7 @@ from ...core.errors import RunError
 from ...core.fmitypes import fmi3_element
 from ...core.interfaces import DERIVATIVES, MODEL_EXCHANGE, REGISTRY, Interface
 from ..archive import xml_value
-from .builder import SHARED_MODULES, Builder, Step
+from .builder import SHARED_MODULES, Builder, native_step
 from .description import default_experiment, described_root, unit_definitions
 from .inputs import installed_package
 from .staging import CORE_PREFIX, Staged
@@ -189,20 +189,8 @@ def _model_structure(ms, interface: Interface, index: dict[str, int]) -> None:
 # ------------------------------------------------------------------------------------------
 # the builder
 
-def _shim_inputs() -> tuple[list[str], dict[str, str]]:
-    from ..nativehost import FMI3, shim_inputs
-
-    return shim_inputs(FMI3)
-
-
-def _make_native_loadable(fmu: Path) -> None:
-    from ..nativehost import make_native_loadable3
-
-    make_native_loadable3(fmu)  # loads in non-Python FMI hosts too (warns when it cannot)
-
-
 #: the native-host shim step of the FMI 3.0 builds (:mod:`ckc_fmu.export.nativehost`)
-NATIVE = Step(_shim_inputs, _make_native_loadable)
+NATIVE = native_step("FMI3")
 
 BUILDER = Builder(
     fmi=3, version="3.0", library=LIBRARY, install_hint=INSTALL_HINT, glue=GLUE3, subdir=SUBDIR,
