@@ -55,43 +55,9 @@ typedef const char *(*GetVersion_t)(void);
 
 #define MAX_VARS 64
 
-/* the --inputs table: nin value references, nrows rows of values (as in fmi2_host.c) */
-static fmi3ValueReference in_vr[MAX_VARS];
-static size_t nin = 0;
-static double *in_rows = NULL;
-static long nrows = 0;
-
-static int read_inputs(const char *file)
-{
-    FILE *f = fopen(file, "r");
-    char line[1 << 14];
-    long cap = 0;
-    if (!f) { fprintf(stderr, "fmi3_host: cannot open %s\n", file); return -1; }
-    if (!fgets(line, sizeof line, f)) { fclose(f); fprintf(stderr, "fmi3_host: %s is empty\n", file); return -1; }
-    for (char *p = line; *p && *p != '\n' && nin < MAX_VARS;) {
-        char *end;
-        in_vr[nin++] = (fmi3ValueReference)strtoul(p, &end, 10);
-        if (end == p) { fclose(f); fprintf(stderr, "fmi3_host: bad header in %s\n", file); return -1; }
-        p = *end == ',' ? end + 1 : end;
-    }
-    while (fgets(line, sizeof line, f)) {
-        char *p = line;
-        if (nrows == cap) {
-            cap = cap ? 2 * cap : 1024;
-            in_rows = (double *)realloc(in_rows, (size_t)cap * nin * sizeof *in_rows);
-            if (!in_rows) { fclose(f); return -1; }
-        }
-        for (size_t i = 0; i < nin; i++) {
-            char *end;
-            in_rows[(size_t)nrows * nin + i] = strtod(p, &end);
-            if (end == p) { fclose(f); fprintf(stderr, "fmi3_host: bad row %ld in %s\n", nrows + 1, file); return -1; }
-            p = *end == ',' ? end + 1 : end;
-        }
-        nrows++;
-    }
-    fclose(f);
-    return 0;
-}
+#define HOST_NAME "fmi3_host"
+#define HOST_VR fmi3ValueReference
+#include "host_inputs.h"
 
 static void host_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message)
 {
