@@ -8,7 +8,7 @@ from contextlib import contextmanager
 import pytest
 from scipy.integrate import solve_ivp
 
-from conftest import free_port
+from conftest import ROOT, free_port
 from ckc_fmu.core.dynamics import derivative, gravity
 from ckc_fmu.hardware import auth, protocol as P
 from ckc_fmu.hardware.driver import DriverFault
@@ -688,3 +688,38 @@ def test_bad_clients_get_a_bounded_number_of_log_lines_naming_reason_and_source(
             first = [x for x in lines if x.startswith(f"refused a datagram from {host}:") and f": {reason} (" in x]
             count = [x for x in lines if x.startswith(f"refused {n - 1} more datagram(s) from {host}: {reason} (")]
             assert len(first) == len(count) == 1, lines
+
+
+def test_with_server_repeats_the_servers_warnings_after_the_run(tmp_path):
+    """Refused datagrams sent to the server of a --with-server run: its warning lines (one per
+    reason and source, rate-limited) are repeated on the run's stderr after the run, not lost in
+    the launcher's captured log (issue 23)."""
+    import re
+    import select
+    import socket
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "run", str(ROOT / "scenarios" / "line_hardware.toml"),
+                             "--with-server", "--realtime", "--stop", "3", "--out", str(tmp_path / "o"),
+                             "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        port = None
+        while port is None:
+            assert select.select([proc.stdout], [], [], 120)[0], "no server address announced"
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read().decode()
+            m = re.search(rb"local robot server \(ideal\) on 127\.0\.0\.1:(\d+)", line)
+            port = m and int(m.group(1))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(5):
+                s.sendto(b"not a datagram of the protocol", ("127.0.0.1", port))
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = err.decode(errors="replace")
+    assert proc.returncode == 0, err
+    said = [ln for ln in err.splitlines() if ln.startswith("robot-server: WARNING: refused")]
+    assert said and all("127.0.0.1" in ln for ln in said), err
+    assert len(said) <= 3, said  # rate-limited: one line per reason and source (and a count of the rest)

@@ -148,6 +148,20 @@ def test_an_unknown_set_parameter_is_offered_the_close_one_and_only_parameters_a
     assert not listed & inputs
 
 
+def test_a_set_without_its_instance_is_offered_the_instance_that_has_the_parameter(tmp_path):
+    """--set kp1=3 (issue 23): the instance that has kp1 is named; a name no component has gets
+    the close ones; nothing runs (no output folder)."""
+    line = _one_line_2(cli("run", "line", "--out", tmp_path / "X", "--set", "kp1=3000", cwd=tmp_path))
+    assert line == "ckc-fmu run: error: --set kp1=3000: no instance named; did you mean --set controller.kp1=3000?"
+    line = _one_line_2(cli("run", "line", "--out", tmp_path / "X", "--set", "m1=0.5", cwd=tmp_path))
+    # m1 is a robot constant of the plant, the controller and the path: each is offered
+    assert line.startswith("ckc-fmu run: error: --set m1=0.5: no instance named; did you mean ") and all(
+        f"--set {inst}.m1=0.5" in line for inst in ("path", "controller", "plant")), line
+    line = _one_line_2(cli("run", "line", "--out", tmp_path / "X", "--set", "kq1=1", cwd=tmp_path))
+    assert "no component has a parameter 'kq1'" in line and "'kp1'" in line, line
+    assert not (tmp_path / "X").exists()
+
+
 def test_a_value_the_fmu_refuses_is_blamed_where_it_was_given(tmp_path):
     r = cli("run", "line", "--out", tmp_path / "X", "--no-plots", "--set", "plant.m1=-1", cwd=tmp_path, timeout=120)
     line = _one_line_2(r)

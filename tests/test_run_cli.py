@@ -166,7 +166,10 @@ def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path):
     _, rest = proc.communicate(timeout=60)
     err = (seen + rest).decode(errors="replace")
     assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    assert "Traceback" not in err
+    # said once, with what was kept (the CLI adds no second "interrupted" line)
+    kept = [line for line in err.splitlines() if "interrupted" in line]
+    assert len(kept) == 1 and "interrupted (Ctrl-C): kept" in kept[0] and "recorded rows" in kept[0], err
     info = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert info["completed"] is False and "interrupted" in info["error"]
     data = np.loadtxt(tmp_path / "out" / "results.csv", delimiter=",", skiprows=1)

@@ -309,8 +309,9 @@ def test_ctrl_c_keeps_every_finished_row(tmp_path):
     rows = rows_by_run(csv)
     assert 2 <= len(rows) < n and all(r["status"] == "ok" for r in rows.values())
     assert (tmp_path / "o" / "runs.parquet").is_file()
-    assert f"ckc-fmu sweep: kept {len(rows)} of {n} runs in {csv}; the same command with --resume runs the rest" \
-        in err, err
+    assert (f"ckc-fmu sweep: interrupted: kept {len(rows)} of {n} runs in {csv}; the same command with --resume "
+            "runs the rest") in err, err
+    assert err.count("interrupted") == 1, err  # said once, with what was kept
 
 
 def test_a_killed_worker_loses_no_finished_row(tmp_path):

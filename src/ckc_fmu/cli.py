@@ -109,8 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     except RunError as exc:
         print(f"ckc-fmu {args.verb}: run failed: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"ckc-fmu {args.verb}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        from .cosim.interrupt import Reported
+
+        if not isinstance(exc, Reported):  # (a run or a sweep has said what it kept)
+            print(f"ckc-fmu {args.verb}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader left (ckc-fmu design | head): no traceback, nothing more written
         import os

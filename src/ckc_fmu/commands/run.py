@@ -293,8 +293,10 @@ def _simulate_and_write(scenario, args: argparse.Namespace, folder, log, progres
     if caught[0] and failure is None:  # the run completed, the signal came while its outputs were written
         failure = Interrupted(caught[0])
     if isinstance(failure, KeyboardInterrupt):
+        from ..cosim.interrupt import Reported
+
         _kept(failure, result, folder.path)
-        raise failure
+        raise Reported(str(failure)) from failure
     return status
 
 

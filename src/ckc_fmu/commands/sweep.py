@@ -65,10 +65,12 @@ def run(args: argparse.Namespace) -> int:
         try:
             X.execute(sweep, prepared, table, client, out / "runs" if args.keep_results else None,
                       X.Progress(args.quiet, len(table.rows)))
-        except KeyboardInterrupt:  # before the CLI's "interrupted": what was kept, how to go on
-            print(f"ckc-fmu sweep: kept {len(table.rows)} of {len(sweep.runs)} runs in {table.csv}; the same "
-                  "command with --resume runs the rest", file=sys.stderr, flush=True)
-            raise
+        except KeyboardInterrupt as exc:  # instead of the CLI's "interrupted": what was kept, how to go on
+            from ..cosim.interrupt import Reported
+
+            print(f"ckc-fmu sweep: interrupted: kept {len(table.rows)} of {len(sweep.runs)} runs in {table.csv}; "
+                  "the same command with --resume runs the rest", file=sys.stderr, flush=True)
+            raise Reported(str(exc)) from exc
         finally:
             table.write_parquet()
             X.disconnect(client, cluster)

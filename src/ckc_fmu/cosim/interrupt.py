@@ -40,6 +40,11 @@ class RunInterrupted(Interrupted):
         self.result = result
 
 
+class Reported(KeyboardInterrupt):
+    """An interrupt whose command has already said what it kept (the run's rows, the sweep's
+    runs and --resume): the CLI adds only the exit status 130, no second "interrupted" line."""
+
+
 def describe(signum: int) -> str:
     """"interrupted (Ctrl-C)" for SIGINT, "interrupted (SIGTERM)" for SIGTERM."""
     return "interrupted (Ctrl-C)" if signum == signal.SIGINT else f"interrupted ({signal.Signals(signum).name})"

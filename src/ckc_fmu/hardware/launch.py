@@ -145,6 +145,20 @@ def local_server(profile: str = "ideal", args: Sequence[str] = (), start_timeout
             pass
 
 
+#: at most this many of the local server's warning lines are repeated after the run
+SHOWN_WARNINGS = 20
+
+
+def server_warnings(log: str, most: int = SHOWN_WARNINGS) -> list[str]:
+    """The warning and error lines of a local server's log (its refused clients, a step it
+    cannot keep, a driver fault), at most ``most`` of them and a line counting the rest."""
+    lines = [ln for ln in log.splitlines() if ln.startswith("robot-server: ") and
+             ln.split(": ", 2)[1:2] and ln.split(": ", 2)[1] in ("WARNING", "ERROR", "CRITICAL")]
+    if len(lines) > most:
+        lines = lines[:most] + [f"robot-server: ({len(lines) - most} more warnings)"]
+    return lines
+
+
 @dataclass(frozen=True)
 class ServerRun:
     """What ``ckc-fmu run --with-server`` needs, as typed values (no argparse Namespace).
@@ -241,10 +255,13 @@ def run_with_server(run: ServerRun) -> int:
     running = [True]
 
     def stop_server() -> dict:
-        """Stop the server (the first call) and return its counters for metrics.json."""
+        """Stop the server (the first call), say its warnings, return its counters for metrics.json."""
         if running[0]:
             running[0] = False
             cm.__exit__(None, None, None)
+            said = server_warnings(srv.log)
+            if said:
+                print("\n".join(said), file=sys.stderr, flush=True)
         return {"robot_server": srv.stats}
 
     try:

@@ -5,14 +5,14 @@ checked into a :class:`.model.Scenario`, for every format), the TOML file's :fun
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable, Mapping, Optional, Union
+from typing import Callable, Mapping, Optional, Sequence, Union
 
 import tomllib
 
 from ...bundled import scenario_files
 from ...core.errors import InputError
 from .checker import Checker
-from .checks import (did_you_mean, check_connection, check_experiment, check_guard, check_inputs_fed, check_name, check_record,
+from .checks import (did_you_mean, settable_names, check_connection, check_experiment, check_guard, check_inputs_fed, check_name, check_record,
                      check_roles, check_value)
 from .description import Describe, describe_fmu
 from .model import Component, ComponentSpec, Scenario, ScenarioSpec, Value
@@ -40,6 +40,7 @@ def build_scenario(spec: ScenarioSpec, overrides: Overrides = Overrides(), descr
     step_key = overrides.key("step") if overrides.step is not None else "experiment.step"
     experiment = check_experiment(ck, spec.experiment, stop_key, step_key)
     components = tuple(_component(ck, c, describe, resolve_model) for c in spec.components)
+    _refuse_bare_sets(overrides, components)
     by_name = {c.name: c for c in components}
     for c in spec.connections:
         check_connection(ck, c, by_name)
@@ -47,6 +48,21 @@ def build_scenario(spec: ScenarioSpec, overrides: Overrides = Overrides(), descr
     metrics = check_roles(ck, spec.roles, by_name)
     return Scenario(spec.name, spec.file, spec.description, experiment, components, tuple(spec.connections),
                     check_record(ck, spec.record, by_name), metrics, check_guard(ck, spec.guard, metrics))
+
+
+def _refuse_bare_sets(overrides: Overrides, components: Sequence[Component]) -> None:
+    """``--set kp1=3`` (no instance): refused, naming the instances that have such a parameter."""
+    for inst, name, value in overrides.sets:
+        if inst:
+            continue
+        owners = [c.name for c in components if name in settable_names(c.variables, inputs=False)]
+        text = value if not isinstance(value, str) else repr(value)
+        if owners:
+            hint = " or ".join(f"--set {o}.{name}={text}" for o in owners)
+            raise InputError(f"--set {name}={text}: no instance named; did you mean {hint}?")
+        every = sorted({n for c in components for n in settable_names(c.variables, inputs=False)})
+        raise InputError(f"--set {name}={text}: no instance named, and no component has a parameter {name!r}"
+                         f"{did_you_mean(name, every)}; expected inst.param=value (e.g. controller.kp1=2400)")
 
 
 def _fmu_path(ck: Checker, spec: ComponentSpec, resolve_model: Optional[ResolveModel]) -> Path:

@@ -47,9 +47,16 @@ class Overrides:
     def parse_sets(items: Sequence[str]) -> tuple[tuple[str, str, Value], ...]:
         out = []
         for item in items or ():
-            if "=" not in item or "." not in item.split("=", 1)[0]:
+            if "=" not in item:
                 raise InputError(f"--set {item!r}: expected inst.param=value (e.g. controller.kp1=2400)")
             lhs, rhs = item.split("=", 1)
+            if "." not in lhs and lhs.strip().isidentifier():
+                # a parameter without its instance: kept as ("", name, value), refused once the
+                # components are described, naming the instance that has it (build_scenario)
+                out.append(("", lhs.strip(), parse_value(rhs.strip())))
+                continue
+            if "." not in lhs:
+                raise InputError(f"--set {item!r}: expected inst.param=value (e.g. controller.kp1=2400)")
             inst, name = lhs.strip().split(".", 1)
             if not inst or not name:
                 raise InputError(f"--set {item!r}: expected inst.param=value (e.g. controller.kp1=2400)")
@@ -76,7 +83,7 @@ def apply_overrides(spec: ScenarioSpec, ov: Overrides) -> ScenarioSpec:
         changes["realtime"] = bool(ov.realtime)
     names = [c.name for c in spec.components]
     for inst, pname, _ in ov.sets:
-        if inst not in names:
+        if inst and inst not in names:  # ("": a bare parameter name, see build_scenario)
             raise InputError(f"--set {inst}.{pname}: unknown instance {inst!r}; expected one of "
                              f"{', '.join(names)}")
     components = tuple(replace(c, sets=c.sets + tuple((n, v) for i, n, v in ov.sets if i == c.name))
