@@ -9,6 +9,7 @@ Skipped, saying why, where chromium or Playwright is missing.
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -110,7 +111,8 @@ def test_view_served_page_draws_the_plots_and_the_mechanism_at_the_recorded_leng
         check_cursor_moves_the_mechanism(pg, line_run)
         table = pg.evaluate("document.getElementById('metrics').innerText")
         assert "max path deviation" in table and "1.919 mm" in table  # metrics.json of the line
-        pg.screenshot(path=str(tmp_path / "view.png"), full_page=True)
+        shots = Path(os.environ.get("CKC_FMU_SCREENSHOTS") or tmp_path)  # docs/img/view_line.png: docs/viewer.md
+        pg.screenshot(path=str(shots / "view_line.png"), full_page=True)
         assert errors == []
     finally:
         proc.terminate()
@@ -237,6 +239,10 @@ def test_live_page_follows_a_real_time_run_and_its_stop_ends_it_with_zero_forces
         s = pg.evaluate("window.ckcView.stats()")
         rate = (s["updates"] - 1) / ((s["last"] - s["first"]) / 1000.0)
         assert rate >= 20.0, s
+        if os.environ.get("CKC_FMU_SCREENSHOTS"):  # the README's picture of the live page (docs/viewer.md)
+            pg.set_viewport_size({"width": 1300, "height": 1100})
+            pg.wait_for_timeout(500)
+            pg.screenshot(path=str(Path(os.environ["CKC_FMU_SCREENSHOTS"]) / "view_live.png"))
         pg.click("#stop")
         assert proc.wait(timeout=60) == 1
         pg.wait_for_function("document.getElementById('status').innerText.includes('stopped from the live view')",
