@@ -8,7 +8,8 @@ only ratios measured in one run compare. This runs ``python -m ckc_fmu run line 
 its own FMUs first, in the warm-up runs), and prints for each the end-to-end wall time and the
 stepping time (``wall_time_s`` of metrics.json) per round, best and median, the ratios
 after / before, the load and steal over the rounds, and whether the two results.csv are the
-same bytes. Each tree's package is byte-compiled first, as pip does on install (this machine
+same bytes (``--plots``: the runs draw their plots too, e.g. ``--stop 0.01 --plots`` for
+the fixed cost of a plotting run). Each tree's package is byte-compiled first, as pip does on install (this machine
 sets PYTHONDONTWRITEBYTECODE). A tree is e.g. ``git archive e69f553 | tar -x -C /tmp/before``.
 """
 from __future__ import annotations
@@ -34,7 +35,7 @@ from machine import busy_percent, cpu_ticks, load_text, steal_percent  # noqa: E
 def run_once(tree: Path, env: dict[str, str], out: Path, args: argparse.Namespace) -> tuple[float, float]:
     """One run of the tree: (end-to-end wall time, metrics.json's wall_time_s) [s]."""
     cmd = [sys.executable, "-m", "ckc_fmu", "run", args.scenario, "--stop", f"{args.stop:g}",
-           "--no-plots", "--quiet", "--out", str(out)]
+           *(() if args.plots else ("--no-plots",)), "--quiet", "--out", str(out)]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=tree, env=env, stdout=subprocess.DEVNULL)
     e2e = time.perf_counter() - t0
@@ -48,6 +49,7 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=9, help="interleaved rounds (default 9)")
     ap.add_argument("--stop", type=float, default=20.0, help="simulated time [s] (default 20)")
     ap.add_argument("--scenario", default="line", help="scenario name or file (default line)")
+    ap.add_argument("--plots", action="store_true", help="draw the plots too (default: --no-plots)")
     args = ap.parse_args()
     trees = {"before": args.before.resolve(), "after": args.after.resolve()}
     for name, tree in trees.items():
@@ -72,7 +74,8 @@ def main() -> int:
                 times[n].append(run_once(trees[n], envs[n], tmp / n / "out", args))
         after_ticks = cpu_ticks()
 
-    print(f"before / after: {args.scenario} --stop {args.stop:g} --no-plots, {args.rounds} interleaved rounds "
+    print(f"before / after: {args.scenario} --stop {args.stop:g} {'with plots' if args.plots else '--no-plots'}, "
+          f"{args.rounds} interleaved rounds "
           f"over {time.time() - t0:.0f} s")
     for n, tree in trees.items():
         print(f"  {n:<6} {tree}")

@@ -4,8 +4,11 @@ Measured in one run, interleaved (each the best of ``--repeat``; the machine is 
 
 1. **end to end**, as a user waits for it: ``ckc-fmu run scenarios/line.toml`` with and
    without plots (8 s), the same over 20 s with plots, and the fixed cost of a run
-   (``--stop 0.01``, with and without plots) beside ``python -c "import numpy, fmpy.fmi2"``
-   (the imports no run can avoid);
+   (``--stop 0.01``) beside the imports it cannot avoid: without plots against
+   ``python -c "import numpy, fmpy.fmi2"``, with plots against the same and matplotlib as
+   :mod:`ckc_fmu.analysis.plots` imports it (:data:`PLOT_IMPORTS`: the plots are matplotlib's,
+   so its import is part of any plotting run); ``--fixed-cost-only`` runs these four alone,
+   interleaved (A B C D, D C B A, ...), with best, median and the load;
 2. **libcosim end to end** on the same FMUs: the line exported as SSP (Jacobi, 20 s) run by
    ``benchmarks/libcosim_run.py`` (libcosimpy: load + simulate + a file observer of every
    variable) against our whole 20 s run with its CSV and plots;
@@ -28,7 +31,8 @@ Measured in one run, interleaved (each the best of ``--repeat``; the machine is 
    ``--c-master-only`` runs this part alone (the README's before / after table).
 
 Targets (issue 12, this 2-core machine): end to end >= 2.5x faster than libcosim end to end;
-fixed cost of a run with plots <= 3x the unavoidable imports; co-simulation <= 1.5x the
+fixed cost of a run <= 3x the imports it cannot avoid (with plots: numpy, fmpy.fmi2, matplotlib;
+without: numpy, fmpy.fmi2); co-simulation <= 1.5x the
 FMI floor and >= 15x real time at 1 ms; (issue 21) ours / C master in fmusim <= 1.0x.
 """
 from __future__ import annotations
@@ -49,6 +53,12 @@ sys.path.insert(0, str(HERE / "floor"))
 sys.path.insert(0, str(HERE))
 
 from machine import busy_percent, cpu_ticks, load_text, steal_percent  # noqa: E402
+
+#: the imports no run can avoid, and those a plotting run adds (matplotlib as analysis/plots.py's _plt imports it)
+RUN_IMPORTS = "import numpy, fmpy.fmi2"
+PLOT_IMPORTS = RUN_IMPORTS + ", matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot"
+#: the commands of the fixed cost and its baselines (:func:`commands`), as --fixed-cost-only runs them
+FIXED = ("imports, no plots", "fixed, no plots", "imports, plots", "fixed")
 
 #: how to get the C fmusim when it is not there
 FMUSIM_HOWTO = ("build it with `sh benchmarks/build_fmusim.sh REFERENCE_FMUS_SRC OUT` (a modelica/Reference-FMUs "
@@ -93,7 +103,8 @@ def commands(tmp: Path, ssp: Path) -> dict[str, list[str]]:
     """The end-to-end commands, by name."""
     py, line = sys.executable, str(ROOT / "scenarios" / "line.toml")
     run = [py, "-m", "ckc_fmu", "run", line, "--quiet"]
-    return {"imports": [py, "-c", "import numpy, fmpy.fmi2"],
+    return {"imports, no plots": [py, "-c", RUN_IMPORTS],
+            "imports, plots": [py, "-c", PLOT_IMPORTS],
             "fixed": run + ["--stop", "0.01", "--out", str(tmp / "fixed")],
             "fixed, no plots": run + ["--stop", "0.01", "--no-plots", "--out", str(tmp / "fixed_np")],
             "line 8 s": run + ["--out", str(tmp / "l8")],
@@ -109,8 +120,9 @@ def compile_package() -> None:
     compileall.compile_dir(str(ROOT / "src" / "ckc_fmu"), quiet=2)
 
 
-def end_to_end(repeat: int) -> dict[str, float]:
-    """Best wall time of each command of :func:`commands`, interleaved.
+def end_to_end(repeat: int, only: tuple[str, ...] = ()) -> dict[str, list[float]]:
+    """Wall times of each command of :func:`commands` (or of those named in ``only``),
+    interleaved (in order, then in reverse, ...); the best counts.
 
     The package is byte-compiled first, as pip does when it installs the wheel: a checkout
     run under PYTHONDONTWRITEBYTECODE (set on this machine) would otherwise compile every
@@ -120,30 +132,49 @@ def end_to_end(repeat: int) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ssp = tmp / "line20.ssp"
-        subprocess.run([sys.executable, "-m", "ckc_fmu", "export-ssp", str(ROOT / "scenarios" / "line.toml"),
-                        "--stop", "20", "--algorithm", "jacobi", "-o", str(ssp)], check=True,
-                       stdout=subprocess.DEVNULL, cwd=ROOT)
         cmds = commands(tmp, ssp)
+        if only:
+            cmds = {k: cmds[k] for k in only}
+        if "libcosim 20 s" in cmds:
+            subprocess.run([sys.executable, "-m", "ckc_fmu", "export-ssp", str(ROOT / "scenarios" / "line.toml"),
+                            "--stop", "20", "--algorithm", "jacobi", "-o", str(ssp)], check=True,
+                           stdout=subprocess.DEVNULL, cwd=ROOT)
         for cmd in cmds.values():  # warm: FMUs built, caches filled, files in the page cache
             (tmp / "libcosim").mkdir(exist_ok=True)
             wall(cmd)
-        best = {k: float("inf") for k in cmds}
-        for _ in range(repeat):
-            for k, cmd in cmds.items():
-                best[k] = min(best[k], wall(cmd))
-    return best
+        times: dict[str, list[float]] = {k: [] for k in cmds}
+        names = list(cmds)
+        for r in range(repeat):
+            for k in (names if r % 2 == 0 else names[::-1]):
+                times[k].append(wall(cmds[k]))
+    return times
 
 
-def print_end_to_end(e: dict[str, float]) -> None:
-    print("end to end (whole commands, best of the interleaved repeats):")
+def print_fixed_cost(times: dict[str, list[float]]) -> None:
+    """The fixed cost of a run with and without plots against the imports each cannot avoid."""
+    e = {k: min(v) for k, v in times.items()}
+    m = {k: statistics.median(v) for k, v in times.items()}
+    for plots, fixed, imports, what in (("with plots", "fixed", "imports, plots", "numpy, fmpy.fmi2, matplotlib"),
+                                        ("without plots", "fixed, no plots", "imports, no plots",
+                                         "numpy, fmpy.fmi2")):
+        print(f"  fixed cost (--stop 0.01) {plots:<13} / imports of {what:<28} {e[fixed]:.3f} s / "
+              f"{e[imports]:.3f} s = {e[fixed] / e[imports]:5.2f}x best, {m[fixed] / m[imports]:5.2f}x median"
+              f"   (target <= 3)")
+
+
+def print_end_to_end(times: dict[str, list[float]], load0: tuple[float, float, float]) -> None:
+    e = {k: min(v) for k, v in times.items()}
+    print(f"end to end (whole commands, best of the interleaved repeats; load average (1 min) {load0[0]:.2f} "
+          f"before, {load_text()} after):")
     for k, v in e.items():
-        print(f"  {k:<24} {v:6.2f} s")
-    print(f"  libcosim 20 s / ours 20 s with CSV and plots        {e['libcosim 20 s'] / e['line 20 s']:5.2f}x"
-          "   (target >= 2.5)")
-    print(f"  fixed cost with plots / imports                      {e['fixed'] / e['imports']:5.2f}x   (target <= 3)")
-    print(f"  fixed cost without plots / imports                   {e['fixed, no plots'] / e['imports']:5.2f}x")
-    print(f"  plots' share of the 8 s line                         "
-          f"{(e['line 8 s'] - e['line 8 s, no plots']) / e['line 8 s'] * 100:5.1f} %")
+        print(f"  {k:<24} {v:6.3f} s")
+    if "libcosim 20 s" in e:
+        print(f"  libcosim 20 s / ours 20 s with CSV and plots        {e['libcosim 20 s'] / e['line 20 s']:5.2f}x"
+              "   (target >= 2.5)")
+    print_fixed_cost(times)
+    if "line 8 s" in e:
+        print(f"  plots' share of the 8 s line                         "
+              f"{(e['line 8 s'] - e['line 8 s, no plots']) / e['line 8 s'] * 100:5.1f} %")
 
 
 def read_columns(path: Path) -> dict:
@@ -273,12 +304,22 @@ def main() -> int:
     ap.add_argument("--c-master-only", action="store_true",
                     help="only the C-master anchor (ours end to end against the FMUContainer in fmpy and fmusim)")
     ap.add_argument("--skip-c-master", action="store_true", help="leave out the C-master anchor")
+    ap.add_argument("--fixed-cost-only", action="store_true",
+                    help="only the fixed cost of a run (--stop 0.01, with and without plots) and the imports "
+                         "each cannot avoid, --repeat interleaved rounds")
     ap.add_argument("--c-master-repeat", type=int, default=None,
                     help="interleaved rounds of the C-master anchor (default: 2 x --repeat + 1)")
     ap.add_argument("--fmusim", default=None,
                     help="the C fmusim of modelica/Reference-FMUs (default $CKC_FMUSIM, else fmusim on PATH)")
     args = ap.parse_args()
     c_repeat = args.c_master_repeat or 2 * args.repeat + 1
+    if args.fixed_cost_only:
+        from ckc_fmu.export.build.v2 import BUILDER
+
+        BUILDER.build_all()
+        load0 = os.getloadavg()
+        print_end_to_end(end_to_end(args.repeat, FIXED), load0)
+        return 0
     if args.c_master_only:
         from ckc_fmu.export.build.v2 import BUILDER
 
@@ -334,7 +375,8 @@ def main() -> int:
     print(f"  co-simulation / monolithic plain     {t_cosim / t_plain:5.2f}")
     print(f"  real-time factor                     {T / t_cosim:5.1f}   (target >= 15)")
     if not args.skip_end_to_end:
-        print_end_to_end(end_to_end(args.repeat))
+        load0 = os.getloadavg()
+        print_end_to_end(end_to_end(args.repeat), load0)
     if not args.skip_c_master:
         c_master(c_repeat, args.fmusim)
     return 0

@@ -357,6 +357,29 @@ def test_negative_values_are_joined_only_to_options_that_take_one():
     assert args.poles == POLES
 
 
+def test_a_verbs_own_parser_is_the_whole_parsers_and_imports_no_other_verb():
+    import argparse
+    import subprocess
+    import sys
+
+    from ckc_fmu.cli import build_parser
+
+    def verbs(ap):
+        return next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction)).choices
+
+    whole = verbs(build_parser())
+    for verb, parser in whole.items():
+        own = verbs(build_parser(verb))
+        assert list(own) == [verb]  # the module of verb "a-b" is commands/a_b.py and registers "a-b"
+        assert own[verb].format_help() == parser.format_help()
+    for other in (None, "--help", "rn", "export_ssp"):  # not a verb's exact name: every verb, for the messages
+        assert list(verbs(build_parser(other))) == list(whole)
+    code = ("import sys; from ckc_fmu.cli import build_parser; build_parser('run'); "
+            "print(sorted(m for m in sys.modules if m.startswith('ckc_fmu.commands.')))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert eval(loaded) == ["ckc_fmu.commands.common", "ckc_fmu.commands.run"]
+
+
 # ---------------------------------------------------------------------------------------------
 # --help in plain text
 

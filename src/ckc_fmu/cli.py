@@ -47,13 +47,18 @@ def _suggest(message: str) -> str:
     return f"{m.group(1)}{hint}; choose from {m.group(3)}" if hint else message
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: every verb's sub-parser, or with ``verb`` (a verb's exact name,
+    e.g. "run") only that one, its module alone imported: a command's start-up does not import
+    the fourteen other verbs' modules. Any other ``verb`` (None, an option, a typo) gets the whole
+    parser, so that help and "invalid choice" name every verb."""
     ap = _Parser(prog="ckc-fmu", description="FMI co-simulation of the two-DOF closed-kinematic-chain "
                                              "manipulator of the 1987 NASA/CUA report.")
     ap.add_argument("--version", action="version", version=f"ckc-fmu {__version__}")
     sub = ap.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
     sub.required = True
-    for name in VERB_MODULES:
+    by_verb = {name.replace("_", "-"): name for name in VERB_MODULES}  # the verbs are the modules' names
+    for name in ((by_verb[verb],) if verb in by_verb else VERB_MODULES):
         importlib.import_module(f".commands.{name}", __package__).register(sub)
     return ap
 
@@ -97,8 +102,9 @@ def _refuse_unknown(ap: argparse.ArgumentParser, verb: str, extra: list[str]) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = build_parser()
-    args, extra = ap.parse_known_args(join_negative_values(ap, sys.argv[1:] if argv is None else list(argv)))
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ap = build_parser(argv[0] if argv else None)
+    args, extra = ap.parse_known_args(join_negative_values(ap, argv))
     if extra:
         _refuse_unknown(ap, args.verb, extra)
     try:

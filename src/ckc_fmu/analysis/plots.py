@@ -52,17 +52,21 @@ def plot_all(result, scenario, out_dir: Path, metrics=None, title: Optional[str]
     With a started :class:`Renderer` its worker processes draw them."""
     if not has_roles(scenario):
         return []
-    tasks = [(name, result, scenario, Path(out_dir), metrics, title) for name in FIGURES]
     if renderer is not None and renderer.pool is not None:
+        tasks = [(name, result, scenario, Path(out_dir), metrics, title) for name in FIGURES]
         return renderer.pool.map(_draw_task, tasks, chunksize=1)
-    return [_draw_task(task) for task in tasks]
+    plt, run = _plt(), _Run(result, scenario, metrics, title or scenario.name)  # once for the four figures
+    return [_draw(plt, name, run, Path(out_dir)) for name in FIGURES]
 
 
 def _draw_task(task) -> Path:
-    """Draw and write one figure of :data:`FIGURES` (a worker's task, or a serial step)."""
+    """Draw and write one figure of :data:`FIGURES` (a worker's task)."""
     name, result, scenario, out_dir, metrics, title = task
-    plt = _plt()
-    run = _Run(result, scenario, metrics, title or scenario.name)
+    return _draw(_plt(), name, _Run(result, scenario, metrics, title or scenario.name), out_dir)
+
+
+def _draw(plt, name: str, run: "_Run", out_dir: Path) -> Path:
+    """Draw figure ``name`` of :data:`FIGURES` of ``run`` and write it into ``out_dir``."""
     return _save(globals()[FIGURES[name]](plt, run), out_dir / name, plt)
 
 

@@ -122,8 +122,8 @@ def announcing(resolve, fmi: int = 2, stream=None):
 
     def resolve_and_say(name: str, where: str) -> Path:
         out = stream if stream is not None else sys.stderr
-        target = stale_build(name, fmi)
-        if target is not None and isatty(out):
+        target = stale_build(name, fmi) if isatty(out) else None  # (off a terminal: no second up-to-date check)
+        if target is not None:
             out.write(f"ckc-fmu: building {target.name} into {target.parent} (once: later runs reuse it "
                       "until its sources change)\n")
             out.flush()
