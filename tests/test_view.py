@@ -231,7 +231,7 @@ def _start_live(*args: str) -> tuple[subprocess.Popen, str, list[str]]:
 def test_live_page_follows_a_real_time_run_and_its_stop_ends_it_with_zero_forces(browser, tmp_path):
     out = tmp_path / "live"
     proc, url, err = _start_live(str(ROOT / "scenarios" / "line_hardware.toml"), "--with-server", "--realtime",
-                                 "--stop", "20", "--out", str(out), "--no-plots")
+                                 "--stop", "30", "--out", str(out), "--no-plots")
     try:
         pg, errors = open_page(browser, url)
         pg.wait_for_function("window.ckcView.stats().rows > 0", timeout=30_000)
@@ -259,7 +259,7 @@ def test_live_page_follows_a_real_time_run_and_its_stop_ends_it_with_zero_forces
     assert "stopped from the live view at t = " in said, said
     head, data = recorded(out)
     t_stop = float(re.search(r"stopped from the live view at t = ([\d.]+) s", said).group(1))
-    assert 3.0 < t_stop < 19.9  # (the page opens when the browser has read plotly.js: on a busy machine late)
+    assert 3.0 < t_stop < 29.9  # (the page opens when the browser has read plotly.js: on a busy machine late)
     assert data[-1, 0] == pytest.approx(t_stop, abs=1e-9)          # every row up to the stop
     assert np.allclose(np.diff(data[:, 0]), 1e-3, atol=1e-9) and data[0, 0] == 0.0
     # the page had rows all along, thinned (at most 20 a batch, 25 batches a second), never more than recorded
@@ -274,7 +274,8 @@ def test_live_page_follows_a_real_time_run_and_its_stop_ends_it_with_zero_forces
 
 def test_closing_live_pages_never_affects_the_run(browser, tmp_path):
     out = tmp_path / "closed"
-    proc, url, err = _start_live("line", "--realtime", "--stop", "3", "--out", str(out), "--no-plots")
+    # 10 s in real time: both pages open while it runs, even where loading a page takes seconds
+    proc, url, err = _start_live("line", "--realtime", "--stop", "10", "--out", str(out), "--no-plots")
     try:
         for _ in range(2):
             pg, _errors = open_page(browser, url)
@@ -285,4 +286,4 @@ def test_closing_live_pages_never_affects_the_run(browser, tmp_path):
         if proc.poll() is None:
             proc.kill()
     head, data = recorded(out)
-    assert data.shape[0] == 3001
+    assert data.shape[0] == 10001
