@@ -154,7 +154,8 @@ def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path):
     exe = shutil.which("ckc-fmu")
     cmd = ([exe] if exe else [sys.executable, "-m", "ckc_fmu"]) + [
         "run", str(SCENARIOS / "circle.toml"), "--out", "out", "--realtime"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,  # (SIGINT as at a terminal)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # wait (bounded) until the progress bar reports t >= 0.2 s: the FMUs are loaded and the paced
     # loop is stepping, however long loading took on this machine (no guessed sleep)
     seen, deadline = b"", time.monotonic() + 120.0

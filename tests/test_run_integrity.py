@@ -32,7 +32,10 @@ def cli(*args) -> list[str]:
 
 
 def start(*args, cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen(cli(*args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+    """A ckc-fmu command in the background, with SIGINT as a terminal's foreground process has it
+    (a suite started in a shell's background inherits SIGINT ignored, and Python keeps that)."""
+    return subprocess.Popen(cli(*args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def until(condition, what: str, timeout: float = DEADLINE, every: float = 0.05):

@@ -296,9 +296,12 @@ def test_ctrl_c_keeps_every_finished_row(tmp_path):
     n = 400
     f = write(tmp_path, name="long", stop=1.0, params='"controller.kp1" = [' + ", ".join(
         str(2000.0 + 0.5 * i) for i in range(n)) + "]")
+    # SIGINT as a terminal's foreground process has it: a test suite started in the background of a
+    # shell (a CI runner, 'pytest &') inherits it ignored, and Python keeps an inherited SIG_IGN
     proc = subprocess.Popen([sys.executable, "-m", "ckc_fmu", "sweep", str(f), "--workers", "1", "--out",
                              str(tmp_path / "o"), "--quiet", "--no-plots"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     csv = tmp_path / "o" / "runs.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and (not csv.exists() or len(csv.read_text().splitlines()) < 3):
