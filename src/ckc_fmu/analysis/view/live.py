@@ -313,7 +313,7 @@ class PageFeed:
 
     def batch(self, rows: np.ndarray) -> None:
         msg = {"rows": page.series(self.columns, rows, self.roles, self.robot, self.trajectory, self.curve),
-               "values": [page._list(rows[:, k]) for k in range(1, rows.shape[1])],
+               "values": [page.json_floats(rows[:, k]) for k in range(1, rows.shape[1])],
                "status": f"running: t = {rows[-1, 0]:.3f} s"}
         self._broadcast(msg)
 

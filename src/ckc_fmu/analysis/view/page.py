@@ -23,7 +23,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from ...core.errors import InputError
+from ...core.errors import CkcError, InputError
 from ...core.roles import CONTROLLER, GRIPPER, PATH, PLANT, SETPOINT
 from ...core.units import MM
 from ..animate import geometry
@@ -39,7 +39,7 @@ def _col(columns: Sequence[str], data: np.ndarray, roles: Mapping, role, name: s
     return data[:, columns.index(key)] if inst is not None and key in columns else None
 
 
-def _list(a) -> list:
+def json_floats(a) -> list:
     """A JSON list of floats (non-finite values as null, which Plotly draws as gaps)."""
     a = np.asarray(a, dtype=float)
     if np.isfinite(a).all():
@@ -66,28 +66,28 @@ def series(columns: Sequence[str], data: np.ndarray, roles: Mapping, robot, traj
     deviation is measured to (:func:`ckc_fmu.analysis.metrics.extended`; made here if not given:
     a caller that asks for many batches makes it once)."""
     t = data[:, 0]
-    out: dict = {"t": _list(t)}
+    out: dict = {"t": json_floats(t)}
     x, y, l1, l2, l1d, l2d = (_col(columns, data, roles, PLANT, n) for n in ("x", "y", "l1", "l2", "l1_dot", "l2_dot"))
-    out["x"], out["y"] = _list(x / MM), _list(y / MM)
+    out["x"], out["y"] = json_floats(x / MM), json_floats(y / MM)
     curve = extended(trajectory) if curve is None else curve
-    out["dev"] = _list(np.asarray(curve.distance_to_curve(x, y)) / MM)
+    out["dev"] = json_floats(np.asarray(curve.distance_to_curve(x, y)) / MM)
     xd, yd = (_col(columns, data, roles, PATH, n) for n in SETPOINT)
     if xd is not None and yd is not None:
-        out["xd"], out["yd"] = _list(xd / MM), _list(yd / MM)
-        out["err"] = _list(np.hypot(x - xd, y - yd) / MM)
+        out["xd"], out["yd"] = json_floats(xd / MM), json_floats(yd / MM)
+        out["err"] = json_floats(np.hypot(x - xd, y - yd) / MM)
     try:
         vx, vy = cartesian_velocity_of(l1, l2, l1d, l2d, robot)
-        out["vx"], out["vy"] = _list(vx / MM), _list(vy / MM)
-    except Exception:  # a configuration the Jacobian refuses (a run that fell apart): no velocity
+        out["vx"], out["vy"] = json_floats(vx / MM), json_floats(vy / MM)
+    except CkcError:  # a configuration the Jacobian refuses (a run that fell apart): no velocity
         pass
     for name in ("vx_d", "vy_d"):
         v = _col(columns, data, roles, PATH, name)
         if v is not None:
-            out[name.replace("_", "")] = _list(v / MM)
+            out[name.replace("_", "")] = json_floats(v / MM)
     for name in CONTROLLER.outputs:
         f = _col(columns, data, roles, CONTROLLER, name)
         if f is not None:
-            out[name] = _list(f)
+            out[name] = json_floats(f)
     g = geometry(l1, l2, robot, np.column_stack([x, y]))
     out["grip"] = _nested(g.gripper / MM, 9)
     out["bodies"] = _nested(g.body_ends / MM, 9)
@@ -100,7 +100,7 @@ def static_part(robot, trajectory, roles: Mapping) -> dict:
     stroke limits [mm] and the names of the plant's and controller's columns."""
     cx, cy = trajectory.curve_points(CURVE_POINTS)
     return {"pivots": [[0.0, 0.0], [robot.d / MM, 0.0]],
-            "curve": [_list(np.asarray(cx) / MM), _list(np.asarray(cy) / MM)],
+            "curve": [json_floats(np.asarray(cx) / MM), json_floats(np.asarray(cy) / MM)],
             "l_min": robot.l_min / MM, "l_max": robot.l_max / MM, "lm": robot.lm / MM,
             "roles": dict(roles), "gripper_names": [f"{roles.get(PLANT.name)}.{n}" for n in GRIPPER]}
 
@@ -136,7 +136,7 @@ def run_page(run) -> dict:
             "source": run.source, "metrics": metrics_rows(run.info),
             "window": (run.info.get("metrics") or {}).get("window"),
             "columns": list(run.columns[1:]),
-            "values": [_list(run.data[:, k]) for k in range(1, len(run.columns))]}
+            "values": [json_floats(run.data[:, k]) for k in range(1, len(run.columns))]}
     data.update(static_part(run.robot, run.trajectory, run.roles))
     data["rows"] = series(run.columns, run.data, run.roles, run.robot, run.trajectory)
     return data
